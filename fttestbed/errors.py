@@ -1,0 +1,45 @@
+"""Exceptions of fttestbed: one base class, so callers (and the CLI) catch one type."""
+
+from __future__ import annotations
+
+
+class FTError(Exception):
+    """Base class of every error fttestbed raises on bad input or an impossible task.
+
+    The message is one line that names the offending field and value.
+    """
+
+
+class RobotError(FTError):
+    """Unknown robot, or an MJCF the testbed cannot use (no tool site, unsupported joint)."""
+
+
+class InputError(FTError):
+    """Array of the wrong shape, NaN/inf, or a value out of its valid range."""
+
+
+class ScenarioError(FTError):
+    """Malformed or inconsistent scenario file."""
+
+
+class UnreachableError(FTError):
+    """A task pose that inverse kinematics cannot reach."""
+
+
+class PlanningError(FTError):
+    """No failure-tolerant plan exists for a scenario; the message says which condition failed."""
+
+
+class SimulationError(FTError):
+    """The simulator could not execute a request (bad failure spec, missing plan, ...)."""
+
+
+__all__ = [
+    "FTError",
+    "RobotError",
+    "InputError",
+    "ScenarioError",
+    "UnreachableError",
+    "PlanningError",
+    "SimulationError",
+]

@@ -1,0 +1,295 @@
+"""Arm kinematics from MuJoCo: tool pose, task Jacobian (mj_jacSite) and its null vector.
+
+Works for any MJCF arm whose joints are all 1-DOF (hinge or slide) and that has a site
+named ``tool``. The task is read from ``<custom><text name="fttestbed.task" data=.../>``:
+``pose`` (6-D, the default), ``position`` (3-D) or ``xy`` (planar 2-D position).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Sequence
+
+import mujoco
+import numpy as np
+
+from .errors import InputError, RobotError
+from .pose import Pose
+
+#: Directory of the bundled MJCF models.
+MODELS_DIR = Path(__file__).resolve().parent.parent / "models"
+#: Bundled robots, by name.
+ROBOTS = {"pa10": "pa10.xml", "planar3r": "planar3r.xml"}
+#: Valid task types and their dimension.
+TASKS = {"pose": 6, "position": 3, "xy": 2}
+TOOL_SITE = "tool"
+TWO_PI = 2.0 * np.pi
+
+
+def _rotvec(target: np.ndarray, current: np.ndarray) -> np.ndarray:
+    """(3,) world-frame rotation vector from ``current`` to ``target`` (3x3 matrices) [rad]."""
+    quat = np.empty(4)
+    mujoco.mju_mat2Quat(quat, (target @ current.T).ravel())
+    vel = np.empty(3)
+    mujoco.mju_quat2Vel(vel, quat, 1.0)
+    return vel
+
+
+@dataclass(frozen=True)
+class RobotInfo:
+    """Static facts of an arm model."""
+
+    name: str
+    path: str
+    dof: int
+    joint_names: tuple[str, ...]
+    task: str
+    task_dim: int
+
+
+class Robot:
+    """An arm MJCF with a ``tool`` site: forward kinematics, Jacobian, null vector.
+
+    Joints are 0-based in arrays (``q[0]`` is ``joint1``) and 1-based in user-facing text.
+    """
+
+    def __init__(self, spec: mujoco.MjSpec, name: str, path: str, joint_limits: bool = False):
+        self.name = name
+        self.path = path
+        self.joint_limits = bool(joint_limits)
+        self.spec = spec
+        for j in spec.joints:
+            if j.type not in (mujoco.mjtJoint.mjJNT_HINGE, mujoco.mjtJoint.mjJNT_SLIDE):
+                raise RobotError(
+                    f"robot {name!r}: joint {j.name!r} has type {j.type.name}; "
+                    "only hinge and slide joints are supported"
+                )
+            if joint_limits:
+                j.limited = mujoco.mjtLimited.mjLIMITED_TRUE
+        try:
+            self.model = spec.compile()
+        except Exception as exc:  # mujoco raises ValueError with a multi-line text
+            raise RobotError(f"robot {name!r}: MJCF does not compile: {str(exc).splitlines()[0]}")
+        m = self.model
+        self.site_id = mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_SITE, TOOL_SITE)
+        if self.site_id < 0:
+            raise RobotError(f"robot {name!r}: MJCF has no site named {TOOL_SITE!r} (the tool point)")
+        if m.njnt == 0 or m.nq != m.njnt or m.nv != m.njnt:
+            raise RobotError(f"robot {name!r}: expected only 1-DOF joints, got nq={m.nq}, njnt={m.njnt}")
+        self.dof = int(m.nq)
+        self.joint_names = tuple(m.joint(i).name or f"joint{i + 1}" for i in range(m.njnt))
+        task = "pose"
+        for t in spec.texts:
+            if t.name == "fttestbed.task":
+                task = t.data.strip()
+        if task not in TASKS:
+            raise RobotError(f"robot {name!r}: fttestbed.task {task!r} unknown; valid: {', '.join(TASKS)}")
+        self.task = task
+        self.task_dim = TASKS[task]
+        if self.dof <= self.task_dim:
+            raise RobotError(
+                f"robot {name!r}: {self.dof} joints for a {self.task_dim}-D task is not redundant"
+            )
+        self.redundancy = self.dof - self.task_dim
+        #: (dof,) True where the coordinate is an angle that wraps at 2 pi (unlimited hinge).
+        self.wraps = np.array(
+            [m.jnt_type[i] == mujoco.mjtJoint.mjJNT_HINGE and not m.jnt_limited[i] for i in range(m.njnt)]
+        )
+        #: (dof, 2) joint ranges [rad] recorded in the model (enforced only if joint_limits).
+        self.limits = np.array(m.jnt_range, dtype=float).copy()
+        self.limited = np.array(m.jnt_limited, dtype=bool).copy()
+        self.qpos0 = np.array(m.qpos0, dtype=float).copy()
+        self.home = self.qpos0.copy()
+        key = mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_KEY, "home")
+        if key >= 0:
+            self.home = np.array(m.key_qpos[key], dtype=float).copy()
+        self._data = mujoco.MjData(m)
+        self._jacp = np.zeros((3, self.dof))
+        self._jacr = np.zeros((3, self.dof))
+        self.lipschitz = self._lipschitz()
+
+    # ------------------------------------------------------------------ basics
+    @property
+    def info(self) -> RobotInfo:
+        return RobotInfo(self.name, self.path, self.dof, self.joint_names, self.task, self.task_dim)
+
+    def check_q(self, q: object, name: str = "q") -> np.ndarray:
+        """Return ``q`` as a finite ``(dof,)`` float array [rad] or raise InputError."""
+        arr = np.asarray(q, dtype=float)
+        if arr.shape != (self.dof,):
+            raise InputError(f"{name}: expected shape ({self.dof},) for robot {self.name!r}, got {arr.shape}")
+        if not np.all(np.isfinite(arr)):
+            raise InputError(f"{name}: must be finite, got {np.round(arr, 6).tolist()}")
+        return arr
+
+    def check_joint(self, joint: object) -> int:
+        """Validate a 1-based joint number; return the 0-based index."""
+        if isinstance(joint, bool) or not isinstance(joint, (int, np.integer)) or not 1 <= int(joint) <= self.dof:
+            raise InputError(f"joint: {joint!r} is not a joint of {self.name!r}; valid: 1..{self.dof}")
+        return int(joint) - 1
+
+    def _kinematics(self, q: np.ndarray) -> mujoco.MjData:
+        d = self._data
+        d.qpos[:] = q
+        mujoco.mj_kinematics(self.model, d)
+        return d
+
+    def forward(self, q: Sequence[float]) -> Pose:
+        """Tool pose at configuration ``q`` (dof,) [rad]."""
+        d = self._kinematics(self.check_q(q))
+        return Pose(d.site_xpos[self.site_id].copy(), d.site_xmat[self.site_id].reshape(3, 3).copy())
+
+    def site_frame(self, q: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """(position (3,) [m], rotation (3, 3)) of the tool; unchecked fast path."""
+        d = self._kinematics(q)
+        return d.site_xpos[self.site_id].copy(), d.site_xmat[self.site_id].reshape(3, 3).copy()
+
+    def _jac_current(self) -> np.ndarray:
+        """Task Jacobian at the configuration of the last kinematics call (needs mj_comPos)."""
+        d = self._data
+        mujoco.mj_comPos(self.model, d)
+        mujoco.mj_jacSite(self.model, d, self._jacp, self._jacr, self.site_id)
+        if self.task == "pose":
+            return np.vstack([self._jacp, self._jacr])
+        if self.task == "position":
+            return self._jacp.copy()
+        return self._jacp[:2].copy()
+
+    def jacobian(self, q: Sequence[float]) -> np.ndarray:
+        """(task_dim, dof) world-frame task Jacobian from mj_jacSite (linear rows, then angular)."""
+        self._kinematics(self.check_q(q))
+        return self._jac_current()
+
+    def task_error_and_jacobian(self, q: np.ndarray, target: Pose) -> tuple[np.ndarray, np.ndarray]:
+        """Task error ``e`` (task_dim,) with J dq = e reaching ``target``, and J (task_dim, dof).
+
+        Position rows in [m]; orientation rows a world-frame rotation vector [rad].
+        """
+        d = self._kinematics(q)
+        pos = d.site_xpos[self.site_id]
+        if self.task == "pose":
+            rot = d.site_xmat[self.site_id].reshape(3, 3)
+            err = np.concatenate([target.position - pos, _rotvec(target.rotation, rot)])
+        elif self.task == "position":
+            err = target.position - pos
+        else:
+            err = target.position[:2] - pos[:2]
+        return err, self._jac_current()
+
+    def task_error(self, q: np.ndarray, target: Pose) -> np.ndarray:
+        """(task_dim,) task error of ``q`` w.r.t. ``target`` (see task_error_and_jacobian)."""
+        return self.task_error_and_jacobian(q, target)[0]
+
+    def pose_errors(self, q: np.ndarray, target: Pose) -> tuple[float, float]:
+        """(position error [m], orientation error [rad]) of ``q`` w.r.t. ``target``.
+
+        The orientation error is 0 for tasks without orientation.
+        """
+        e = self.task_error(np.asarray(q, dtype=float), target)
+        if self.task == "pose":
+            return float(np.linalg.norm(e[:3])), float(np.linalg.norm(e[3:]))
+        return float(np.linalg.norm(e)), 0.0
+
+    def null_vector(self, q: Sequence[float], reference: Sequence[float] | None = None) -> np.ndarray:
+        """(dof,) unit null vector of J(q) from the SVD (r = 1).
+
+        Its sign is chosen so that ``n . reference >= 0`` when a reference direction (e.g. the
+        previous null vector along a curve) is given; otherwise the largest component is > 0.
+        """
+        J = self.jacobian(q)
+        return self.null_vector_of(J, reference)
+
+    def null_vector_of(self, J: np.ndarray, reference: Sequence[float] | None = None) -> np.ndarray:
+        """(dof,) unit null vector of a Jacobian (last right-singular vector), sign as null_vector."""
+        if self.redundancy != 1:
+            raise RobotError(f"robot {self.name!r}: null_vector needs r = 1, robot has r = {self.redundancy}")
+        _, _, vt = np.linalg.svd(J)
+        n = vt[-1]
+        if reference is not None:
+            if float(np.dot(n, reference)) < 0.0:
+                n = -n
+        elif n[np.argmax(np.abs(n))] < 0.0:
+            n = -n
+        return n
+
+    # ------------------------------------------------------------ geometry bound
+    def _lipschitz(self) -> np.ndarray:
+        """(dof,) bound R_i [m/rad] on the speed of any robot geometry point per unit speed of joint i.
+
+        R_i bounds the distance from joint i's anchor to every geom carried by the joint
+        (triangle inequality along the kinematic chain: body offsets, joint anchors, geom
+        offsets and bounding radii), so for any two configurations
+        ``|x(q') - x(q)| <= sum_i R_i |q'_i - q_i|`` for every point x of the robot.
+        For slide joints R_i = 1. This makes clearance 1-Lipschitz in that weighted norm,
+        which is what lets the planner certify whole segments from samples.
+        """
+        m = self.model
+        R = np.zeros(self.dof)
+        for j in range(m.njnt):
+            if m.jnt_type[j] == mujoco.mjtJoint.mjJNT_SLIDE:
+                R[j] = 1.0
+                continue
+            jb = int(m.jnt_bodyid[j])
+            best = 0.0
+            for g in range(m.ngeom):
+                b = int(m.geom_bodyid[g])
+                # walk from the geom's body up to the joint's body, summing link lengths
+                length = np.linalg.norm(m.geom_pos[g]) + m.geom_rbound[g]
+                found = False
+                while True:
+                    jnt_adr = m.body_jntadr[b]
+                    for k in range(m.body_jntnum[b]):
+                        length += 2.0 * np.linalg.norm(m.jnt_pos[jnt_adr + k]) if b != jb else 0.0
+                    if b == jb:
+                        length += np.linalg.norm(m.jnt_pos[j])
+                        found = True
+                        break
+                    if b == 0:
+                        break
+                    length += np.linalg.norm(m.body_pos[b])
+                    b = int(m.body_parentid[b])
+                if found:
+                    best = max(best, length)
+            R[j] = best
+        return R
+
+    def joint_distance(self, a: np.ndarray, b: np.ndarray) -> np.ndarray:
+        """Weighted distance sum_i R_i |a_i - b_i| [m]: bounds any robot point's displacement.
+
+        ``a`` and ``b`` broadcast: (..., dof) -> (...).
+        """
+        return np.abs(np.asarray(a) - np.asarray(b)) @ self.lipschitz
+
+    def wrap_delta(self, delta: np.ndarray) -> np.ndarray:
+        """Map joint differences (..., dof) to (-pi, pi] on wrapping joints."""
+        out = np.array(delta, dtype=float, copy=True)
+        w = self.wraps
+        out[..., w] = (out[..., w] + np.pi) % TWO_PI - np.pi
+        return out
+
+    def __repr__(self) -> str:
+        return f"Robot({self.name!r}, dof={self.dof}, task={self.task!r})"
+
+
+def load_robot(name_or_path: str | Path, joint_limits: bool = False) -> Robot:
+    """Load a bundled robot by name (``pa10``, ``planar3r``) or any arm MJCF by path."""
+    key = str(name_or_path)
+    if key in ROBOTS:
+        path = MODELS_DIR / ROBOTS[key]
+        name = key
+    else:
+        path = Path(key)
+        if path.suffix.lower() != ".xml" or not path.is_file():
+            raise RobotError(
+                f"robot: unknown {key!r}; valid: {', '.join(ROBOTS)} or a path to an MJCF .xml file"
+            )
+        name = path.stem
+    try:
+        spec = mujoco.MjSpec.from_file(str(path))
+    except Exception as exc:
+        raise RobotError(f"robot {key!r}: cannot parse MJCF: {str(exc).splitlines()[0]}") from None
+    return Robot(spec, name, str(path), joint_limits=joint_limits)
+
+
+__all__ = ["Robot", "RobotInfo", "load_robot", "ROBOTS", "TASKS", "MODELS_DIR", "TOOL_SITE"]

@@ -1,0 +1,298 @@
+"""A robot among sphere obstacles: collision checks and clearance from MuJoCo.
+
+Obstacles are added to a copy of the robot's MjSpec. Three models are compiled from it:
+
+* ``model``: the simulation/render model (obstacle margin 0, distance sensors for clearance),
+* a check model whose obstacle geoms carry the safety margin, so that any contact there
+  means "closer than ``margin``" (``in_collision`` / ``in_collision_many``),
+* a distance model with contacts disabled, whose ``geomdist`` sensors give the signed
+  distance of every moving robot collision geom to every obstacle (``clearance``).
+
+Batched queries run ``mujoco.batch.Batch.forward(stage=mjSTAGE_POS)`` on two threads.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import Iterable, Sequence
+
+import mujoco
+import mujoco.batch
+import numpy as np
+
+from .errors import InputError
+from .pose import as_vector
+from .robot import Robot
+
+#: Distances are computed up to this cap [m]; larger clearances read as the cap.
+CLEARANCE_CAP = 1.0
+#: Configurations per batched call.
+BATCH_SIZE = 512
+OBSTACLE_RGBA = (0.85, 0.35, 0.2, 0.9)
+ROBOT_BIT = 1
+OBSTACLE_BIT = 1
+SELF_BIT = 2
+
+
+@dataclass(frozen=True)
+class Sphere:
+    """A static sphere obstacle."""
+
+    center: tuple[float, float, float]
+    """(3,) centre in the world frame [m]."""
+    radius: float
+    """Radius [m] (> 0)."""
+
+    def __post_init__(self) -> None:
+        c = as_vector(self.center, 3, "sphere.center")
+        r = float(self.radius)
+        if not np.isfinite(r) or r <= 0:
+            raise InputError(f"sphere.radius: must be a positive number [m], got {self.radius!r}")
+        object.__setattr__(self, "center", tuple(float(x) for x in c))
+        object.__setattr__(self, "radius", r)
+
+    def to_dict(self) -> dict:
+        return {"center": list(self.center), "radius": self.radius}
+
+
+def _collision_geoms(spec: mujoco.MjSpec) -> list:
+    """Robot geoms that take part in collisions (contype or conaffinity set)."""
+    return [g for g in spec.geoms if (g.contype or g.conaffinity) and g.name != "floor"]
+
+
+class Scene:
+    """A robot with obstacles: collision checks with a safety margin, and clearance.
+
+    Args:
+      robot: the arm.
+      obstacles: sphere obstacles.
+      margin: safety margin [m]: ``in_collision`` is true when any robot geom is closer
+        than this to an obstacle.
+      self_collision: also count robot self-contacts (off in the paper).
+      floor: also count contacts with the floor plane (off in the paper).
+    """
+
+    def __init__(
+        self,
+        robot: Robot,
+        obstacles: Iterable[Sphere] = (),
+        margin: float = 0.0,
+        self_collision: bool = False,
+        floor: bool = False,
+    ):
+        self.robot = robot
+        self.obstacles = tuple(obstacles)
+        for k, ob in enumerate(self.obstacles):
+            if not isinstance(ob, Sphere):
+                raise InputError(f"obstacles[{k}]: expected fttestbed.Sphere, got {type(ob).__name__}")
+        margin = float(margin)
+        if not np.isfinite(margin) or margin < 0:
+            raise InputError(f"margin: must be >= 0 [m], got {margin!r}")
+        self.margin = margin
+        self.self_collision = bool(self_collision)
+        self.floor = bool(floor)
+        self.model = self._compile(obstacle_margin=0.0, sensors=True, contacts=True)
+        self._check_model = self._compile(obstacle_margin=margin, sensors=False, contacts=True)
+        self._dist_model = self._compile(obstacle_margin=0.0, sensors=True, contacts=False)
+        self._check_data = mujoco.MjData(self._check_model)
+        self._dist_data = mujoco.MjData(self._dist_model)
+        self._static = self._static_clearance()
+        self._batches: dict[str, mujoco.batch.Batch] = {}
+        self.obstacle_geom_ids = np.array(
+            [mujoco.mj_name2id(self.model, mujoco.mjtObj.mjOBJ_GEOM, f"obstacle{k}") for k in range(len(self.obstacles))],
+            dtype=int,
+        )
+        #: collision checks made so far (single + batched), for statistics
+        self.checks = 0
+
+    # ------------------------------------------------------------ model building
+    def _spec(self, obstacle_margin: float) -> tuple[mujoco.MjSpec, list[str], list[str]]:
+        spec = self.robot.spec.copy()
+        robot_geoms = _collision_geoms(spec)
+        for g in robot_geoms:
+            g.contype = ROBOT_BIT | (SELF_BIT if self.self_collision else 0)
+            g.conaffinity = SELF_BIT if self.self_collision else 0
+            g.margin = 0.0
+            g.gap = 0.0
+        obstacle_names = []
+        for k, ob in enumerate(self.obstacles):
+            g = spec.worldbody.add_geom()
+            g.name = f"obstacle{k}"
+            g.type = mujoco.mjtGeom.mjGEOM_SPHERE
+            g.size = [ob.radius, 0.0, 0.0]
+            g.pos = list(ob.center)
+            g.contype = 0
+            g.conaffinity = OBSTACLE_BIT
+            g.margin = obstacle_margin
+            g.group = 1
+            g.rgba = list(OBSTACLE_RGBA)
+            obstacle_names.append(g.name)
+        floor = [g for g in spec.geoms if g.name == "floor"]
+        if self.floor and floor:
+            floor[0].contype = 0
+            floor[0].conaffinity = OBSTACLE_BIT
+            floor[0].margin = obstacle_margin
+            obstacle_names.append("floor")
+            # the fixed base stands on the floor: never a collision
+            for body in spec.worldbody.bodies:
+                ex = spec.add_exclude()
+                ex.bodyname1 = "world"
+                ex.bodyname2 = body.name
+        return spec, [g.name for g in robot_geoms], obstacle_names
+
+    def _moving(self, spec_model: mujoco.MjModel, names: list[str]) -> tuple[list[str], list[str]]:
+        """Split robot geoms into those moved by some joint and those fixed to the world."""
+        m = spec_model
+        moving, static = [], []
+        for name in names:
+            b = m.geom(name).bodyid[0]
+            moved = False
+            while b != 0:
+                if m.body_jntnum[b] > 0:
+                    moved = True
+                    break
+                b = m.body_parentid[b]
+            (moving if moved else static).append(name)
+        return moving, static
+
+    def _compile(self, obstacle_margin: float, sensors: bool, contacts: bool) -> mujoco.MjModel:
+        spec, robot_geoms, obstacle_names = self._spec(obstacle_margin)
+        for g, name in zip(_collision_geoms(spec), robot_geoms):
+            if not name:
+                g.name = f"robotgeom{id(g)}"
+        robot_geoms = [g.name for g in _collision_geoms(spec) if g.name not in obstacle_names]
+        if not hasattr(self, "_moving_geoms"):
+            probe = spec.copy().compile()
+            self._moving_geoms, self._static_geoms = self._moving(probe, robot_geoms)
+            self._obstacle_names = obstacle_names
+        if sensors:
+            for rg in self._moving_geoms:
+                for og in obstacle_names:
+                    s = spec.add_sensor()
+                    s.type = mujoco.mjtSensor.mjSENS_GEOMDIST
+                    s.objtype = mujoco.mjtObj.mjOBJ_GEOM
+                    s.objname = rg
+                    s.reftype = mujoco.mjtObj.mjOBJ_GEOM
+                    s.refname = og
+                    s.cutoff = CLEARANCE_CAP
+        if not contacts:
+            spec.option.disableflags |= mujoco.mjtDisableBit.mjDSBL_CONTACT
+        return spec.compile()
+
+    def _static_clearance(self) -> float:
+        """Distance of the robot geoms fixed to the world (e.g. the base) to the obstacles [m]."""
+        m, d = self._dist_model, self._dist_data
+        mujoco.mj_kinematics(m, d)
+        best = CLEARANCE_CAP
+        fromto = np.zeros(6)
+        for rg in self._static_geoms:
+            for og in self._obstacle_names:
+                g1 = m.geom(rg).id
+                g2 = m.geom(og).id
+                best = min(best, mujoco.mj_geomDistance(m, d, g1, g2, CLEARANCE_CAP, fromto))
+        return float(best)
+
+    @property
+    def nsensor(self) -> int:
+        return len(self._moving_geoms) * len(self._obstacle_names)
+
+    # ------------------------------------------------------------------ queries
+    def _check_many_shape(self, Q: object) -> np.ndarray:
+        arr = np.asarray(Q, dtype=float)
+        if arr.ndim != 2 or arr.shape[1] != self.robot.dof:
+            raise InputError(f"Q: expected shape (N, {self.robot.dof}), got {arr.shape}")
+        if not np.all(np.isfinite(arr)):
+            raise InputError("Q: must be finite (found NaN or inf)")
+        return arr
+
+    def in_collision(self, q: Sequence[float], margin: float | None = None) -> bool:
+        """True if the robot at ``q`` (dof,) [rad] is closer than the margin [m] to an obstacle.
+
+        ``margin`` defaults to the scene's; another value is answered from ``clearance``
+        (self-collision and floor then with the scene's margin).
+        """
+        q = self.robot.check_q(q)
+        if margin is not None and float(margin) != self.margin:
+            if self.clearance(q) < float(margin):
+                return True
+            if not (self.self_collision or self.floor):
+                return False
+        m, d = self._check_model, self._check_data
+        d.qpos[:] = q
+        mujoco.mj_kinematics(m, d)
+        mujoco.mj_collision(m, d)
+        self.checks += 1
+        return bool(d.ncon > 0)
+
+    def _batch(self, kind: str) -> mujoco.batch.Batch:
+        b = self._batches.get(kind)
+        if b is None:
+            model = self._check_model if kind == "check" else self._dist_model
+            b = mujoco.batch.Batch(model, nsim=BATCH_SIZE, nthread=2)
+            self._batches[kind] = b
+        return b
+
+    def _run_batch(self, kind: str, Q: np.ndarray, field: str) -> list[np.ndarray]:
+        b = self._batch(kind)
+        qpos = b.bind("qpos")
+        out = b.bind(field)
+        results = []
+        for start in range(0, len(Q), BATCH_SIZE):
+            chunk = Q[start : start + BATCH_SIZE]
+            n = len(chunk)
+            qpos[:n] = chunk
+            ids = None if n == BATCH_SIZE else np.arange(n)
+            b.forward(ids=ids, stage=mujoco.mjtStage.mjSTAGE_POS)
+            results.append(np.array(out[:n]))
+        self.checks += len(Q)
+        return results
+
+    def in_collision_many(self, Q: object) -> np.ndarray:
+        """(N,) bool: ``in_collision`` of each row of ``Q`` (N, dof) [rad], batched."""
+        Q = self._check_many_shape(Q)
+        if len(Q) == 0:
+            return np.zeros(0, dtype=bool)
+        parts = self._run_batch("check", Q, "ncon")
+        return np.concatenate([p.reshape(-1) for p in parts]) > 0
+
+    def clearance(self, q: Sequence[float]) -> float:
+        """Smallest signed distance between the robot and any obstacle at ``q`` [m].
+
+        Negative when penetrating; saturates at CLEARANCE_CAP (1 m). With no obstacles, the cap.
+        """
+        q = self.robot.check_q(q)
+        m, d = self._dist_model, self._dist_data
+        d.qpos[:] = q
+        mujoco.mj_kinematics(m, d)
+        mujoco.mj_sensorPos(m, d)
+        self.checks += 1
+        if m.nsensordata == 0:
+            return self._static
+        return float(min(self._static, d.sensordata.min()))
+
+    def clearance_many(self, Q: object) -> np.ndarray:
+        """(N,) ``clearance`` [m] of each row of ``Q`` (N, dof) [rad], batched."""
+        Q = self._check_many_shape(Q)
+        if len(Q) == 0:
+            return np.zeros(0)
+        if self._dist_model.nsensordata == 0:
+            self.checks += len(Q)
+            return np.full(len(Q), self._static)
+        parts = self._run_batch("dist", Q, "sensordata")
+        return np.minimum(np.concatenate([p.min(axis=1) for p in parts]), self._static)
+
+    def contacts(self, data: mujoco.MjData) -> int:
+        """Number of robot-obstacle contacts (dist < 0) in a simulation ``data`` of ``model``."""
+        n = 0
+        obs = set(int(i) for i in self.obstacle_geom_ids)
+        for k in range(data.ncon):
+            c = data.contact[k]
+            if (int(c.geom1) in obs or int(c.geom2) in obs) and c.dist < 0:
+                n += 1
+        return n
+
+    def __repr__(self) -> str:
+        return f"Scene({self.robot.name!r}, {len(self.obstacles)} obstacles, margin={self.margin})"
+
+
+__all__ = ["Sphere", "Scene", "CLEARANCE_CAP"]
