@@ -95,6 +95,9 @@ class Scene:
         self._check_model = self._compile(obstacle_margin=margin, sensors=False, contacts=True)
         self._dist_model = self._compile(obstacle_margin=0.0, sensors=True, contacts=False)
         self._check_data = mujoco.MjData(self._check_model)
+        self._check_obstacle_ids = {
+            mujoco.mj_name2id(self._check_model, mujoco.mjtObj.mjOBJ_GEOM, n) for n in self._obstacle_names
+        }
         self._dist_data = mujoco.MjData(self._dist_model)
         self._static = self._static_clearance()
         self._batches: dict[str, mujoco.batch.Batch] = {}
@@ -109,7 +112,9 @@ class Scene:
     def _spec(self, obstacle_margin: float) -> tuple[mujoco.MjSpec, list[str], list[str]]:
         spec = self.robot.spec.copy()
         robot_geoms = _collision_geoms(spec)
-        for g in robot_geoms:
+        for k, g in enumerate(robot_geoms):
+            if not g.name:  # sensors and geom lookups need names; same in every copy
+                g.name = f"robotgeom{k}"
             g.contype = ROBOT_BIT | (SELF_BIT if self.self_collision else 0)
             g.conaffinity = SELF_BIT if self.self_collision else 0
             g.margin = 0.0
@@ -157,10 +162,6 @@ class Scene:
 
     def _compile(self, obstacle_margin: float, sensors: bool, contacts: bool) -> mujoco.MjModel:
         spec, robot_geoms, obstacle_names = self._spec(obstacle_margin)
-        for g, name in zip(_collision_geoms(spec), robot_geoms):
-            if not name:
-                g.name = f"robotgeom{id(g)}"
-        robot_geoms = [g.name for g in _collision_geoms(spec) if g.name not in obstacle_names]
         if not hasattr(self, "_moving_geoms"):
             probe = spec.copy().compile()
             self._moving_geoms, self._static_geoms = self._moving(probe, robot_geoms)
@@ -187,6 +188,8 @@ class Scene:
         fromto = np.zeros(6)
         for rg in self._static_geoms:
             for og in self._obstacle_names:
+                if og == "floor":  # the fixed base stands on it (contacts excluded too)
+                    continue
                 g1 = m.geom(rg).id
                 g2 = m.geom(og).id
                 best = min(best, mujoco.mj_geomDistance(m, d, g1, g2, CLEARANCE_CAP, fromto))
@@ -209,19 +212,23 @@ class Scene:
         """True if the robot at ``q`` (dof,) [rad] is closer than the margin [m] to an obstacle.
 
         ``margin`` defaults to the scene's; another value is answered from ``clearance``
-        (self-collision and floor then with the scene's margin).
+        (obstacles and floor), plus robot self-contacts if ``self_collision``.
         """
         q = self.robot.check_q(q)
-        if margin is not None and float(margin) != self.margin:
+        override = margin is not None and float(margin) != self.margin
+        if override:
             if self.clearance(q) < float(margin):
                 return True
-            if not (self.self_collision or self.floor):
+            if not self.self_collision:
                 return False
         m, d = self._check_model, self._check_data
         d.qpos[:] = q
         mujoco.mj_kinematics(m, d)
         mujoco.mj_collision(m, d)
         self.checks += 1
+        if override:  # obstacles/floor were decided at `margin` above: only self-contacts
+            obs = self._check_obstacle_ids
+            return any(int(c.geom1) not in obs and int(c.geom2) not in obs for c in d.contact[: d.ncon])
         return bool(d.ncon > 0)
 
     def _batch(self, kind: str) -> mujoco.batch.Batch:

@@ -110,6 +110,16 @@
     </body>
   </worldbody>
 
+  <contact>
+    <!-- Pairs that touch at every configuration, ignored when Scene(self_collision=True)
+         switches self-contacts on: the base is welded to the world, so MuJoCo's
+         parent-child filter does not cover base/link1; link5 and link7 capsules both
+         end at the wrist centre (axes 5-7 meet there), 0.08 m apart with radii
+         0.06 + 0.04. -->
+    <exclude body1="base" body2="link1"/>
+    <exclude body1="link5" body2="link7"/>
+  </contact>
+
   <actuator>
     <!-- joint torques [N m]; ranges are the controller's saturation bound, not MHI data -->
     <motor name="joint1" joint="joint1" class="pa10" ctrlrange="-300 300"/>
