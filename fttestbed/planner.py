@@ -494,9 +494,17 @@ class _SurfaceBuilder:
         """Certify every path of P (K, T, dof) as a polyline; returns (ok, clearances (K, T))."""
         K, T, dof = P.shape
         m = self.scene.margin
-        cl = self.scene.clearance_many(P.reshape(K * T, dof)).reshape(K, T)
-        if np.any(cl < m):
-            return False, cl
+        cl = np.empty((K, T))
+        # coarse to fine: every 8th path first, so that a blocked shape is rejected cheaply
+        coarse = np.zeros(K, dtype=bool)
+        coarse[::8] = True
+        coarse[-1] = True
+        for sel in (coarse, ~coarse):
+            if not sel.any():
+                continue
+            cl[sel] = self.scene.clearance_many(P[sel].reshape(-1, dof)).reshape(-1, T)
+            if np.any(cl[sel] < m):
+                return False, cl
         w = np.abs(np.diff(P, axis=1)) @ self.robot.lipschitz
         seg_ok = cl[:, :-1] + cl[:, 1:] - w >= 2 * m
         for k in np.flatnonzero(~seg_ok.all(axis=1)):
