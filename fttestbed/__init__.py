@@ -18,6 +18,8 @@ from .errors import (  # noqa: E402
 from .pose import Pose  # noqa: E402
 from .robot import Robot, load_robot  # noqa: E402
 from .scene import CLEARANCE_CAP, Scene, Sphere  # noqa: E402
+from .simulate import LockedJointFailure, Outcome, simulate  # noqa: E402
+from .timing import Trajectory, time_parameterize  # noqa: E402
 
 __version__ = "0.1.0"
 
@@ -35,4 +37,9 @@ __all__ = [
     "Scene",
     "Sphere",
     "CLEARANCE_CAP",
+    "LockedJointFailure",
+    "Outcome",
+    "simulate",
+    "Trajectory",
+    "time_parameterize",
 ]

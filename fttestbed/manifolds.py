@@ -32,7 +32,7 @@ MAX_TURN = 0.15
 #: Corrector tolerance on the task error (max-norm, [m] and [rad]).
 TRACE_TOL = 1e-12
 #: Consecutive known-manifold seeds that end discovery.
-CONFIRM = 12
+CONFIRM = 24  # 12 missed one of the 8 PA-10 manifolds (seed 0, pose [0.4,-0.5,0.6] ZXZ [-63.4,126.9,63.4])
 MAX_SEEDS = 256
 MAX_SAMPLES = 200_000
 
@@ -154,7 +154,8 @@ def _trace_direction(
     lo, hi = robot.limits[:, 0], robot.limits[:, 1]
     h_min = gap * 1e-4
     while len(out) < max_samples:
-        h = min(h, gap / max(np.abs(n).max(), 1e-12))
+        # 0.95: room for the corrector step, so a full step is not rejected for exceeding gap
+        h = min(h, 0.95 * gap / max(np.abs(n).max(), 1e-12))
         # closure: the start is within one step ahead of us (mod 2 pi)
         if travelled > 3 * gap and len(out) > 4:
             d = q0 - q

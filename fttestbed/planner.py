@@ -26,7 +26,7 @@ from pathlib import Path
 
 import numpy as np
 
-from .errors import InputError, PlanningError
+from .errors import InputError, PlanningError, UnreachableError
 from .freespace import certified_polyline
 from .ik import newton_project
 from .manifolds import self_motion_manifolds, trace_manifold
@@ -438,6 +438,7 @@ def _make_pair(robot, goal, ts, arc, tolerant, critical, gap) -> list[_Pair]:
             if L <= 0:
                 continue
             u = np.concatenate([[0.0], np.cumsum(seg) / L])
+            u[-1] = 1.0  # exactly (cumsum / L may round to 1 + 1 ulp)
             hits_u = [[] for _ in range(robot.dof)]
             for uu, m in zip(u, merged):
                 for i in m[2]:
@@ -589,6 +590,15 @@ def _start_candidates(ms_free: list[np.ndarray], n: int) -> list[np.ndarray]:
     return [pts[k] for k in sel]
 
 
+def _manifolds_named(robot, pose, rng, n_seeds, gap, what):
+    """self_motion_manifolds, with an UnreachableError naming ``what`` ("goal: position ...")."""
+    try:
+        return self_motion_manifolds(robot, pose, rng, n_seeds=n_seeds, gap=gap)
+    except UnreachableError as exc:
+        msg = str(exc)
+        raise UnreachableError(f"{what}: {msg.removeprefix('pose: ')}") from None
+
+
 def plan(scenario, rng: np.random.Generator | None = None) -> Plan:
     """Plan a failure-tolerant motion for a scenario (see module docstring); PlanningError if none."""
     opts = scenario.planner
@@ -603,14 +613,14 @@ def plan(scenario, rng: np.random.Generator | None = None) -> Plan:
     gap = opts.manifold_gap_rad
     goal = scenario.goal_pose
     # step 1: manifolds
-    mg = self_motion_manifolds(robot, goal, rng, n_seeds=opts.ik_seeds, gap=gap)
+    mg = _manifolds_named(robot, goal, rng, opts.ik_seeds, gap, "goal")
     if scenario.start_config is not None:
         ts = robot.check_q(scenario.start_config, "start.configuration")
         start_pose = robot.forward(ts)
         ms = [trace_manifold(robot, start_pose, ts, gap)]  # only θ_s's own manifold is needed
     else:
         start_pose = scenario.start_pose
-        ms = self_motion_manifolds(robot, start_pose, rng, n_seeds=opts.ik_seeds, gap=gap)
+        ms = _manifolds_named(robot, start_pose, rng, opts.ik_seeds, gap, "start")
     timing["manifolds"] = time.perf_counter() - t0
     meas_g = tolerance_measures(mg)
     meas_s = tolerance_measures(ms)
