@@ -109,18 +109,14 @@ class LevelSetTracer:
         return p
 
     def start_points(self, i: int, c: float) -> list[tuple[tuple[int, int], np.ndarray]]:
-        """Crossings of θ_i = c on every path segment: [((a, b) edge, point (dof,))]."""
-        K, T = self.K, self.T
+        """Crossings of θ_i = c on every mesh edge (paths, rungs, diagonals): [((a, b), point)]."""
+        if not hasattr(self, "edges"):
+            self.edges = np.array(sorted(self.edge_tris), dtype=int)
+        E = self.edges
         F = self.V[:, i]
         pos = F >= c
-        out = []
-        for k in range(K):
-            ids = k * T + np.arange(T)
-            ch = np.flatnonzero(pos[ids[:-1]] != pos[ids[1:]])
-            for j in ch:
-                a, b = int(ids[j]), int(ids[j + 1])
-                out.append(((a, b), self._crossing(a, b, F, c, i)))
-        return out
+        sel = np.flatnonzero(pos[E[:, 0]] != pos[E[:, 1]])
+        return [((int(E[n, 0]), int(E[n, 1])), self._crossing(int(E[n, 0]), int(E[n, 1]), F, c, i)) for n in sel]
 
     def trace(self, i: int, c: float, edge: tuple[int, int]) -> list[tuple[list[np.ndarray], tuple[int, int] | None]]:
         """Follow θ_i = c from a crossed edge into each adjacent triangle.
