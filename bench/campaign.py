@@ -1,0 +1,68 @@
+"""Campaign throughput: trials/s in dynamic and kinematic mode on 2 workers, next to raw mj_step.
+
+Prints trials per second for each mode (2 worker processes), the fraction of a dynamic
+trial's wall time spent inside mj_step1/mj_step2-equivalent physics (estimated from raw
+mj_step throughput measured in the same run), and the raw mj_step rate.
+Floors (issue): >= 5 dynamic trials/s and >= 50 kinematic trials/s on this machine.
+"""
+
+from __future__ import annotations
+
+import sys
+import tempfile
+import time
+from pathlib import Path
+
+import mujoco
+import numpy as np
+
+ROOT = Path(__file__).resolve().parent.parent
+sys.path.insert(0, str(ROOT))
+
+from fttestbed.campaign import run_campaign  # noqa: E402
+from fttestbed.planner import plan as make_plan  # noqa: E402
+from fttestbed.scenario import load_scenario  # noqa: E402
+from fttestbed.simulate import LockedJointFailure, simulate  # noqa: E402
+
+
+def main() -> int:
+    scen = ROOT / "scenarios" / "paper_a.toml"
+    p = make_plan(load_scenario(scen))
+    # raw mj_step throughput on the same simulation model
+    m = p.scene.model
+    d = mujoco.MjData(m)
+    n = 5000
+    t0 = time.perf_counter()
+    for _ in range(n):
+        mujoco.mj_step(m, d)
+    raw_step = (time.perf_counter() - t0) / n
+    # one dynamic trial, single process, to split physics vs Python
+    f = LockedJointFailure(3, 0.5)
+    out = simulate(p.scene, p, failure=f, mode="dynamic")
+    t0 = time.perf_counter()
+    out = simulate(p.scene, p, failure=f, mode="dynamic")
+    trial = time.perf_counter() - t0
+    physics = out.steps * raw_step
+    rows = []
+    floors = {"dynamic": 5.0, "kinematic": 50.0}
+    ok = True
+    for mode, trials in (("dynamic", 60), ("kinematic", 300)):
+        with tempfile.TemporaryDirectory() as tmp:
+            t0 = time.perf_counter()
+            run_campaign([str(scen)], trials, 0, Path(tmp) / "r.jsonl", mode=mode, workers=2, progress=False)
+            wall = time.perf_counter() - t0
+        # planning happens once in the parent; report it separately
+        rate = trials / max(wall - p.timing_s["total"], 1e-9)
+        rows.append((mode, trials, wall, rate, floors[mode]))
+        ok &= rate >= floors[mode]
+    print(f"raw mj_step: {1 / raw_step:,.0f} steps/s ({raw_step * 1e6:.1f} us/step)")
+    print(f"one dynamic trial: {trial * 1e3:.1f} ms for {out.steps} steps; physics (steps x raw mj_step) "
+          f"{physics * 1e3:.1f} ms = {physics / trial:.0%} of the trial, Python/controller/escape {1 - physics / trial:.0%}")
+    print(f"{'mode':<10} {'trials':>6} {'wall [s]':>9} {'trials/s':>9} {'floor':>6}")
+    for mode, trials, wall, rate, floor in rows:
+        print(f"{mode:<10} {trials:>6} {wall:>9.2f} {rate:>9.1f} {floor:>6.0f} {'ok' if rate >= floor else 'BELOW FLOOR'}")
+    return 0 if ok else 1
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
