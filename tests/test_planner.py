@@ -274,12 +274,15 @@ def test_escape_paths(name, all_plans):
 
 
 def test_escape_at_theta_s_reaches_hit(all_plans):
-    for name in ("paper_a", "planar3r_a"):
+    for name in ("paper_a", "paper_b", "planar3r_a"):
         p = all_plans[name]
         scene0 = zero_margin_scene(p)
         for joint in p.tolerant_joints:
             E = _check_escape(p, scene0, joint, p.theta_s.copy(), f"{name} θ_s joint {joint}")
             assert abs(E[-1, joint - 1] - p.theta_s[joint - 1]) < 1e-9
+            # it is the hit path: it ends at γ_g(u) with u = the hyperplane hit
+            hit = interp_gamma(p, p.hyperplane_hits[joint - 1])
+            np.testing.assert_allclose(E[-1], hit, atol=1e-6, err_msg=f"{name} joint {joint}")
 
 
 def test_escape_critical_joint_raises(all_plans):
