@@ -8,7 +8,7 @@ segment. Hence, with margin m:
 * segment a-b keeps clearance >= m everywhere if ``c_a + c_b - w(a, b) >= 2 m``
   (every p on the segment has ``w(p, a) + w(p, b) = w(a, b)``);
 * the convex hull of points V keeps clearance >= m if some vertex v has
-  ``c_v - m >= max_u w(u, v)`` (norms are convex).
+  ``c_v - m >= max_u w(u, v)`` (norms are convex); surface.py applies this to triangles.
 
 These are exact sufficient conditions: nothing between checked samples can come closer
 than m, whatever the sampling resolution.
@@ -24,19 +24,6 @@ import numpy as np
 def segment_certified(w: np.ndarray, ca: np.ndarray, cb: np.ndarray, margin: float) -> np.ndarray:
     """(N,) bool: segments of weighted length ``w`` with end clearances ca, cb keep ``margin``."""
     return (ca >= margin) & (cb >= margin) & (ca + cb - w >= 2.0 * margin)
-
-
-def hull_certified(robot, points: np.ndarray, clear: np.ndarray, margin: float) -> bool:
-    """True if the convex hull of ``points`` (N, dof) with clearances ``clear`` (N,) keeps ``margin``."""
-    if np.any(clear < margin):
-        return False
-    best = int(np.argmax(clear))
-    radius = float(robot.joint_distance(points, points[best]).max())
-    if clear[best] - margin >= radius:
-        return True
-    # any vertex may serve as the centre
-    D = np.abs(points[:, None, :] - points[None, :, :]) @ robot.lipschitz
-    return bool(np.any(clear - margin >= D.max(axis=1)))
 
 
 def certified_polyline(
@@ -103,4 +90,4 @@ def certified_polyline(
     return np.array(out_q), np.array(out_ok, dtype=bool), np.array(out_c)
 
 
-__all__ = ["segment_certified", "hull_certified", "certified_polyline"]
+__all__ = ["segment_certified", "certified_polyline"]

@@ -526,7 +526,6 @@ class _SurfaceBuilder:
         cands = [("linear", _shape_linear(dof))]
         cands += [("quadratic", _shape_quadratic(self.rng, dof)) for _ in range(self.opts.quadratic_tries)]
         cands += [("cubic", _shape_cubic(self.rng, dof)) for _ in range(self.opts.cubic_tries)]
-        why = None
         for kind, S in cands:
             P = np.array([_path_from_shape(pair.theta_s, tg, S, self.t) for tg in targets])
             ok, cl = self._paths_free(P)
@@ -536,9 +535,7 @@ class _SurfaceBuilder:
             ok_all, okt, _ = certify_triangles(self.scene, P.reshape(K * T, dof), cl.reshape(-1), grid_triangles(K, T), self.scene.margin)
             if ok_all:
                 return (P, [kind] * K, pair.u[idx]), None
-            why = "connections"
-        built, why2 = self._build_per_path(pair, idx)
-        return built, why2
+        return self._build_per_path(pair, idx)
 
     def _build_per_path(self, pair: _Pair, idx: list):
         paths, kinds, shapes, clears, us = [], [], [], [], []

@@ -7,7 +7,7 @@ piecewise linear. A locked joint i at value c confines the arm to the level set 
 this surface; on a triangle θ_i is linear, so the level set is a straight segment along
 which θ_i is exactly c, and the escape path is the polyline of those segments.
 
-Every triangle is certified collision free with ``freespace.hull_certified`` (subdivided
+Every triangle is certified collision free with the hull bound of freespace (``_hull_ok``) (subdivided
 into four until it passes), so every escape path on the surface keeps the margin.
 """
 
