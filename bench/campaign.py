@@ -19,10 +19,10 @@ import numpy as np
 ROOT = Path(__file__).resolve().parent.parent
 sys.path.insert(0, str(ROOT))
 
-from fttestbed.campaign import run_campaign  # noqa: E402
-from fttestbed.planner import plan as make_plan  # noqa: E402
-from fttestbed.scenario import load_scenario  # noqa: E402
-from fttestbed.simulate import LockedJointFailure, simulate  # noqa: E402
+from fttestbed.experiments.campaign import run_campaign  # noqa: E402
+from fttestbed.planning.planner import plan as make_plan  # noqa: E402
+from fttestbed.scenario.format import load_scenario  # noqa: E402
+from fttestbed.sim.simulate import LockedJointFailure, simulate  # noqa: E402
 
 
 def main() -> int:

@@ -21,7 +21,7 @@ import numpy as np
 
 sys.path.insert(0, str(Path(__file__).resolve().parent.parent))  # run from a checkout
 import fttestbed as ft  # noqa: E402
-from fttestbed.scene import BATCH_SIZE  # noqa: E402
+from fttestbed.collision.scene import BATCH_SIZE  # noqa: E402
 
 FLOOR = 1.5
 OBSTACLE_RADIUS = 0.254 / 2

@@ -24,8 +24,8 @@ import mujoco  # noqa: E402
 import numpy as np  # noqa: E402
 
 import fttestbed as ft  # noqa: E402
-from fttestbed.ik import random_configuration  # noqa: E402
-from fttestbed.manifolds import self_motion_manifolds, trace_manifold  # noqa: E402
+from fttestbed.kinematics.ik import random_configuration  # noqa: E402
+from fttestbed.planning.manifolds import self_motion_manifolds, trace_manifold  # noqa: E402
 
 FLOOR_S = 1.0
 

@@ -23,8 +23,8 @@ import numpy as np
 ROOT = Path(__file__).resolve().parent.parent
 sys.path.insert(0, str(ROOT))  # run from a checkout
 import fttestbed as ft  # noqa: E402
-from fttestbed.planner import plan  # noqa: E402
-from fttestbed.scenario import load_scenario, random_scenario  # noqa: E402
+from fttestbed.planning.planner import plan  # noqa: E402
+from fttestbed.scenario.format import load_scenario, random_scenario  # noqa: E402
 
 FLOOR_MEDIAN_S = 2.0
 STEPS = ("manifolds", "candidates", "necessary", "surface")

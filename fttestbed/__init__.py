@@ -1,10 +1,25 @@
-"""fttestbed: a MuJoCo testbed for failure-tolerant path planning of redundant arms."""
+"""fttestbed: a MuJoCo testbed for failure-tolerant path planning of redundant arms.
+
+Data flows one way: scenario -> plan -> simulate -> render. The flat API below is the
+public one; the subpackages hold one concept per module:
+
+* :mod:`fttestbed.kinematics` (robot, pose, angles, Newton step, IK),
+* :mod:`fttestbed.collision` (scene, certification bound),
+* :mod:`fttestbed.planning` (manifolds, measures, monotonic paths, surface, plan),
+* :mod:`fttestbed.scenario` (file format, workspace, random scenarios),
+* :mod:`fttestbed.sim` (time scaling, failures, controller, simulator, outcome),
+* :mod:`fttestbed.viz` (renders, plots), :mod:`fttestbed.experiments` (campaigns),
+* :mod:`fttestbed.cli` (the ``fttestbed`` command).
+"""
 
 from __future__ import annotations
 
 import os
 
+# Off-screen rendering on CPU: MuJoCo reads MUJOCO_GL when it first creates a GL context.
 os.environ.setdefault("MUJOCO_GL", "egl")
+
+__version__ = "0.2.0"
 
 from .errors import (  # noqa: E402
     FTError,
@@ -15,15 +30,26 @@ from .errors import (  # noqa: E402
     SimulationError,
     UnreachableError,
 )
-from .pose import Pose  # noqa: E402
-from .robot import Robot, load_robot  # noqa: E402
-from .scene import CLEARANCE_CAP, Scene, Sphere  # noqa: E402
-from .simulate import LockedJointFailure, Outcome, simulate  # noqa: E402
-from .timing import Trajectory, time_parameterize  # noqa: E402
-
-__version__ = "0.1.0"
+from .kinematics import Pose, Robot, load_robot  # noqa: E402
+from .collision import Scene, Sphere  # noqa: E402
+from .planning import (  # noqa: E402
+    Plan,
+    PlannerOptions,
+    SelfMotionManifold,
+    ToleranceMeasures,
+    plan,
+    self_motion_manifolds,
+    tolerance_measures,
+    trace_manifold,
+)
+from .scenario import Scenario, load_scenario, random_scenario  # noqa: E402
+from .sim import LockedJointFailure, Outcome, Trajectory, simulate, time_parameterize  # noqa: E402
+from .viz import plot_failure_surface, render_trajectory  # noqa: E402
+from .experiments import run_campaign  # noqa: E402
 
 __all__ = [
+    "__version__",
+    # errors
     "FTError",
     "InputError",
     "PlanningError",
@@ -31,15 +57,33 @@ __all__ = [
     "ScenarioError",
     "SimulationError",
     "UnreachableError",
+    # kinematics and collision
     "Pose",
     "Robot",
     "load_robot",
     "Scene",
     "Sphere",
-    "CLEARANCE_CAP",
+    # scenarios
+    "Scenario",
+    "load_scenario",
+    "random_scenario",
+    # planning
+    "PlannerOptions",
+    "plan",
+    "Plan",
+    "SelfMotionManifold",
+    "self_motion_manifolds",
+    "trace_manifold",
+    "ToleranceMeasures",
+    "tolerance_measures",
+    # simulation
+    "simulate",
     "LockedJointFailure",
     "Outcome",
-    "simulate",
     "Trajectory",
     "time_parameterize",
+    # pictures and experiments
+    "render_trajectory",
+    "plot_failure_surface",
+    "run_campaign",
 ]

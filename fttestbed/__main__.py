@@ -1,5 +1,5 @@
 """``python -m fttestbed``: the command-line interface (see fttestbed.cli)."""
 
-from .cli import main
+from .cli.main import main
 
 raise SystemExit(main())

@@ -9,7 +9,7 @@ from pathlib import Path
 
 import pytest
 
-import fttestbed.scenario as S
+import fttestbed.scenario.format as S
 from fttestbed import cli
 from fttestbed.io import atomic_write
 

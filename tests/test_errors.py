@@ -6,8 +6,8 @@ import numpy as np
 import pytest
 
 import fttestbed as ft
-from fttestbed.ik import require_reachable
-from fttestbed.robot import ROBOTS, TOOL_SITE
+from fttestbed.kinematics.ik import require_reachable
+from fttestbed.kinematics.robot import ROBOTS, TOOL_SITE
 
 ARM_WITHOUT_TOOL = """<mujoco model="notool">
   <worldbody>

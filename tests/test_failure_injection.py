@@ -13,9 +13,9 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from fttestbed.planner import plan as make_plan
-from fttestbed.scenario import load_scenario
-from fttestbed.simulate import LockedJointFailure, nominal_duration, simulate
+from fttestbed.planning.planner import plan as make_plan
+from fttestbed.scenario.format import load_scenario
+from fttestbed.sim.simulate import LockedJointFailure, nominal_duration, simulate
 
 SCENARIOS = Path(__file__).resolve().parent.parent / "scenarios"
 PAPER = ["paper_a", "paper_b", "paper_c"]

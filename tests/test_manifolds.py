@@ -7,15 +7,15 @@ import numpy as np
 import pytest
 
 import fttestbed as ft
-from fttestbed.ik import random_configuration
-from fttestbed.manifolds import DEFAULT_GAP, SelfMotionManifold, self_motion_manifolds, trace_manifold
-from fttestbed.measures import (
+from fttestbed.kinematics.ik import random_configuration
+from fttestbed.planning.manifolds import DEFAULT_GAP, SelfMotionManifold, self_motion_manifolds, trace_manifold
+from fttestbed.planning.measures import (
     CRITICAL_EXCURSION,
     estimate_robot_measures,
     measures_from_excursion,
     tolerance_measures,
 )
-from fttestbed.robot import TWO_PI
+from fttestbed.kinematics.robot import TWO_PI
 
 POSE_TOL = 1e-8  # [m] and [rad]
 SLACK = 1e-9

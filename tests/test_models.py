@@ -7,7 +7,7 @@ import numpy as np
 import pytest
 
 import fttestbed as ft
-from fttestbed.robot import MODELS_DIR, ROBOTS
+from fttestbed.kinematics.robot import MODELS_DIR, ROBOTS
 
 DOF = {"pa10": 7, "planar3r": 3}
 PA10_RANGE_DEG = [177, 94, 174, 137, 255, 165, 255]

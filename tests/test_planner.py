@@ -14,12 +14,12 @@ import numpy as np
 import pytest
 
 import fttestbed as ft
-from fttestbed import monotonic as mono
-from fttestbed.planner import MSG_NO_FREE_GOAL, Plan, plan
-from fttestbed.robot import TWO_PI
-from fttestbed.scenario import load_scenario, random_scenario, scenario_from_dict
-from fttestbed.scene import Scene
-from fttestbed.surface import grid_triangles
+from fttestbed.planning import monotonic as mono
+from fttestbed.planning.planner import MSG_NO_FREE_GOAL, Plan, plan
+from fttestbed.kinematics.robot import TWO_PI
+from fttestbed.scenario.format import load_scenario, random_scenario, scenario_from_dict
+from fttestbed.collision.scene import Scene
+from fttestbed.planning.surface import grid_triangles
 
 SCENARIOS = Path(__file__).resolve().parent.parent / "scenarios"
 SHIPPED = ["paper_a", "paper_b", "paper_c", "planar3r_a", "planar3r_b"]

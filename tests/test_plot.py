@@ -9,7 +9,7 @@ import numpy as np
 import pytest
 
 import fttestbed as ft
-from fttestbed import plot
+from fttestbed.viz import plot
 
 
 def synthetic_plan(robot: str = "pa10", dof: int = 7, paths: int = 7, samples: int = 10, points: int = 30) -> dict:
@@ -135,8 +135,8 @@ def test_default_pairs():
 def test_real_planar3r_plan_and_its_json(tmp_path):
     import json
 
-    from fttestbed import planner
-    from fttestbed.scenario import random_scenario
+    from fttestbed.planning import planner
+    from fttestbed.scenario.format import random_scenario
 
     p = planner.plan(random_scenario(0, "planar3r"))
     w, h = png_size(plot.plot_failure_surface(p, tmp_path / "plan.png"))

@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 
 import fttestbed as ft
-from fttestbed.pose import EULER_CONVENTIONS
+from fttestbed.kinematics.pose import EULER_CONVENTIONS
 
 
 def rz(a):

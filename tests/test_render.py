@@ -8,8 +8,8 @@ import numpy as np
 import pytest
 
 import fttestbed as ft
-from fttestbed import render
-from fttestbed.scene import OBSTACLE_RGBA
+from fttestbed.viz import render
+from fttestbed.collision.scene import OBSTACLE_RGBA
 
 FPS = 30
 DURATION = 1.0

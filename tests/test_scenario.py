@@ -12,9 +12,10 @@ import pytest
 from scipy.spatial.transform import Rotation
 
 import fttestbed as ft
-from fttestbed import scenario as S
-from fttestbed.ik import require_reachable
-from fttestbed.options import (
+from fttestbed.collision.scene import CLEARANCE_CAP
+from fttestbed.scenario import format as S
+from fttestbed.kinematics.ik import require_reachable
+from fttestbed.planning.options import (
     MSG_OPT_NOT_FINITE,
     MSG_OPT_NOT_INT,
     MSG_OPT_NOT_NUMBER,
@@ -22,7 +23,7 @@ from fttestbed.options import (
     MSG_OPT_UNKNOWN,
     PlannerOptions,
 )
-from fttestbed.robot import MODELS_DIR
+from fttestbed.kinematics.robot import MODELS_DIR
 
 GOOD = """\
 robot = "pa10"
@@ -470,7 +471,7 @@ def test_probe_agrees_with_scene_clearance():
         probe.set_config(q)
         got = probe.clearance(c, 0.127)
         want = ft.Scene(robot, [ft.Sphere(c, 0.127)]).clearance(q)
-        assert got == pytest.approx(min(want, ft.CLEARANCE_CAP), abs=1e-6) or (got > 1 and want >= 1)
+        assert got == pytest.approx(min(want, CLEARANCE_CAP), abs=1e-6) or (got > 1 and want >= 1)
 
 
 # ------------------------------------------------------------ random_scenario

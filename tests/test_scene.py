@@ -7,7 +7,7 @@ import numpy as np
 import pytest
 
 import fttestbed as ft
-from fttestbed.scene import BATCH_SIZE, CLEARANCE_CAP
+from fttestbed.collision.scene import BATCH_SIZE, CLEARANCE_CAP
 
 OBSTACLE_RADIUS = 0.254 / 2  # the paper's 10 in spheres
 #: Box the obstacle centres are drawn from, per robot [m].

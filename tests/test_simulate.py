@@ -16,8 +16,9 @@ import pytest
 from scipy.spatial.transform import Rotation, Slerp
 
 import fttestbed as ft
-from fttestbed.ik import newton_project, solve_ik
-from fttestbed.simulate import (
+from fttestbed.collision.scene import CLEARANCE_CAP
+from fttestbed.kinematics.ik import newton_project, solve_ik
+from fttestbed.sim.simulate import (
     MAX_DRIFT_RAD,
     ORIENTATION_TOL_RAD,
     POSITION_TOL_M,
@@ -26,7 +27,7 @@ from fttestbed.simulate import (
     nominal_duration,
     step_clearances,
 )
-from fttestbed.timing import DEFAULT_AMAX, DEFAULT_VMAX, time_parameterize
+from fttestbed.sim.timing import DEFAULT_AMAX, DEFAULT_VMAX, time_parameterize
 
 #: Bound on the dynamic tracking error [rad]. Justification: the PA-10's Lipschitz radii
 #: (Robot.lipschitz) sum to 5.67 m/rad, so 1e-3 rad on every joint moves any robot point by at
@@ -170,7 +171,7 @@ def test_no_failure_dynamic_reaches_goal(free_scene, plan):
     assert out.reached
     assert out.position_error_m < POSITION_TOL_M and out.orientation_error_rad < ORIENTATION_TOL_RAD
     assert 0.0 < out.max_tracking_error_rad < TRACKING_BOUND_NOMINAL
-    assert out.obstacle_contact_steps == 0 and out.min_clearance_m == ft.CLEARANCE_CAP
+    assert out.obstacle_contact_steps == 0 and out.min_clearance_m == CLEARANCE_CAP
     assert out.saturated_steps == 0
     assert out.sim_time_s == pytest.approx(out.nominal_duration_s + SETTLE_TIME_S, abs=2 * out.timestep_s)
     # recorded at 100 Hz, starting at theta_s, ending at the final state

@@ -90,10 +90,10 @@ from typing import Any, Mapping
 import mujoco
 import numpy as np
 
-from .errors import InputError, PlanningError, SimulationError
-from .pose import Pose
-from .robot import Robot
-from .scene import Scene
+from ..errors import InputError, PlanningError, SimulationError
+from ..kinematics.pose import Pose
+from ..kinematics.robot import Robot
+from ..collision.scene import Scene
 from .timing import DEFAULT_AMAX, DEFAULT_VMAX, Trajectory, check_path, steps_for, time_parameterize
 
 #: Goal reached when the final position error is at most this [m] ...

@@ -11,10 +11,10 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from .errors import InputError
-from .ik import random_configuration
+from ..errors import InputError
+from ..kinematics.ik import random_configuration
 from .manifolds import SelfMotionManifold, trace_manifold, DEFAULT_GAP
-from .robot import Robot
+from ..kinematics.robot import Robot
 
 #: Excursion below which a joint is critical (globally failure intolerant) [rad].
 CRITICAL_EXCURSION = 1e-6

@@ -18,7 +18,7 @@ from pathlib import Path
 
 import numpy as np
 
-from .errors import InputError
+from ..errors import InputError
 
 MODES = ("dynamic", "kinematic")
 JOINT_POOLS = ("tolerant", "all")
@@ -51,8 +51,8 @@ def trial_failure(plan, seed: int, scenario_index: int, trial: int, pool: str, d
 
 
 def _init_worker(plans: dict, scenario_paths: dict) -> None:
-    from .planner import Plan
-    from .scenario import load_scenario
+    from ..planning.planner import Plan
+    from ..scenario.format import load_scenario
 
     _WORKER.clear()
     for name, d in plans.items():
@@ -61,7 +61,7 @@ def _init_worker(plans: dict, scenario_paths: dict) -> None:
 
 
 def _run_trial(t: Trial) -> dict:
-    from .simulate import LockedJointFailure, simulate
+    from ..sim.simulate import LockedJointFailure, simulate
 
     scenario, plan = _WORKER[t.scenario]
     out = simulate(plan.scene, plan, failure=LockedJointFailure(t.joint, t.time), mode=t.mode)
@@ -114,9 +114,9 @@ def run_campaign(
     """Run the campaign; returns every record now in the output file (old and new)."""
     from tqdm import tqdm
 
-    from .planner import plan as make_plan
-    from .scenario import load_scenario
-    from .simulate import nominal_duration
+    from ..planning.planner import plan as make_plan
+    from ..scenario.format import load_scenario
+    from ..sim.simulate import nominal_duration
 
     if mode not in MODES:
         raise InputError(f"mode: unknown {mode!r}; valid: {', '.join(MODES)}")

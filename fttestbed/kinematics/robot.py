@@ -14,11 +14,11 @@ from typing import Sequence
 import mujoco
 import numpy as np
 
-from .errors import InputError, RobotError
+from ..errors import InputError, RobotError
 from .pose import Pose
 
 #: Directory of the bundled MJCF models.
-MODELS_DIR = Path(__file__).resolve().parent.parent / "models"
+from ..resources import MODELS_DIR  # noqa: E402  (re-exported)
 #: Bundled robots, by name.
 ROBOTS = {"pa10": "pa10.xml", "planar3r": "planar3r.xml"}
 #: Valid task types and their dimension.

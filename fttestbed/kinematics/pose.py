@@ -8,7 +8,7 @@ from typing import Sequence
 import numpy as np
 from scipy.spatial.transform import Rotation
 
-from .errors import InputError
+from ..errors import InputError
 
 #: Valid Euler conventions: scipy's, upper case = intrinsic. "ZXZ" is the paper's System I
 #: (intrinsic z, x', z'' rotations).

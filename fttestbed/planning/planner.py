@@ -26,15 +26,15 @@ from pathlib import Path
 
 import numpy as np
 
-from .errors import InputError, PlanningError, UnreachableError
-from .freespace import certified_polyline
-from .ik import newton_project
+from ..errors import InputError, PlanningError, UnreachableError
+from ..collision.certify import certified_polyline
+from ..kinematics.ik import newton_project
 from .manifolds import self_motion_manifolds, trace_manifold
 from .measures import CRITICAL_EXCURSION, tolerance_measures
 from .monotonic import evaluate
-from .pose import Pose
-from .robot import TWO_PI, Robot, load_robot
-from .scene import Scene, Sphere
+from ..kinematics.pose import Pose
+from ..kinematics.robot import TWO_PI, Robot, load_robot
+from ..collision.scene import Scene, Sphere
 from .surface import LevelSetTracer, certify_triangles, grid_triangles
 
 #: Tolerance for θ_si = γ_gi on a critical joint (the coincident-projection exception) [rad].
@@ -247,7 +247,7 @@ class Plan:
 
     def save(self, path: str | Path) -> None:
         """Write plan.json atomically."""
-        from .io import atomic_write
+        from ..io import atomic_write
 
         atomic_write(path, json.dumps(self.to_dict()))
 

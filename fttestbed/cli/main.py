@@ -36,10 +36,10 @@ from typing import Callable, Sequence
 import mujoco
 import numpy as np
 
-from . import __version__
-from .errors import FTError
-from .io import atomic_write
-from .robot import ROBOTS, load_robot
+from .. import __version__
+from ..errors import FTError
+from ..io import atomic_write
+from ..kinematics.robot import ROBOTS, load_robot
 
 PROG = "fttestbed"
 #: Exit codes.
@@ -95,7 +95,7 @@ def _setup_info(sub: argparse._SubParsersAction) -> None:
 
 
 def _cmd_info(args: argparse.Namespace) -> int:
-    from .scenario import workspace
+    from ..scenario.format import workspace
 
     robot = load_robot(args.robot)
     m = robot.model
@@ -157,7 +157,7 @@ def _setup_scenario(sub: argparse._SubParsersAction) -> None:
 
 
 def _cmd_scenario_random(args: argparse.Namespace) -> int:
-    from .scenario import random_scenario
+    from ..scenario.format import random_scenario
 
     s = random_scenario(args.seed, robot=args.robot)
     _write_or_print(s.to_toml(), args.output)
@@ -167,7 +167,7 @@ def _cmd_scenario_random(args: argparse.Namespace) -> int:
 
 
 def _cmd_scenario_check(args: argparse.Namespace) -> int:
-    from .scenario import load_scenario
+    from ..scenario.format import load_scenario
 
     failed = 0
     for k, path in enumerate(args.files):
@@ -209,8 +209,8 @@ def _pairs(text: str) -> tuple[int, int]:
 
 def _pose_from_args(robot, position: Sequence[float], euler: Sequence[float] | None):
     """The task pose of ``--position`` / ``--euler-zxz`` for ``robot`` (InputError if they do not fit)."""
-    from .errors import InputError
-    from .pose import Pose
+    from ..errors import InputError
+    from ..kinematics.pose import Pose
 
     pos = np.asarray(position, dtype=float)
     if robot.task == "pose":
@@ -261,14 +261,14 @@ def _setup_manifolds(sub: argparse._SubParsersAction) -> None:
 def _cmd_manifolds(args: argparse.Namespace) -> int:
     import json
 
-    from .manifolds import self_motion_manifolds
-    from .measures import tolerance_measures
+    from ..planning.manifolds import self_motion_manifolds
+    from ..planning.measures import tolerance_measures
 
     robot = load_robot(args.robot)
     pose = _pose_from_args(robot, args.position, args.euler_zxz)
     if args.plot is not None:  # bad image extension: fail before the work
-        from . import plot as _plot
-        from .errors import InputError
+        from ..viz import plot as _plot
+        from ..errors import InputError
 
         formats = getattr(_plot, "FORMATS", (".png", ".pdf", ".svg"))
         if os.path.splitext(args.plot)[1].lower() not in formats:
@@ -283,7 +283,7 @@ def _cmd_manifolds(args: argparse.Namespace) -> int:
         out.append(f"  M{k + 1}: {len(m.configs)} samples, closed={m.closed}, excursion [deg]: {ex}")
     out += _measure_lines(meas)
     if args.plot is not None:
-        from .plot import plot_manifolds
+        from ..viz.plot import plot_manifolds
 
         plot_manifolds([m.loop() for m in ms], args.plot)
         out.append(f"wrote {args.plot}")
@@ -316,7 +316,7 @@ def _setup_measure(sub: argparse._SubParsersAction) -> None:
 def _cmd_measure(args: argparse.Namespace) -> int:
     import json
 
-    from .measures import estimate_robot_measures
+    from ..planning.measures import estimate_robot_measures
 
     robot = load_robot(args.robot)
     r = estimate_robot_measures(robot, args.samples, np.random.default_rng(args.seed), progress=True)
@@ -349,8 +349,8 @@ def _setup_plan(sub: argparse._SubParsersAction) -> None:
 
 
 def _cmd_plan(args: argparse.Namespace) -> int:
-    from .planner import plan
-    from .scenario import load_scenario
+    from ..planning.planner import plan
+    from ..scenario.format import load_scenario
 
     s = load_scenario(args.scenario)
     rng = None if args.seed is None else np.random.default_rng(args.seed)
@@ -387,8 +387,8 @@ def _cmd_plot(args: argparse.Namespace) -> int:
     import json
     from pathlib import Path
 
-    from .errors import InputError
-    from .plot import plot_failure_surface
+    from ..errors import InputError
+    from ..viz.plot import plot_failure_surface
 
     path = Path(args.plan)
     try:
@@ -409,7 +409,7 @@ COMMANDS: list[Callable[[argparse._SubParsersAction], None]] = [
     _setup_info, _setup_scenario, _setup_manifolds, _setup_measure, _setup_plan, _setup_plot,
 ]
 
-from .cli_sim import COMMANDS as _EXECUTION_COMMANDS  # noqa: E402  (simulate, render, campaign, demo)
+from .sim import COMMANDS as _EXECUTION_COMMANDS  # noqa: E402  (simulate, render, campaign, demo)
 
 COMMANDS += _EXECUTION_COMMANDS
 

@@ -32,9 +32,9 @@ from typing import Sequence
 import mujoco
 import numpy as np
 
-from .errors import FTError, InputError
-from .io import atomic_write
-from .scene import Scene
+from ..errors import FTError, InputError
+from ..io import atomic_write
+from ..collision.scene import Scene
 
 #: Geom groups drawn: 0 floor, 1 obstacles, 2 robot visuals; 3 (collision capsules) hidden.
 VISIBLE_GROUPS = (1, 1, 1, 0, 0, 0)

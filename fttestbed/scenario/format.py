@@ -68,12 +68,12 @@ from typing import Any, Mapping, Sequence
 import mujoco
 import numpy as np
 
-from .errors import FTError, RobotError, ScenarioError
-from .ik import random_configuration, require_reachable
-from .options import PlannerOptions
-from .pose import Pose
-from .robot import MODELS_DIR, ROBOTS, Robot, load_robot
-from .scene import Scene, Sphere
+from ..errors import FTError, RobotError, ScenarioError
+from ..kinematics.ik import random_configuration, require_reachable
+from ..planning.options import PlannerOptions
+from ..kinematics.pose import Pose
+from ..kinematics.robot import MODELS_DIR, ROBOTS, Robot, load_robot
+from ..collision.scene import Scene, Sphere
 
 # ----------------------------------------------------------------- message templates
 #: The file cannot be read (missing, a directory, not UTF-8).

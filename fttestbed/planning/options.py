@@ -16,7 +16,7 @@ from typing import Any, Mapping
 
 import numpy as np
 
-from .errors import InputError, ScenarioError
+from ..errors import InputError, ScenarioError
 
 #: ``{where}: {label}: unknown key; valid: {valid}`` (``label`` is ``section.key``)
 MSG_OPT_UNKNOWN = "{where}: {label}: unknown key; valid: {valid}"

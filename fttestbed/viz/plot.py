@@ -23,8 +23,8 @@ from typing import Any, Mapping, Sequence
 
 import numpy as np
 
-from .errors import InputError
-from .io import atomic_write
+from ..errors import InputError
+from ..io import atomic_write
 
 #: The paper's Fig. 4 projections (1-based joint pairs) for the 7-DOF PA-10.
 PAPER_PAIRS = ((1, 3), (2, 7), (5, 6))

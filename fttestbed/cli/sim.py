@@ -8,9 +8,9 @@ from pathlib import Path
 
 import numpy as np
 
-from .errors import InputError
+from ..errors import InputError
 
-DEFAULT_SCENARIO = Path(__file__).resolve().parent.parent / "scenarios" / "paper_a.toml"
+from ..resources import DEFAULT_SCENARIO
 
 
 def _failure_args(p: argparse.ArgumentParser) -> None:
@@ -24,8 +24,8 @@ def _failure_args(p: argparse.ArgumentParser) -> None:
 
 
 def _load_or_plan(args):
-    from .planner import Plan, plan
-    from .scenario import load_scenario
+    from ..planning.planner import Plan, plan
+    from ..scenario.format import load_scenario
 
     scenario = load_scenario(args.scenario)
     if args.plan:
@@ -38,7 +38,7 @@ def _load_or_plan(args):
 
 
 def _failure(args, plan):
-    from .simulate import LockedJointFailure, nominal_duration
+    from ..sim.simulate import LockedJointFailure, nominal_duration
 
     rng = np.random.default_rng(args.seed)
     fj, ft_ = str(args.fail_joint), str(args.fail_time)
@@ -86,7 +86,7 @@ def _outcome_lines(out) -> list[str]:
 
 
 def _render(scenario, plan, out, path: str, gif: bool = False, snapshots: int = 0):
-    from .render import render_trajectory
+    from ..viz.render import render_trajectory
 
     f = out.fail_joint or None
     caption = f"{scenario.name}: " + ("no failure" if f is None else f"joint {f} locks at t = {out.fail_time:.2f} s")
@@ -110,8 +110,8 @@ def _setup_simulate(sub) -> None:
 
 
 def _cmd_simulate(args) -> int:
-    from .io import atomic_write
-    from .simulate import simulate
+    from ..io import atomic_write
+    from ..sim.simulate import simulate
 
     scenario, plan = _load_or_plan(args)
     out = simulate(plan.scene, plan, failure=_failure(args, plan), mode=args.mode)
@@ -138,7 +138,7 @@ def _setup_render(sub) -> None:
 
 
 def _cmd_render(args) -> int:
-    from .simulate import simulate
+    from ..sim.simulate import simulate
 
     scenario, plan = _load_or_plan(args)
     out = simulate(plan.scene, plan, failure=_failure(args, plan), mode=args.mode)
@@ -163,7 +163,7 @@ def _setup_campaign(sub) -> None:
 
 
 def _cmd_campaign(args) -> int:
-    from .campaign import run_campaign, summarize
+    from ..experiments.campaign import run_campaign, summarize
 
     recs = run_campaign(args.scenarios, args.trials, args.seed, args.output, joints=args.joints,
                         mode=args.mode, workers=args.workers, resume=args.resume)
@@ -184,10 +184,10 @@ def _setup_demo(sub) -> None:
 
 
 def _cmd_demo(args) -> int:
-    from .planner import plan as make_plan
-    from .plot import plot_failure_surface
-    from .scenario import load_scenario
-    from .simulate import LockedJointFailure, simulate
+    from ..planning.planner import plan as make_plan
+    from ..viz.plot import plot_failure_surface
+    from ..scenario.format import load_scenario
+    from ..sim.simulate import LockedJointFailure, simulate
 
     out_dir = Path(args.out)
     out_dir.mkdir(parents=True, exist_ok=True)

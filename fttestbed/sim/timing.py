@@ -43,7 +43,7 @@ from dataclasses import dataclass
 import numpy as np
 from scipy.interpolate import PchipInterpolator
 
-from .errors import InputError
+from ..errors import InputError
 
 #: Default joint speed limit [rad/s] (every joint).
 DEFAULT_VMAX = 1.0

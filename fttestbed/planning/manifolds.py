@@ -20,10 +20,10 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from .errors import InputError, UnreachableError
-from .ik import random_configuration, solve_ik
-from .pose import Pose
-from .robot import Robot, TWO_PI
+from ..errors import InputError, UnreachableError
+from ..kinematics.ik import random_configuration, solve_ik
+from ..kinematics.pose import Pose
+from ..kinematics.robot import Robot, TWO_PI
 
 #: Default max ∞-norm joint gap between consecutive samples [rad].
 DEFAULT_GAP = 0.02
@@ -86,7 +86,7 @@ class SelfMotionManifold:
         For a closed loop, the arcs that meet at the seam are joined; a loop free all around
         comes back as one array ending with its closing point.
         """
-        from .freespace import certified_polyline
+        from ..collision.certify import certified_polyline
 
         pts = self.loop()
         refined, free_seg, clear = certified_polyline(

@@ -10,7 +10,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from .errors import UnreachableError
+from ..errors import UnreachableError
 from .pose import Pose
 from .robot import Robot
 

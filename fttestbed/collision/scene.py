@@ -20,9 +20,9 @@ import mujoco
 import mujoco.batch
 import numpy as np
 
-from .errors import InputError
-from .pose import as_vector
-from .robot import Robot
+from ..errors import InputError
+from ..kinematics.pose import as_vector
+from ..kinematics.robot import Robot
 
 #: Distances are computed up to this cap [m]; larger clearances read as the cap.
 CLEARANCE_CAP = 1.0
