@@ -13,24 +13,10 @@ import fttestbed.scenario.format as S
 from fttestbed import cli
 from fttestbed.io import atomic_write
 
-REPO = Path(__file__).resolve().parent.parent
-ROBOT_HINT = "valid: pa10, planar3r or a path to an MJCF .xml file"
+from conftest import ROBOT_HINT
+from conftest import SCENARIO_TOML as GOOD
 
-GOOD = """\
-robot = "pa10"
-[start]
-position = [0.4, -0.5, 0.6]
-euler_zxz_deg = [-63.4, 126.9, 63.4]
-[goal]
-position = [0.5, 0.4, 0.3]
-euler_zxz_deg = [10.0, 150.0, -20.0]
-[[obstacles]]
-center = [0.5, 0.0, 0.5]
-radius = 0.127
-[obstacles_random]
-count = 10
-seed = 3
-"""
+REPO = Path(__file__).resolve().parent.parent
 
 
 def run(argv, capsys):

@@ -26,11 +26,6 @@ ARM_WITHOUT_TOOL = """<mujoco model="notool">
 """
 
 
-@pytest.fixture(scope="module")
-def pa10():
-    return ft.load_robot("pa10")
-
-
 def test_error_classes_share_one_base():
     for cls in (ft.RobotError, ft.InputError, ft.UnreachableError, ft.PlanningError,
                 ft.ScenarioError, ft.SimulationError):

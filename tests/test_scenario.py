@@ -25,37 +25,8 @@ from fttestbed.planning.options import (
 )
 from fttestbed.kinematics.robot import MODELS_DIR
 
-GOOD = """\
-robot = "pa10"
-[start]
-position = [0.4, -0.5, 0.6]
-euler_zxz_deg = [-63.4, 126.9, 63.4]
-[goal]
-position = [0.5, 0.4, 0.3]
-euler_zxz_deg = [10.0, 150.0, -20.0]
-[[obstacles]]
-center = [0.5, 0.0, 0.5]
-radius = 0.127
-[obstacles_random]
-count = 10
-diameter = 0.254
-seed = 3
-[planner]
-margin_m = 0.02
-path_samples = 30
-"""
-
-PA10_START = """\
-robot = "pa10"
-[start]
-position = [0.4, -0.5, 0.6]
-euler_zxz_deg = [-63.4, 126.9, 63.4]
-[goal]
-position = [0.5, 0.4, 0.3]
-euler_zxz_deg = [10.0, 150.0, -20.0]
-"""
-
-ROBOT_HINT = "valid: pa10, planar3r or a path to an MJCF .xml file"
+from conftest import PA10_START, ROBOT_HINT
+from conftest import SCENARIO_TOML as GOOD
 
 
 def write(tmp_path: Path, text: str, name: str = "case.toml") -> Path:
@@ -358,7 +329,7 @@ def test_unknown_robot_path_is_resolved_in_message(tmp_path):
     assert load_error(p) == f"{p}: robot: unknown '{resolved}'; {ROBOT_HINT}"
 
 
-def test_pinned_start_touching_obstacle(tmp_path):
+def test_pinned_start_touching_obstacle(tmp_path, pa10):
     # straight-up arm: the tool is at z = 0.315 + 1.25; obstacle 1 sits on the upper arm
     obstacles = [ft.Sphere((1.0, 1.0, 0.3), 0.1), ft.Sphere((0.1, 0.0, 0.9), 0.127)]
     text = ('robot = "pa10"\n[start]\nconfiguration_deg = [0, 0, 0, 0, 0, 0, 0]\n'
@@ -366,13 +337,12 @@ def test_pinned_start_touching_obstacle(tmp_path):
     for o in obstacles:
         text += f"[[obstacles]]\ncenter = {list(o.center)}\nradius = {o.radius}\n"
     p = write(tmp_path, text)
-    robot = ft.load_robot("pa10")
-    clearance = ft.Scene(robot, obstacles[1:]).clearance(np.zeros(7))
+    clearance = ft.Scene(pa10, obstacles[1:]).clearance(np.zeros(7))
     assert clearance < 0
     assert load_error(p) == S.MSG_START_TOUCHES.format(where=p, index=1, clearance=clearance, margin=0.01)
     # a clearance between 0 and the margin is an error too; a larger margin catches it
     far = ft.Sphere((0.1 + 0.025 - clearance, 0.0, 0.9), 0.127)  # clearance ~ 0.025 m
-    c_far = ft.Scene(robot, [far]).clearance(np.zeros(7))
+    c_far = ft.Scene(pa10, [far]).clearance(np.zeros(7))
     assert 0.01 < c_far < 0.05
     text2 = text.split("[[obstacles]]")[0] + f"[[obstacles]]\ncenter = {list(far.center)}\nradius = 0.127\n"
     S.load_scenario(write(tmp_path, text2, "ok.toml"))
@@ -450,19 +420,19 @@ def test_planar_random_obstacles_in_plane(tmp_path):
         assert np.hypot(o.center[0], o.center[1]) <= 2.4 + 1e-12
 
 
-def test_workspace_pa10():
-    ws = S.workspace(ft.load_robot("pa10"))
+def test_workspace_pa10(pa10):
+    ws = S.workspace(pa10)
     np.testing.assert_allclose(ws.shoulder, [0, 0, 0.315], atol=1e-12)
     assert ws.reach == pytest.approx(1.25) and ws.plane_z is None
     # the bound is the straight arm's tool distance, and no random configuration exceeds it
-    robot = ft.load_robot("pa10")
+    robot = pa10
     Q = np.random.default_rng(0).uniform(-np.pi, np.pi, (300, 7))
     d = [np.linalg.norm(robot.forward(q).position - ws.shoulder) for q in Q]
     assert max(d) <= ws.reach + 1e-12
 
 
-def test_probe_agrees_with_scene_clearance():
-    robot = ft.load_robot("pa10")
+def test_probe_agrees_with_scene_clearance(pa10):
+    robot = pa10
     probe = S.SphereProbe(robot)
     rng = np.random.default_rng(4)
     for _ in range(5):

@@ -73,11 +73,6 @@ class FakePlan:
 
 
 @pytest.fixture(scope="module")
-def pa10():
-    return ft.load_robot("pa10")
-
-
-@pytest.fixture(scope="module")
 def pose_pair(pa10):
     qs = pa10.home.copy()
     xs = pa10.forward(qs)
@@ -335,8 +330,8 @@ def test_bad_mode_and_plan(free_scene, plan):
         ft.simulate(42, plan)
 
 
-def test_scenario_like_object_and_planar_robot():
-    robot = ft.load_robot("planar3r")
+def test_scenario_like_object_and_planar_robot(planar3r):
+    robot = planar3r
     qs = robot.home.copy()
     x = robot.forward(qs)
     goal = ft.Pose(x.position + np.array([-0.3, 0.2, 0.0]))
