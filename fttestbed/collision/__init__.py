@@ -1,7 +1,12 @@
-"""Collision: the robot among obstacles (Scene) and the certification bound (certify)."""
+"""Collision: the clearance probe, the robot among obstacles (Scene) and the certification bound (certify)."""
 
 from __future__ import annotations
 
+from .probe import (
+    fixed_to_world,
+    PROBE_DISTMAX,
+    SphereProbe,
+)
 from .scene import (
     CLEARANCE_CAP,
     Scene,
@@ -9,13 +14,22 @@ from .scene import (
 )
 from .certify import (
     certified_polyline,
+    hull_certified,
     segment_certified,
+    step_clearances,
+    STEP_STRIDE,
 )
 
 __all__ = [
+    "fixed_to_world",
+    "PROBE_DISTMAX",
+    "SphereProbe",
     "CLEARANCE_CAP",
     "Scene",
     "Sphere",
     "certified_polyline",
+    "hull_certified",
     "segment_certified",
+    "step_clearances",
+    "STEP_STRIDE",
 ]

@@ -1,4 +1,4 @@
-"""Certified free space from sampled clearances.
+"""Certified free space from sampled clearances: the one home of the Lipschitz bound.
 
 Clearance c(q) (smallest robot-obstacle distance [m]) is 1-Lipschitz in the weighted joint
 distance ``w(a, b) = sum_i R_i |a_i - b_i|`` (Robot.lipschitz), because no point of the
@@ -8,7 +8,9 @@ segment. Hence, with margin m:
 * segment a-b keeps clearance >= m everywhere if ``c_a + c_b - w(a, b) >= 2 m``
   (every p on the segment has ``w(p, a) + w(p, b) = w(a, b)``);
 * the convex hull of points V keeps clearance >= m if some vertex v has
-  ``c_v - m >= max_u w(u, v)`` (norms are convex); surface.py applies this to triangles.
+  ``c_v - m >= max_u w(u, v)`` (norms are convex); surface.py applies this to triangles;
+* a row k of a dense sequence between evaluated rows a, b has
+  ``c_k >= max(c_a - w(a, k), c_b - w(b, k))`` (``step_clearances``).
 
 These are exact sufficient conditions: nothing between checked samples can come closer
 than m, whatever the sampling resolution.
@@ -21,9 +23,24 @@ from typing import Callable
 import numpy as np
 
 
+#: Default evaluation stride of ``step_clearances`` (every 8th row, then the undecided ones).
+STEP_STRIDE = 8
+
+
 def segment_certified(w: np.ndarray, ca: np.ndarray, cb: np.ndarray, margin: float) -> np.ndarray:
-    """(N,) bool: segments of weighted length ``w`` with end clearances ca, cb keep ``margin``."""
+    """(N,) bool: segments of weighted length ``w`` [m] with end clearances ca, cb [m] keep ``margin``."""
     return (ca >= margin) & (cb >= margin) & (ca + cb - w >= 2.0 * margin)
+
+
+def hull_certified(P: np.ndarray, C: np.ndarray, W: np.ndarray, margin: float) -> np.ndarray:
+    """(n,) bool: the convex hulls of n point sets P (n, k, dof) [rad] keep ``margin`` [m].
+
+    C (n, k) are the corner clearances [m], W (dof,) the Lipschitz weights (Robot.lipschitz).
+    A hull is certified if every corner keeps the margin and some corner v has
+    ``c_v - margin >= max_u w(u, v)``.
+    """
+    D = np.abs(P[:, :, None, :] - P[:, None, :, :]) @ W  # (n, k, k)
+    return np.all(C >= margin, axis=1) & np.any(C - margin >= D.max(axis=2), axis=1)
 
 
 def certified_polyline(
@@ -72,7 +89,7 @@ def certified_polyline(
             for a0, a1, xa, xb, da, db in ((s0, sm, qa, qm, ca, cmid), (sm, s1, qm, qb, cmid, cb)):
                 if da < margin or db < margin:
                     verdict[i].append((a0, False))
-                elif da + db - float(robot.joint_distance(xa, xb)) >= 2 * margin:
+                elif segment_certified(robot.joint_distance(xa, xb), da, db, margin):
                     verdict[i].append((a0, True))
                 elif depth + 1 >= max_depth:
                     verdict[i].append((a0, False))
@@ -90,4 +107,31 @@ def certified_polyline(
     return np.array(out_q), np.array(out_ok, dtype=bool), np.array(out_c)
 
 
-__all__ = ["segment_certified", "certified_polyline"]
+def step_clearances(scene, Q: np.ndarray, stride: int = STEP_STRIDE) -> tuple[float, int, float]:
+    """(min clearance [m], number of rows with clearance < 0, clearance of the last row [m]) of
+    a dense sequence of configurations ``Q`` (n, dof) [rad], exactly as if every row were evaluated.
+
+    Clearance is evaluated (batched) at every ``stride``-th row and the last; a row ``k``
+    between evaluated rows ``a`` and ``b`` has ``c_k >= max(c_a - w(a, k), c_b - w(b, k))``.
+    Every row whose bound is below ``max(min so far, 0)`` is then evaluated too: the rows
+    skipped can neither be in contact nor hold the minimum.
+    """
+    n = len(Q)
+    coarse = np.unique(np.concatenate([np.arange(0, n, stride), [n - 1]]))
+    c = np.full(n, np.nan)
+    c[coarse] = scene.clearance_many(Q[coarse])
+    if len(coarse) < n:
+        robot = scene.robot
+        seg = np.searchsorted(coarse, np.arange(n), side="right") - 1
+        seg = np.minimum(seg, len(coarse) - 2)
+        a, b = coarse[seg], coarse[seg + 1]
+        lb = np.maximum(c[a] - robot.joint_distance(Q, Q[a]), c[b] - robot.joint_distance(Q, Q[b]))
+        threshold = max(float(np.min(c[coarse])), 0.0)
+        todo = np.flatnonzero(np.isnan(c) & (lb < threshold))
+        if len(todo):
+            c[todo] = scene.clearance_many(Q[todo])
+    evaluated = ~np.isnan(c)
+    return float(np.min(c[evaluated])), int(np.count_nonzero(c[evaluated] < 0.0)), float(c[-1])
+
+
+__all__ = ["segment_certified", "hull_certified", "certified_polyline", "step_clearances", "STEP_STRIDE"]

@@ -8,7 +8,9 @@ Obstacles are added to a copy of the robot's MjSpec. Three models are compiled f
 * a distance model with contacts disabled, whose ``geomdist`` sensors give the signed
   distance of every moving robot collision geom to every obstacle (``clearance``).
 
-Batched queries run ``mujoco.batch.Batch.forward(stage=mjSTAGE_POS)`` on two threads.
+Batched queries run ``mujoco.batch.Batch.forward(stage=mjSTAGE_POS)`` on two threads; the
+thread pools are released by ``close()`` (or by using the scene as a context manager).
+The geoms fixed to the world (the base) are measured once, with ``SphereProbe``.
 """
 
 from __future__ import annotations
@@ -23,6 +25,7 @@ import numpy as np
 from ..errors import InputError
 from ..kinematics.pose import as_vector
 from ..kinematics.robot import Robot
+from .probe import SphereProbe, fixed_to_world
 
 #: Distances are computed up to this cap [m]; larger clearances read as the cap.
 CLEARANCE_CAP = 1.0
@@ -145,26 +148,15 @@ class Scene:
                 ex.bodyname2 = body.name
         return spec, [g.name for g in robot_geoms], obstacle_names
 
-    def _moving(self, spec_model: mujoco.MjModel, names: list[str]) -> tuple[list[str], list[str]]:
-        """Split robot geoms into those moved by some joint and those fixed to the world."""
-        m = spec_model
-        moving, static = [], []
-        for name in names:
-            b = m.geom(name).bodyid[0]
-            moved = False
-            while b != 0:
-                if m.body_jntnum[b] > 0:
-                    moved = True
-                    break
-                b = m.body_parentid[b]
-            (moving if moved else static).append(name)
-        return moving, static
+    @staticmethod
+    def _moving(model: mujoco.MjModel, names: list[str]) -> list[str]:
+        """The robot geoms (by name) that some joint moves."""
+        return [name for name in names if not fixed_to_world(model, model.geom(name).id)]
 
-    def _compile(self, obstacle_margin: float, sensors: bool, contacts: bool) -> mujoco.MjModel:
+    def _build_spec(self, obstacle_margin: float, sensors: bool, contacts: bool) -> mujoco.MjSpec:
         spec, robot_geoms, obstacle_names = self._spec(obstacle_margin)
         if not hasattr(self, "_moving_geoms"):
-            probe = spec.copy().compile()
-            self._moving_geoms, self._static_geoms = self._moving(probe, robot_geoms)
+            self._moving_geoms = self._moving(spec.copy().compile(), robot_geoms)
             self._obstacle_names = obstacle_names
         if sensors:
             for rg in self._moving_geoms:
@@ -178,21 +170,30 @@ class Scene:
                     s.cutoff = CLEARANCE_CAP
         if not contacts:
             spec.option.disableflags |= mujoco.mjtDisableBit.mjDSBL_CONTACT
-        return spec.compile()
+        return spec
+
+    def _compile(self, obstacle_margin: float, sensors: bool, contacts: bool) -> mujoco.MjModel:
+        return self._build_spec(obstacle_margin, sensors, contacts).compile()
+
+    def simulation_spec(self) -> mujoco.MjSpec:
+        """A fresh MjSpec that compiles to a copy of ``model`` (obstacles at margin 0, geomdist
+        sensors, contacts on): the base for simulation models (e.g. with lock equalities added)."""
+        return self._build_spec(obstacle_margin=0.0, sensors=True, contacts=True)
+
+    @property
+    def check_model(self) -> mujoco.MjModel:
+        """The collision-check model: obstacle geoms carry the margin, so any contact means
+        "closer than ``margin``" (read-only; do not modify)."""
+        return self._check_model
 
     def _static_clearance(self) -> float:
-        """Distance of the robot geoms fixed to the world (e.g. the base) to the obstacles [m]."""
-        m, d = self._dist_model, self._dist_data
-        mujoco.mj_kinematics(m, d)
+        """Distance of the robot geoms fixed to the world (e.g. the base) to the sphere
+        obstacles [m], at most CLEARANCE_CAP (the floor is not counted: the base stands on it)."""
+        probe = SphereProbe(self.robot)
         best = CLEARANCE_CAP
-        fromto = np.zeros(6)
-        for rg in self._static_geoms:
-            for og in self._obstacle_names:
-                if og == "floor":  # the fixed base stands on it (contacts excluded too)
-                    continue
-                g1 = m.geom(rg).id
-                g2 = m.geom(og).id
-                best = min(best, mujoco.mj_geomDistance(m, d, g1, g2, CLEARANCE_CAP, fromto))
+        if probe.fixed_geoms:
+            for ob in self.obstacles:
+                best = min(best, probe.clearance(ob.center, ob.radius, probe.fixed_geoms))
         return float(best)
 
     @property
@@ -287,6 +288,20 @@ class Scene:
             return np.full(len(Q), self._static)
         parts = self._run_batch("dist", Q, "sensordata")
         return np.minimum(np.concatenate([p.min(axis=1) for p in parts]), self._static)
+
+    def close(self) -> None:
+        """Release the ``mujoco.batch`` thread pools (rebuilt if the scene is used again).
+
+        ``mujoco.batch.Batch`` has no close(): its threads end when it is deallocated, so this
+        drops the scene's only references to the batches.
+        """
+        self._batches.clear()
+
+    def __enter__(self) -> "Scene":
+        return self
+
+    def __exit__(self, *exc: object) -> None:
+        self.close()
 
     def contacts(self, data: mujoco.MjData) -> int:
         """Number of robot-obstacle contacts (dist < 0) in a simulation ``data`` of ``model``."""

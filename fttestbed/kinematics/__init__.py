@@ -1,7 +1,12 @@
-"""Arm kinematics: the robot model, task poses and inverse kinematics."""
+"""Arm kinematics: joint angles, the robot model, task poses, the Newton step and inverse kinematics."""
 
 from __future__ import annotations
 
+from .angles import (
+    TWO_PI,
+    wrap_delta,
+    wrap_to_pi,
+)
 from .pose import (
     as_vector,
     EULER_CONVENTIONS,
@@ -17,6 +22,9 @@ from .robot import (
     TASKS,
     TOOL_SITE,
 )
+from .newton import (
+    newton_step,
+)
 from .ik import (
     ik_solutions,
     IK_TOL,
@@ -25,10 +33,12 @@ from .ik import (
     random_configuration,
     require_reachable,
     solve_ik,
-    wrap_to_pi,
 )
 
 __all__ = [
+    "TWO_PI",
+    "wrap_delta",
+    "wrap_to_pi",
     "as_vector",
     "EULER_CONVENTIONS",
     "Pose",
@@ -40,6 +50,7 @@ __all__ = [
     "ROBOTS",
     "TASKS",
     "TOOL_SITE",
+    "newton_step",
     "ik_solutions",
     "IK_TOL",
     "IKResult",
@@ -47,5 +58,4 @@ __all__ = [
     "random_configuration",
     "require_reachable",
     "solve_ik",
-    "wrap_to_pi",
 ]

@@ -11,6 +11,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from ..errors import UnreachableError
+from .angles import wrap_to_pi
 from .pose import Pose
 from .robot import Robot
 
@@ -93,16 +94,8 @@ def solve_ik(
         inside = np.all((q >= lo - 1e-12) | ~robot.limited) and np.all((q <= hi + 1e-12) | ~robot.limited)
     else:
         inside = True
-    q = wrap_to_pi(robot, q)
+    q = wrap_to_pi(q, robot.wraps)
     return IKResult(q, bool(res < max(tol, 1e-10) and inside), res, it + it2)
-
-
-def wrap_to_pi(robot: Robot, q: np.ndarray) -> np.ndarray:
-    """Map wrapping joints of ``q`` (..., dof) into [-pi, pi)."""
-    out = np.array(q, dtype=float, copy=True)
-    w = robot.wraps
-    out[..., w] = (out[..., w] + np.pi) % (2 * np.pi) - np.pi
-    return out
 
 
 def random_configuration(robot: Robot, rng: np.random.Generator, size: int | None = None) -> np.ndarray:
@@ -155,6 +148,5 @@ __all__ = [
     "ik_solutions",
     "require_reachable",
     "random_configuration",
-    "wrap_to_pi",
     "IK_TOL",
 ]

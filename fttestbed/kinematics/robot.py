@@ -15,6 +15,7 @@ import mujoco
 import numpy as np
 
 from ..errors import InputError, RobotError
+from .angles import TWO_PI, wrap_delta
 from .pose import Pose
 
 #: Directory of the bundled MJCF models.
@@ -24,7 +25,6 @@ ROBOTS = {"pa10": "pa10.xml", "planar3r": "planar3r.xml"}
 #: Valid task types and their dimension.
 TASKS = {"pose": 6, "position": 3, "xy": 2}
 TOOL_SITE = "tool"
-TWO_PI = 2.0 * np.pi
 
 
 def _rotvec(target: np.ndarray, current: np.ndarray) -> np.ndarray:
@@ -262,11 +262,8 @@ class Robot:
         return np.abs(np.asarray(a) - np.asarray(b)) @ self.lipschitz
 
     def wrap_delta(self, delta: np.ndarray) -> np.ndarray:
-        """Map joint differences (..., dof) to (-pi, pi] on wrapping joints."""
-        out = np.array(delta, dtype=float, copy=True)
-        w = self.wraps
-        out[..., w] = (out[..., w] + np.pi) % TWO_PI - np.pi
-        return out
+        """Joint differences (..., dof) [rad] the short way round on wrapping joints (angles.wrap_delta)."""
+        return wrap_delta(delta, self.wraps)
 
     def __repr__(self) -> str:
         return f"Robot({self.name!r}, dof={self.dof}, task={self.task!r})"
