@@ -39,11 +39,12 @@ joint; per-joint arrays may be passed instead.
 from __future__ import annotations
 
 from dataclasses import dataclass
+from typing import Any
 
 import numpy as np
 from scipy.interpolate import PchipInterpolator
 
-from ..errors import InputError
+from ..errors import InputError, SimulationError
 
 #: Default joint speed limit [rad/s] (every joint).
 DEFAULT_VMAX = 1.0
@@ -286,6 +287,31 @@ def time_parameterize(
                       knot_of, t, sdot, sddot)
 
 
+# ------------------------------------------------------------------ the plan's nominal motion
+#: What the simulator reads from a plan (duck typing; :class:`fttestbed.Plan` has all of them).
+PLAN_ATTRIBUTES = ("robot", "dof", "theta_s", "goal_pose", "nominal_path", "tolerant_joints", "escape_path")
+
+
+def plan_attr(plan: Any, name: str) -> Any:
+    """``getattr(plan, name)``, or a one-line SimulationError naming what a plan needs."""
+    try:
+        return getattr(plan, name)
+    except AttributeError:
+        raise SimulationError(f"plan: missing attribute {name!r} (a Plan needs {', '.join(PLAN_ATTRIBUTES)})") from None
+
+
+def nominal_trajectory(plan: Any, vmax: object = DEFAULT_VMAX, amax: object = DEFAULT_AMAX) -> Trajectory:
+    """The time-parameterized ``plan.nominal_path`` under joint speed limits ``vmax`` [rad/s] and
+    acceleration limits ``amax`` [rad/s^2] (scalars or (dof,) arrays)."""
+    path = check_path(plan_attr(plan, "nominal_path"), "plan.nominal_path", int(plan_attr(plan, "dof")))
+    return time_parameterize(path, vmax, amax)
+
+
+def nominal_duration(plan: Any, vmax: object = DEFAULT_VMAX, amax: object = DEFAULT_AMAX) -> float:
+    """Duration [s] of the plan's nominal motion under the given limits."""
+    return nominal_trajectory(plan, vmax, amax).duration
+
+
 __all__ = [
     "Trajectory",
     "time_parameterize",
@@ -294,4 +320,8 @@ __all__ = [
     "DEFAULT_VMAX",
     "DEFAULT_AMAX",
     "GRID_STEP",
+    "nominal_trajectory",
+    "nominal_duration",
+    "plan_attr",
+    "PLAN_ATTRIBUTES",
 ]

@@ -1,0 +1,166 @@
+"""The record of one simulated trial: :class:`Outcome` and its :class:`FailureRecord`."""
+
+from __future__ import annotations
+
+import io
+from dataclasses import dataclass, field, fields
+from enum import StrEnum
+from pathlib import Path
+from typing import Any, Iterator
+
+import numpy as np
+
+from ..io import atomic_write
+
+
+class Mode(StrEnum):
+    """How a trial is simulated (see :mod:`fttestbed.sim.simulate`)."""
+
+    DYNAMIC = "dynamic"
+    """MuJoCo dynamics with the computed-torque controller and an equality joint lock."""
+    KINEMATIC = "kinematic"
+    """qpos set to the time-parameterized path; clearance checked per step."""
+
+
+class Recovery(StrEnum):
+    """Which recovery path the simulator followed after the lock."""
+
+    ESCAPE_PATH = "escape_path"
+    """The plan's on-surface escape ``plan.escape_path(joint, q_now)``."""
+    BEST_EFFORT_DLS = "best_effort_dls"
+    """Damped-least-squares steps toward the goal with the locked joint held (critical joint)."""
+
+
+@dataclass(frozen=True)
+class FailureRecord:
+    """What happened at and after the lock. Serialised by :meth:`to_dict` in field order;
+    optional fields that do not apply (None) are left out."""
+
+    joint: int
+    """Locked joint (1-based)."""
+    time_s: float
+    """Lock time [s]: the requested time rounded up to the step grid."""
+    requested_time_s: float
+    """Failure time asked for [s]."""
+    recovery: Recovery
+    """Which recovery path was followed."""
+    note: str | None
+    """Why the recovery is best effort (None for a plan escape)."""
+    escape_start_gap_rad: float | None
+    """Plan escape only: ``max |E[0] - q_now|`` [rad] (contract: 0)."""
+    escape_joint_motion_rad: float | None
+    """Plan escape only: largest motion of the locked joint along the escape [rad] (contract: 0)."""
+    escape_duration_s: float
+    """Duration of the time-parameterized recovery path [s]."""
+    escape_points: int
+    """Vertices of the recovery polyline."""
+    escape_start_speed: float
+    """Path speed at which the recovery's time scaling starts [rad/s]."""
+    locked_value_rad: float
+    """Value of the locked joint at the lock [rad]."""
+    max_drift_rad: float
+    """Largest ``|q_j - locked_value|`` after the lock [rad] (0 in kinematic mode)."""
+
+    def to_dict(self) -> dict[str, Any]:
+        """JSON-ready dict (recovery as its string value; None fields omitted)."""
+        out: dict[str, Any] = {}
+        for f in fields(self):
+            v = getattr(self, f.name)
+            if v is None:
+                continue
+            out[f.name] = str(v) if isinstance(v, Recovery) else v
+        return out
+
+    # Mapping-style read access, as for the dict this record replaces: record["max_drift_rad"].
+    def __getitem__(self, key: str) -> Any:
+        d = self.to_dict()
+        return d[key]
+
+    def __contains__(self, key: object) -> bool:
+        return key in self.to_dict()
+
+    def __iter__(self) -> Iterator[str]:
+        return iter(self.to_dict())
+
+    def keys(self):
+        return self.to_dict().keys()
+
+
+@dataclass(frozen=True, eq=False)
+class Outcome:
+    """Result of one simulated trial. Joints are 1-based in every user-facing field."""
+
+    reached: bool
+    """Final position error <= POSITION_TOL_M and orientation error <= ORIENTATION_TOL_RAD."""
+    position_error_m: float
+    """Final tool position error w.r.t. the goal pose [m] (after the settle time)."""
+    orientation_error_rad: float
+    """Final tool orientation error [rad] (0 for tasks without orientation)."""
+    obstacle_contact_steps: int
+    """Steps with any robot-obstacle contact at dist < 0 (penetration)."""
+    min_clearance_m: float
+    """Smallest signed robot-obstacle distance over the run [m] (capped at CLEARANCE_CAP)."""
+    failure: FailureRecord | None
+    """What happened at the lock, or None without a failure."""
+    expected_tolerant: bool
+    """The failed joint is in plan.tolerant_joints (True when there is no failure)."""
+    max_tracking_error_rad: float
+    """Infinity norm of q - q_d over all steps [rad] (0 in kinematic mode)."""
+    mode: Mode
+    """How the trial was simulated."""
+    sim_time_s: float
+    """Simulated time [s] (motion + escape + settle)."""
+    wall_time_s: float
+    """Wall-clock time of the trial [s] (including the plan's escape_path call)."""
+    steps: int
+    """Control steps simulated."""
+    timestep_s: float
+    """Simulation timestep [s]."""
+    nominal_duration_s: float
+    """Duration of the time-parameterized nominal motion [s]."""
+    saturated_steps: int
+    """Steps where some commanded torque exceeded its motor's ctrlrange (dynamic mode)."""
+    time: np.ndarray = field(repr=False)
+    """(T,) recording times [s]."""
+    qpos: np.ndarray = field(repr=False)
+    """(T, dof) recorded joint positions [rad]."""
+    fail_joint: int = 0
+    """Failed joint (1-based), 0 for none."""
+    fail_time: float = float("nan")
+    """Lock time [s] (NaN for none)."""
+    final_qpos: np.ndarray = field(default=None, repr=False)  # type: ignore[assignment]
+    """(dof,) configuration at the end of the settle time [rad]."""
+
+    def to_dict(self) -> dict:
+        """JSON-ready summary (no trajectory arrays)."""
+        return {
+            "reached": bool(self.reached),
+            "position_error_m": float(self.position_error_m),
+            "orientation_error_rad": float(self.orientation_error_rad),
+            "obstacle_contact_steps": int(self.obstacle_contact_steps),
+            "min_clearance_m": float(self.min_clearance_m),
+            "failure": None if self.failure is None else self.failure.to_dict(),
+            "expected_tolerant": bool(self.expected_tolerant),
+            "max_tracking_error_rad": float(self.max_tracking_error_rad),
+            "mode": str(self.mode),
+            "sim_time_s": float(self.sim_time_s),
+            "wall_time_s": float(self.wall_time_s),
+            "steps": int(self.steps),
+            "timestep_s": float(self.timestep_s),
+            "nominal_duration_s": float(self.nominal_duration_s),
+            "saturated_steps": int(self.saturated_steps),
+            "final_qpos": [float(x) for x in self.final_qpos],
+        }
+
+    def save_trajectory(self, path: str | Path) -> Path:
+        """Write ``time``, ``qpos``, ``fail_joint``, ``fail_time`` to ``path`` (.npz), atomically
+        (missing parent directories are created)."""
+        path = Path(path)
+        path.parent.mkdir(parents=True, exist_ok=True)
+        buf = io.BytesIO()
+        np.savez(buf, time=self.time, qpos=self.qpos, fail_joint=np.int64(self.fail_joint),
+                 fail_time=np.float64(self.fail_time))
+        return atomic_write(path, buf.getvalue())
+
+
+__all__ = ["FailureRecord", "Mode", "Outcome", "Recovery"]

@@ -1,0 +1,229 @@
+"""The simulation model of a scene: compiled once, with one inactive lock equality per joint.
+
+:class:`Simulator` owns the compiled ``MjModel`` (the scene's simulation model: obstacles at
+margin 0, the ``geomdist`` sensors; plus the lock equalities), its ``MjData``, the obstacle
+geom mask and the motors' control limits. Build one per scene and pass it to
+:func:`~fttestbed.sim.simulate.simulate` for repeated trials; it is reset at the start of every
+trial. Not thread-safe (one MjData); use one per thread or process.
+
+Joint lock
+----------
+Equality ``fttestbed_lock{i}`` constrains joint ``i`` alone (``joint1`` = that joint,
+polycoef 0) with ``solref = (2 dt, 1)`` and ``solimp = (0.99, 0.999, 0.001)``. :meth:`lock`
+sets ``eq_data[i, 0] = q_i - qpos0_i`` and activates it: the joint is braked where it is. With
+these constants the brake stops a joint moving at 1 rad/s within one step; the measured drift
+of a locked joint stays below 1e-4 rad.
+"""
+
+from __future__ import annotations
+
+from typing import Any, NamedTuple
+
+import mujoco
+import numpy as np
+
+from ..collision.scene import Scene
+from ..errors import SimulationError
+from .controller import ComputedTorqueController
+from .timing import DEFAULT_AMAX, DEFAULT_VMAX, Trajectory, check_path, nominal_trajectory, plan_attr
+
+#: solref of the lock equality: time constant = this many timesteps, damping ratio 1.
+LOCK_TIMECONST_STEPS = 2.0
+#: solimp of the lock equality (dmin, dmax, width [rad]).
+LOCK_SOLIMP = (0.99, 0.999, 0.001)
+
+
+class TrackResult(NamedTuple):
+    """What :meth:`Simulator.track` measured over one trajectory segment."""
+
+    qpos: np.ndarray
+    """(n, dof) joint positions at the start of each step (after ``mj_step1``) [rad]."""
+    contact_steps: int
+    """Steps with a robot-obstacle contact at dist < 0."""
+    min_sensor: float
+    """Smallest ``geomdist`` reading over the steps [m] (inf without steps or sensors)."""
+    saturated_steps: int
+    """Steps where some commanded torque exceeded its motor's ctrlrange."""
+
+
+class Simulator:
+    """The compiled simulation model of ``scene`` and its state (module docstring)."""
+
+    def __init__(self, scene: Scene):
+        if not isinstance(scene, Scene):
+            raise SimulationError(f"Simulator: expected a fttestbed.Scene, got {type(scene).__name__}")
+        self.scene = scene
+        """The scene simulated."""
+        robot = scene.robot
+        spec = _simulation_spec(scene)
+        dt = float(spec.option.timestep)
+        dof = robot.dof
+        for i, name in enumerate(robot.joint_names[:dof]):
+            eq = spec.add_equality()
+            eq.name = f"fttestbed_lock{i + 1}"
+            eq.type = mujoco.mjtEq.mjEQ_JOINT
+            eq.objtype = mujoco.mjtObj.mjOBJ_JOINT
+            eq.name1 = name
+            eq.data = np.zeros(len(eq.data))
+            eq.active = False
+            eq.solref = [LOCK_TIMECONST_STEPS * dt, 1.0]
+            sol = np.array(eq.solimp, dtype=float)
+            sol[:3] = LOCK_SOLIMP
+            eq.solimp = sol
+        # a diverging simulation must not be silently reset to the initial state
+        spec.option.disableflags |= mujoco.mjtDisableBit.mjDSBL_AUTORESET
+        try:
+            m = spec.compile()
+        except Exception as exc:
+            raise SimulationError(f"scene: simulation model does not compile: {str(exc).splitlines()[0]}") from None
+        if m.nq != dof or m.nv != dof:
+            raise SimulationError(f"scene: simulation model has nq={m.nq}, nv={m.nv}; expected {dof}")
+        if m.nu != dof or not np.all(m.actuator_trntype == mujoco.mjtTrn.mjTRN_JOINT) or \
+                not np.array_equal(m.actuator_trnid[:, 0], np.arange(dof)) or np.any(m.actuator_gear[:, 0] != 1.0):
+            raise SimulationError(
+                f"scene: dynamic mode needs one direct torque motor per joint (joint1..joint{dof}, gear 1), "
+                f"model has {m.nu} actuators"
+            )
+        self.model: mujoco.MjModel = m
+        """The compiled simulation model."""
+        self.data: mujoco.MjData = mujoco.MjData(m)
+        """Its state (reset by :meth:`reset`)."""
+        self.dt = dt
+        """Timestep [s]."""
+        self.eq_ids = np.array([mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_EQUALITY, f"fttestbed_lock{i + 1}")
+                                for i in range(dof)])
+        """(dof,) equality id of each joint's lock."""
+        obstacle_names = [scene.model.geom(int(g)).name for g in scene.obstacle_geom_ids]
+        if scene.floor:
+            obstacle_names.append("floor")
+        self.obstacle_mask = np.zeros(m.ngeom, dtype=bool)
+        """(ngeom,) True for obstacle geoms (and the floor)."""
+        for n in obstacle_names:
+            gid = mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_GEOM, n)
+            if gid >= 0:
+                self.obstacle_mask[gid] = True
+        lim = np.where(m.actuator_ctrllimited[:, None].astype(bool), m.actuator_ctrlrange, [-np.inf, np.inf])
+        self.ctrl_lo = lim[:, 0].copy()
+        """(nu,) lower control limits [N m] (-inf if unlimited)."""
+        self.ctrl_hi = lim[:, 1].copy()
+        """(nu,) upper control limits [N m] (+inf if unlimited)."""
+        self._nominal: tuple | None = None
+
+    # ------------------------------------------------------------------ state
+    def reset(self) -> mujoco.MjData:
+        """All locks released (``eq_data`` 0, inactive) and ``mj_resetData``; returns the data."""
+        self._check_open()
+        self.model.eq_data[self.eq_ids, :] = 0.0
+        mujoco.mj_resetData(self.model, self.data)
+        return self.data
+
+    def lock(self, joint0: int, value: float) -> None:
+        """Lock joint ``joint0`` (0-based) at ``value`` [rad] from the next ``mj_step1`` on."""
+        self._check_open()
+        eq = self.eq_ids[joint0]
+        self.model.eq_data[eq, 0] = value - self.model.qpos0[joint0]
+        self.data.eq_active[eq] = 1
+
+    def unstable(self) -> list[str]:
+        """Names of the instability warnings raised since the last reset (empty when stable)."""
+        d = self.data
+        return [w.name for w in (mujoco.mjtWarning.mjWARN_BADQACC, mujoco.mjtWarning.mjWARN_BADQPOS,
+                                 mujoco.mjtWarning.mjWARN_BADQVEL) if d.warning[w].number]
+
+    # ------------------------------------------------------------------ stepping
+    def track(self, controller: ComputedTorqueController, Qd: np.ndarray, Vd: np.ndarray,
+              Ad: np.ndarray) -> TrackResult:
+        """Step the dynamics once per row of the desired trajectory (``Qd`` [rad], ``Vd`` [rad/s],
+        ``Ad`` [rad/s^2], each (n, dof)) with ``controller``'s torques as the motor commands."""
+        self._check_open()
+        m, d = self.model, self.data
+        n, dof = len(Qd), m.nv
+        FF = controller.feedforward(Qd, Vd, Ad)
+        Qa = np.empty((n, dof))
+        Tau = np.empty((n, dof))
+        nsd = m.nsensordata
+        S = np.empty((n, max(nsd, 1)))  # all geomdist readings; min taken after the loop
+        qpos, ctrl, sens = d.qpos, d.ctrl, d.sensordata
+        tau = np.empty(dof)
+        omask = self.obstacle_mask
+        contact_steps = 0
+        step1, step2, torque = mujoco.mj_step1, mujoco.mj_step2, controller.torque
+        for k in range(n):
+            step1(m, d)
+            Qa[k] = qpos
+            S[k, :nsd] = sens
+            if d.ncon:
+                con = d.contact
+                g = con.geom
+                if np.any((omask[g[:, 0]] | omask[g[:, 1]]) & (con.dist < 0)):
+                    contact_steps += 1
+            torque(m, d, FF[k], tau)
+            Tau[k] = tau
+            ctrl[:] = tau
+            step2(m, d)
+        min_sensor = float(S.min()) if n and nsd else float("inf")
+        saturated = int(np.count_nonzero(np.any((Tau > self.ctrl_hi) | (Tau < self.ctrl_lo), axis=1))) if n else 0
+        return TrackResult(Qa, contact_steps, min_sensor, saturated)
+
+    # ------------------------------------------------------------------ nominal motion
+    def nominal_trajectory(self, plan: Any, vmax: object = DEFAULT_VMAX, amax: object = DEFAULT_AMAX) -> Trajectory:
+        """:func:`~fttestbed.sim.timing.nominal_trajectory`, remembered for the last plan path and
+        limits (repeated trials of one plan time-scale it once)."""
+        path = check_path(plan_attr(plan, "nominal_path"), "plan.nominal_path", int(plan_attr(plan, "dof")))
+        key = (_limit_key(vmax), _limit_key(amax))
+        hit = self._nominal
+        if hit is not None and hit[0] == key and np.array_equal(hit[1], path):
+            return hit[2]
+        traj = nominal_trajectory(plan, vmax, amax)
+        self._nominal = (key, path.copy(), traj)
+        return traj
+
+    # ------------------------------------------------------------------ lifetime
+    def close(self) -> None:
+        """Release the model and data (the scene is not closed: it is the caller's)."""
+        self.model = None  # type: ignore[assignment]
+        self.data = None  # type: ignore[assignment]
+        self._nominal = None
+
+    @property
+    def closed(self) -> bool:
+        return self.model is None
+
+    def __enter__(self) -> "Simulator":
+        return self
+
+    def __exit__(self, *exc: object) -> None:
+        self.close()
+
+    def _check_open(self) -> None:
+        if self.model is None:
+            raise SimulationError("Simulator: used after close()")
+
+
+def _limit_key(v: object) -> tuple:
+    return tuple(np.atleast_1d(np.asarray(v, dtype=float)).tolist())
+
+
+def _simulation_spec(scene: Scene) -> mujoco.MjSpec:
+    """An MjSpec that compiles to a copy of ``scene.model`` (obstacles at margin 0 + sensors)."""
+    hook = getattr(scene, "simulation_spec", None)
+    if callable(hook):
+        return hook()
+    # replicate Scene's construction of `model`: robot spec copy + obstacles, then the same
+    # geomdist sensors (read back from scene.model so the two cannot diverge)
+    spec, _, _ = scene._spec(0.0)
+    sm = scene.model
+    for i in range(sm.nsensor):
+        if sm.sensor_type[i] != mujoco.mjtSensor.mjSENS_GEOMDIST:
+            continue
+        s = spec.add_sensor()
+        s.type = mujoco.mjtSensor.mjSENS_GEOMDIST
+        s.objtype = mujoco.mjtObj.mjOBJ_GEOM
+        s.objname = sm.geom(int(sm.sensor_objid[i])).name
+        s.reftype = mujoco.mjtObj.mjOBJ_GEOM
+        s.refname = sm.geom(int(sm.sensor_refid[i])).name
+        s.cutoff = float(sm.sensor_cutoff[i])
+    return spec
+
+
+__all__ = ["LOCK_SOLIMP", "LOCK_TIMECONST_STEPS", "Simulator", "TrackResult"]
