@@ -16,6 +16,7 @@ import pytest
 from scipy.spatial.transform import Rotation, Slerp
 
 import fttestbed as ft
+from fttestbed.collision.certify import step_clearances
 from fttestbed.collision.scene import CLEARANCE_CAP
 from fttestbed.kinematics.ik import newton_project, solve_ik
 from fttestbed.sim.simulate import (
@@ -25,7 +26,6 @@ from fttestbed.sim.simulate import (
     SETTLE_TIME_S,
     LockedJointFailure,
     nominal_duration,
-    step_clearances,
 )
 from fttestbed.sim.timing import DEFAULT_AMAX, DEFAULT_VMAX, time_parameterize
 

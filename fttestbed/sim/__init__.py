@@ -53,7 +53,6 @@ from .simulate import (
     RECORD_HZ,
     SETTLE_TIME_S,
     simulate,
-    step_clearances,
 )
 
 __all__ = [
@@ -95,5 +94,4 @@ __all__ = [
     "RECORD_HZ",
     "SETTLE_TIME_S",
     "simulate",
-    "step_clearances",
 ]

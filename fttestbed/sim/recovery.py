@@ -17,6 +17,7 @@ from typing import Any, NamedTuple
 import numpy as np
 
 from ..errors import PlanningError, SimulationError
+from ..kinematics.newton import newton_step
 from ..kinematics.pose import Pose
 from ..kinematics.robot import Robot
 from .outcome import Recovery
@@ -85,27 +86,23 @@ def best_effort_path(
     """(N, dof) damped-least-squares IK path from ``q0`` toward ``goal`` with joint ``fixed``
     (0-based) held; the negative control for a critical joint.
 
-    Each iteration moves the other joints by ``J_r^T (J_r J_r^T + damping^2 I)^-1 e`` (capped
-    at ``step`` rad in the infinity norm); it stops when a step falls below 1e-7 rad or the
+    Each iteration is one :func:`~fttestbed.kinematics.newton.newton_step` of the other joints,
+    ``J_r^T (J_r J_r^T + damping^2 I)^-1 e`` capped at ``step`` rad in the infinity norm; it stops when a step falls below 1e-7 rad or the
     task error below 1e-10. Obstacles are ignored (contacts, if any, are counted by the
     simulation).
     """
     q = np.array(q0, dtype=float)
-    cols = np.delete(np.arange(robot.dof), fixed)
+    active = np.ones(robot.dof, dtype=bool)
+    active[fixed] = False
     out = [q.copy()]
-    eye = np.eye(robot.task_dim)
     for _ in range(max_iter):
         e, J = robot.task_error_and_jacobian(q, goal)
         if np.abs(e).max() < 1e-10:
             break
-        Jr = J[:, cols]
-        dq = Jr.T @ np.linalg.solve(Jr @ Jr.T + damping * damping * eye, e)
-        m = np.abs(dq).max()
-        if m > step:
-            dq *= step / m
-        q[cols] += dq
+        dq = newton_step(J, e, active, damping=damping, max_step=step)
+        q += dq
         out.append(q.copy())
-        if m < 1e-7:
+        if np.abs(dq).max() < 1e-7:
             break
     return np.array(out)
 

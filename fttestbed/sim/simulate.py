@@ -18,7 +18,7 @@ Modes (:class:`~fttestbed.sim.outcome.Mode`)
     The same paths, the same failure logic and the same step grid, but ``qpos`` is set
     directly to the time-parameterized path (no dynamics, tracking error 0, the locked joint
     exactly frozen). The clearance of every step comes from ``Scene.clearance_many`` (batched
-    ``geomdist`` sensors) through :func:`step_clearances`, which evaluates every 8th step and
+    ``geomdist`` sensors) through :func:`~fttestbed.collision.certify.step_clearances`, which evaluates every 8th step and
     then, exactly, every step the Lipschitz bound cannot rule out; a step counts as an obstacle
     contact when the clearance is negative (the same test as the contacts of dynamic mode).
     Fast: meant for campaigns.
@@ -57,6 +57,7 @@ from typing import Any, Mapping
 
 import numpy as np
 
+from ..collision.certify import step_clearances
 from ..collision.scene import Scene
 from ..errors import InputError, SimulationError
 from ..kinematics.pose import Pose
@@ -91,8 +92,6 @@ RECORD_HZ = 100.0
 MAX_DRIFT_RAD = 1e-3
 #: Simulation modes (the values of :class:`Mode`).
 MODES = tuple(m.value for m in Mode)
-#: Kinematic mode evaluates clearance at every KIN_STRIDE-th step, then refines exactly.
-KIN_STRIDE = 8
 
 
 class EscapeStart(StrEnum):
@@ -106,34 +105,6 @@ class EscapeStart(StrEnum):
 
 #: Escape start choices (the values of :class:`EscapeStart`).
 ESCAPE_STARTS = tuple(e.value for e in EscapeStart)
-
-
-def step_clearances(scene: Scene, Q: np.ndarray, stride: int = KIN_STRIDE) -> tuple[float, int, float]:
-    """(min clearance [m], number of rows with clearance < 0, clearance of the last row) of a
-    dense sequence of configurations ``Q`` (n, dof), exactly as if every row were evaluated.
-
-    Clearance is evaluated (batched) at every ``stride``-th row and the last; clearance is
-    1-Lipschitz in the weighted joint distance (``Robot.joint_distance``), so a row ``k``
-    between evaluated rows ``a`` and ``b`` has ``c_k >= max(c_a - d(a, k), c_b - d(b, k))``.
-    Every row whose bound is below ``max(min so far, 0)`` is then evaluated too: the rows
-    skipped can neither be in contact nor hold the minimum.
-    """
-    n = len(Q)
-    coarse = np.unique(np.concatenate([np.arange(0, n, stride), [n - 1]]))
-    c = np.full(n, np.nan)
-    c[coarse] = scene.clearance_many(Q[coarse])
-    if len(coarse) < n:
-        R = scene.robot.lipschitz
-        seg = np.searchsorted(coarse, np.arange(n), side="right") - 1
-        seg = np.minimum(seg, len(coarse) - 2)
-        a, b = coarse[seg], coarse[seg + 1]
-        lb = np.maximum(c[a] - np.abs(Q - Q[a]) @ R, c[b] - np.abs(Q - Q[b]) @ R)
-        threshold = max(float(np.min(c[coarse])), 0.0)
-        todo = np.flatnonzero(np.isnan(c) & (lb < threshold))
-        if len(todo):
-            c[todo] = scene.clearance_many(Q[todo])
-    evaluated = ~np.isnan(c)
-    return float(np.min(c[evaluated])), int(np.count_nonzero(c[evaluated] < 0.0)), float(c[-1])
 
 
 # ====================================================================== the trial
@@ -430,7 +401,6 @@ class _Trial:
 
 __all__ = [
     "simulate",
-    "step_clearances",
     "EscapeStart",
     "ESCAPE_STARTS",
     "POSITION_TOL_M",

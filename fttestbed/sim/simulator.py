@@ -55,7 +55,7 @@ class Simulator:
         self.scene = scene
         """The scene simulated."""
         robot = scene.robot
-        spec = _simulation_spec(scene)
+        spec = scene.simulation_spec()  # compiles to a copy of scene.model
         dt = float(spec.option.timestep)
         dof = robot.dof
         for i, name in enumerate(robot.joint_names[:dof]):
@@ -202,28 +202,6 @@ class Simulator:
 
 def _limit_key(v: object) -> tuple:
     return tuple(np.atleast_1d(np.asarray(v, dtype=float)).tolist())
-
-
-def _simulation_spec(scene: Scene) -> mujoco.MjSpec:
-    """An MjSpec that compiles to a copy of ``scene.model`` (obstacles at margin 0 + sensors)."""
-    hook = getattr(scene, "simulation_spec", None)
-    if callable(hook):
-        return hook()
-    # replicate Scene's construction of `model`: robot spec copy + obstacles, then the same
-    # geomdist sensors (read back from scene.model so the two cannot diverge)
-    spec, _, _ = scene._spec(0.0)
-    sm = scene.model
-    for i in range(sm.nsensor):
-        if sm.sensor_type[i] != mujoco.mjtSensor.mjSENS_GEOMDIST:
-            continue
-        s = spec.add_sensor()
-        s.type = mujoco.mjtSensor.mjSENS_GEOMDIST
-        s.objtype = mujoco.mjtObj.mjOBJ_GEOM
-        s.objname = sm.geom(int(sm.sensor_objid[i])).name
-        s.reftype = mujoco.mjtObj.mjOBJ_GEOM
-        s.refname = sm.geom(int(sm.sensor_refid[i])).name
-        s.cutoff = float(sm.sensor_cutoff[i])
-    return spec
 
 
 __all__ = ["LOCK_SOLIMP", "LOCK_TIMECONST_STEPS", "Simulator", "TrackResult"]
