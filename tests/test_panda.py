@@ -192,3 +192,39 @@ def test_gravity_simulation_is_numerically_healthy(panda, torques):
     assert np.all(np.isfinite(d.qpos)) and np.all(np.isfinite(d.qvel))
     assert worst < 0.05, worst
     assert d.time == pytest.approx(3.0, abs=m.opt.timestep)
+
+
+# ------------------------------------------------------------------ scenarios
+SCENARIOS = MODELS_DIR.parent / "scenarios"
+PANDA_SCENARIOS = ["panda_a", "panda_b"]
+
+
+@pytest.fixture(scope="module")
+def panda_plans():
+    from fttestbed.planning.planner import plan as make_plan
+    from fttestbed.scenario.format import load_scenario
+
+    return {name: make_plan(load_scenario(SCENARIOS / f"{name}.toml")) for name in PANDA_SCENARIOS}
+
+
+@pytest.mark.parametrize("name", PANDA_SCENARIOS)
+def test_panda_scenarios_tolerate_every_joint_in_dynamics(panda_plans, name):
+    """The Panda scenarios plan with all seven joints tolerant (none is critical), and a lock
+    of each joint at t = 0, mid-motion and a random time reaches the goal in MuJoCo dynamics
+    with no obstacle contact and a locked-joint drift < 1e-3 rad."""
+    from fttestbed.sim.simulate import LockedJointFailure, nominal_duration, simulate
+
+    plan = panda_plans[name]
+    assert plan.tolerant_joints == (1, 2, 3, 4, 5, 6, 7)
+    assert np.all(plan.nominal_path >= plan.robot.limits[:, 0] - 1e-9)
+    assert np.all(plan.nominal_path <= plan.robot.limits[:, 1] + 1e-9)
+    T = nominal_duration(plan)
+    rng = np.random.default_rng([20190901, PANDA_SCENARIOS.index(name)])
+    for j in plan.tolerant_joints:
+        for t in (0.0, 0.5 * T, float(rng.uniform(0.0, T))):
+            f = LockedJointFailure(j, t)
+            out = simulate(plan.scene, plan, failure=f, mode="dynamic")
+            why = f"replay: fttestbed simulate scenarios/{name}.toml --fail-joint {j} --fail-time {t!r} --mode dynamic"
+            assert out.reached, f"goal missed (pos {out.position_error_m:.2e} m); {why}"
+            assert out.obstacle_contact_steps == 0, why
+            assert out.failure["max_drift_rad"] < 1e-3, why
