@@ -7,7 +7,6 @@ from __future__ import annotations
 
 import functools
 
-import dm_env
 import numpy as np
 import pytest
 from absl.testing import absltest

@@ -14,8 +14,10 @@ evaluated on the policy's own MjData of the robot model at the observed ``qpos``
 With ``control_timestep`` equal to the physics timestep the policy acts every physics step,
 exactly like ``ft.simulate``'s loop, and env + PlanPolicy reproduce ``ft.simulate``'s trial for
 the same failure (same states to rounding). With a longer control timestep the torque is held
-over the control interval (zero-order hold) and the lock is seen at the next control step;
-the outcome then differs slightly (``tests/test_env.py`` measures both).
+over the control interval (zero-order hold) and the lock is seen at the next control step,
+so the escape starts from a later ``q_now`` and may take another route on the failure surface
+(measured on paper_a, joint 1 locking at 0.3 of the nominal duration, 10 ms control step:
+states up to 0.2 rad apart mid-escape, the goal still reached to 6e-7 m).
 
 ``action="position"`` returns the reference position q_d(t) instead (for the env's
 position-target action), wrapped to [-pi, pi) on unlimited hinges.
