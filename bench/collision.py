@@ -57,7 +57,7 @@ def main() -> None:
     rng = np.random.default_rng(args.seed)
     scene = random_scene(rng)
     Q = rng.uniform(-np.pi, np.pi, (args.n, 7))
-    m = scene._check_model
+    m = scene.check_model
     d = mujoco.MjData(m)
 
     def raw_loop() -> np.ndarray:

@@ -12,6 +12,7 @@ import numpy as np
 
 from ..errors import UnreachableError
 from .angles import wrap_to_pi
+from .newton import newton_step
 from .pose import Pose
 from .robot import Robot
 
@@ -49,18 +50,13 @@ def newton_project(
     """
     q = np.array(q, dtype=float)
     res = np.inf
-    cols = np.arange(robot.dof) if fixed is None else np.delete(np.arange(robot.dof), fixed)
+    cols = None if fixed is None else np.delete(np.arange(robot.dof), fixed)
     for it in range(max_iter):
         e, J = robot.task_error_and_jacobian(q, target)
         res = float(np.abs(e).max())
         if res < tol:
             return q, res, it
-        Jc = J[:, cols]
-        dq = np.linalg.lstsq(Jc, e, rcond=1e-10)[0]
-        step = np.abs(dq).max()
-        if step > MAX_STEP:
-            dq *= MAX_STEP / step
-        q[cols] += dq
+        q += newton_step(J, e, active=cols, max_step=MAX_STEP)
     e = robot.task_error(q, target)
     return q, float(np.abs(e).max()), max_iter
 
@@ -82,12 +78,7 @@ def solve_ik(
         res = float(np.abs(e).max())
         if res < 1e-6:
             break
-        JJt = J @ J.T
-        dq = J.T @ np.linalg.solve(JJt + lam * lam * np.eye(len(e)), e)
-        step = np.abs(dq).max()
-        if step > MAX_STEP:
-            dq *= MAX_STEP / step
-        q += dq
+        q += newton_step(J, e, damping=lam, max_step=MAX_STEP)
     q, res, it2 = newton_project(robot, q, target, tol=tol)
     if robot.joint_limits:
         lo, hi = robot.limits[:, 0], robot.limits[:, 1]

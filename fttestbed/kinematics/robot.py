@@ -261,6 +261,11 @@ class Robot:
         """
         return np.abs(np.asarray(a) - np.asarray(b)) @ self.lipschitz
 
+    def path_length(self, P: np.ndarray) -> float:
+        """Weighted length [m] of a polyline P (N, dof): the sum of joint_distance over its segments."""
+        P = np.asarray(P)
+        return float(np.sum(self.joint_distance(P[1:], P[:-1])))
+
     def wrap_delta(self, delta: np.ndarray) -> np.ndarray:
         """Joint differences (..., dof) [rad] the short way round on wrapping joints (angles.wrap_delta)."""
         return wrap_delta(delta, self.wraps)

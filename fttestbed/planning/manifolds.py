@@ -17,13 +17,16 @@ landed on known manifolds (after at least ``n_seeds`` seeds; at most ``MAX_SEEDS
 from __future__ import annotations
 
 from dataclasses import dataclass, field
+from enum import StrEnum
 
 import numpy as np
 
 from ..errors import InputError, UnreachableError
 from ..kinematics.ik import random_configuration, solve_ik
 from ..kinematics.pose import Pose
-from ..kinematics.robot import Robot, TWO_PI
+from ..kinematics.angles import TWO_PI
+from ..kinematics.newton import newton_step
+from ..kinematics.robot import Robot
 
 #: Default max ∞-norm joint gap between consecutive samples [rad].
 DEFAULT_GAP = 0.02
@@ -37,6 +40,19 @@ MAX_SEEDS = 256
 MAX_SAMPLES = 200_000
 
 
+class EndReason(StrEnum):
+    """Why one end of a traced manifold stopped (the JSON/text value is the string)."""
+
+    CLOSED = "closed"
+    """The curve came back to its first sample (mod 2 pi): a loop."""
+    SINGULAR = "singular"
+    """The step size fell below its minimum (a singularity or a fold of the curve)."""
+    LIMIT = "limit"
+    """A joint limit was crossed (only with joint limits enforced)."""
+    SAMPLES = "samples"
+    """The sample budget ran out."""
+
+
 @dataclass(frozen=True)
 class SelfMotionManifold:
     """One connected self-motion manifold (a 1-D curve) of a pose."""
@@ -48,8 +64,8 @@ class SelfMotionManifold:
     """True if the curve is a loop: the sample after the last is ``configs[0] + 2 pi wrap``."""
     wrap: np.ndarray
     """(dof,) int: 2 pi multiples per joint picked up going once around a closed loop."""
-    end_reasons: tuple[str, str]
-    """Why each end stopped: "closed", "singular", "limit" or "samples"."""
+    end_reasons: tuple[EndReason, EndReason]
+    """Why each end stopped (backward end, forward end)."""
     gap: float
     """The sampling bound [rad] (∞-norm between consecutive samples)."""
     pose: Pose = field(repr=False)
@@ -127,20 +143,20 @@ def _project(robot: Robot, q: np.ndarray, pose: Pose) -> np.ndarray:
 
 
 def _correct(robot: Robot, q: np.ndarray, pose: Pose, max_iter: int = 6):
-    """Gauss-Newton min-norm correction onto the pose. Returns (q, residual, J, iterations)."""
+    """Gauss-Newton min-norm correction onto the pose (newton_step). Returns (q, residual, J at q)."""
     q = np.array(q, dtype=float)
     for it in range(max_iter + 1):
         e, J = robot.task_error_and_jacobian(q, pose)
         res = float(np.abs(e).max())
         if res < TRACE_TOL or it == max_iter:
             return q, res, J
-        q += J.T @ np.linalg.solve(J @ J.T, e)
+        q += newton_step(J, e)
     return q, res, J  # pragma: no cover
 
 
 def _trace_direction(
     robot: Robot, pose: Pose, q0: np.ndarray, J0: np.ndarray, direction: float, gap: float, max_samples: int
-) -> tuple[list[np.ndarray], str, np.ndarray | None]:
+) -> tuple[list[np.ndarray], EndReason, np.ndarray | None]:
     """Follow the curve from q0 along direction * n. Returns (samples after q0, end reason, wrap)."""
     n = robot.null_vector_of(J0)
     if direction < 0:
@@ -162,7 +178,7 @@ def _trace_direction(
             dw = robot.wrap_delta(d)
             if np.abs(dw).max() <= gap and float(np.dot(dw, n)) > 0:
                 wrap = np.round((q + dw - q0) / TWO_PI).astype(int)
-                return out, "closed", wrap
+                return out, EndReason.CLOSED, wrap
         q_pred = q + h * n
         q_new, res, J = _correct(robot, q_pred, pose)
         ok = res < TRACE_TOL and np.abs(q_new - q).max() <= gap * (1 + 1e-9)
@@ -172,15 +188,15 @@ def _trace_direction(
         if not ok:
             h *= 0.5
             if h < h_min:
-                return out, "singular", None
+                return out, EndReason.SINGULAR, None
             continue
         if limits and np.any(robot.limited & ((q_new < lo) | (q_new > hi))):
-            return out, "limit", None
+            return out, EndReason.LIMIT, None
         travelled += float(np.abs(q_new - q).max())
         out.append(q_new)
         q, n = q_new, n_new
         h *= 1.6
-    return out, "samples", None
+    return out, EndReason.SAMPLES, None
 
 
 def trace_manifold(
@@ -196,9 +212,9 @@ def trace_manifold(
     if res > 1e-9:
         raise UnreachableError(f"q0: not on the pose (task residual {res:.3g}); solve IK first")
     fwd, reason_f, wrap = _trace_direction(robot, pose, q0, J0, +1.0, gap, max_samples)
-    if reason_f == "closed":
+    if reason_f is EndReason.CLOSED:
         configs = np.vstack([q0[None], np.array(fwd).reshape(-1, robot.dof)])
-        return SelfMotionManifold(configs, True, wrap, ("closed", "closed"), gap, pose)
+        return SelfMotionManifold(configs, True, wrap, (EndReason.CLOSED, EndReason.CLOSED), gap, pose)
     bwd, reason_b, _ = _trace_direction(robot, pose, q0, J0, -1.0, gap, max_samples)
     parts = [np.array(bwd[::-1]).reshape(-1, robot.dof), q0[None], np.array(fwd).reshape(-1, robot.dof)]
     configs = np.vstack(parts)
@@ -252,4 +268,4 @@ def self_motion_manifolds(
     return manifolds
 
 
-__all__ = ["SelfMotionManifold", "trace_manifold", "self_motion_manifolds", "DEFAULT_GAP"]
+__all__ = ["EndReason", "SelfMotionManifold", "trace_manifold", "self_motion_manifolds", "DEFAULT_GAP"]

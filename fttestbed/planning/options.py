@@ -32,6 +32,12 @@ MSG_OPT_NOT_INT = "{where}: {label}: expected an integer, got {value!r}"
 MSG_OPT_RANGE = "{where}: {label}: must be {bound}, got {value!r}"
 
 
+#: Newton tolerance of exact points on M_g: hyperplane hits and escape end points (task error max-norm).
+EXACT_TOL = 1e-12
+#: Tolerance for θ_si = γ_gi on a critical joint (the coincident-projection exception) [rad].
+COINCIDENT_TOL = 1e-9
+
+
 def _opt(default: Any, unit: str, low: float, strict: bool = False) -> Any:
     """Field with validation metadata: value >= low (> low if strict), ``unit`` for messages."""
     return field(default=default, metadata={"unit": unit, "low": low, "strict": strict})
@@ -147,4 +153,4 @@ def _check(f, v: Any) -> tuple[str, dict] | None:
     return None
 
 
-__all__ = ["PlannerOptions"]
+__all__ = ["PlannerOptions", "EXACT_TOL", "COINCIDENT_TOL"]

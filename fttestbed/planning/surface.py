@@ -7,14 +7,15 @@ piecewise linear. A locked joint i at value c confines the arm to the level set 
 this surface; on a triangle θ_i is linear, so the level set is a straight segment along
 which θ_i is exactly c, and the escape path is the polyline of those segments.
 
-Every triangle is certified collision free with the hull bound of freespace (``_hull_ok``) (subdivided
-into four until it passes), so every escape path on the surface keeps the margin.
+Every triangle is certified collision free with the hull bound (``certify.hull_certified``),
+subdivided into four until it passes, so every escape path on the surface keeps the margin.
 """
 
 from __future__ import annotations
 
 import numpy as np
 
+from ..collision.certify import hull_certified
 
 
 def grid_triangles(K: int, T: int) -> np.ndarray:
@@ -25,12 +26,6 @@ def grid_triangles(K: int, T: int) -> np.ndarray:
     c = ((k + 1) * T + j + 1).ravel()
     d = (k * T + j + 1).ravel()
     return np.concatenate([np.stack([a, b, c], 1), np.stack([a, c, d], 1)])
-
-
-def _hull_ok(P: np.ndarray, C: np.ndarray, W: np.ndarray, margin: float) -> np.ndarray:
-    """(n,) hull test of n triangles P (n, 3, dof) with corner clearances C (n, 3)."""
-    D = np.abs(P[:, :, None, :] - P[:, None, :, :]) @ W  # (n, 3, 3)
-    return np.all(C >= margin, axis=1) & np.any(C - margin >= D.max(axis=2), axis=1)
 
 
 def certify_triangles(
@@ -51,7 +46,7 @@ def certify_triangles(
     W = scene.robot.lipschitz
     P = V[tris]
     C = clear[tris]
-    good = _hull_ok(P, C, W, margin)
+    good = hull_certified(P, C, W, margin)
     failed = ~good & ~np.all(C >= margin, axis=1)
     root = np.flatnonzero(~good & ~failed)
     P, C = P[root], C[root]
@@ -77,7 +72,7 @@ def certify_triangles(
         kroot = np.repeat(root, 4)
         kids = kids.reshape(-1, 3, kids.shape[-1])
         kc = kc.reshape(-1, 3)
-        ok = _hull_ok(kids, kc, W, margin)
+        ok = hull_certified(kids, kc, W, margin)
         alive = ~ok & ~failed[kroot]
         if depth == max_depth - 1:
             failed[kroot[alive]] = True

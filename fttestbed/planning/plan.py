@@ -1,0 +1,296 @@
+"""The plan: a frozen record of arrays and its one JSON codec, and the live Plan with escapes.
+
+``PlanRecord`` holds what a plan *is* (θ_s, γ_g, the failure surface, hyperplane hits,
+measures, ...) as read-only arrays and tuples, with no robot or scene: it is the only
+reader and writer of ``plan.json`` (format ``fttestbed.plan/1``). ``Plan`` is a record
+plus the live ``Robot`` and ``Scene`` it was made for, and answers ``escape_path(joint,
+q_now)`` at runtime (see escape.py).
+"""
+
+from __future__ import annotations
+
+import json
+from dataclasses import dataclass, fields
+from functools import cached_property
+from pathlib import Path
+from typing import Any, Mapping
+
+import numpy as np
+
+from ..collision.scene import Scene, Sphere
+from ..errors import InputError
+from ..kinematics.pose import Pose
+from ..kinematics.robot import ROBOTS, Robot, load_robot
+from .surface import LevelSetTracer
+
+#: The ``format`` field of plan.json.
+PLAN_FORMAT = "fttestbed.plan/1"
+MSG_PLAN_NO_FILE = "plan: no such file {path!r}"
+MSG_PLAN_NOT_JSON = "{where}: not a plan JSON file ({why})"
+MSG_PLAN_FORMAT = "{where}: not a fttestbed plan (format field missing or wrong)"
+MSG_PLAN_MISSING = "{where}: missing field {field!r}"
+MSG_PLAN_PATHS = "{where}: surface_paths: expected shape (K, T, {dof}), got {shape}"
+MSG_PLAN_DOF = "{where}: robot {robot!r} has {dof} joints, the plan has {plan_dof}"
+
+
+def _frozen(x: Any) -> np.ndarray:
+    a = np.array(x, dtype=float)
+    a.flags.writeable = False
+    return a
+
+
+def _pose_dict(p: Pose) -> dict:
+    return {"position": p.position.tolist(), "rotation": p.rotation.tolist()}
+
+
+@dataclass(frozen=True, kw_only=True, eq=False)
+class PlanRecord:
+    """A failure-tolerant plan as data (no robot, no scene); arrays are read-only."""
+
+    scenario_name: str
+    robot_name: str
+    """Bundled robot name (pa10, planar3r) or the MJCF file stem."""
+    robot_path: str
+    """Path of the robot's MJCF file."""
+    joint_limits: bool
+    start_pose: Pose
+    goal_pose: Pose
+    obstacles: tuple[Sphere, ...]
+    self_collision: bool
+    floor: bool
+    theta_s: np.ndarray
+    """(dof,) start configuration [rad]."""
+    gamma_g: np.ndarray
+    """(M, dof) obstacle-free goal arc [rad], in the surface's (unwrapped) coordinates."""
+    gamma_u: np.ndarray
+    """(M,) parameter of each γ_g sample in [0, 1] (joint-space arc length)."""
+    hyperplane_hits: tuple[float | None, ...]
+    """(dof,) u in [0, 1] where H_i(θ_s) crosses γ_g, None for "n.a." (critical joints)."""
+    hits_all: tuple[tuple[float, ...], ...]
+    """(dof,) every u where H_i(θ_s) crosses γ_g."""
+    critical_joints: tuple[int, ...]
+    """1-based joints whose failure cannot be tolerated."""
+    tolerant_joints: tuple[int, ...]
+    """1-based joints with an escape on the surface."""
+    coincident_joints: tuple[int, ...]
+    """1-based critical joints with θ_si = γ_gi (tolerated by the coincident exception)."""
+    surface_u: np.ndarray
+    """(K,) u of each surface path's end point."""
+    surface_paths: np.ndarray
+    """(K, T, dof) monotonic paths [rad] from θ_s (row 0) to γ_g(u_k) (row T-1)."""
+    path_kinds: tuple[str, ...]
+    """(K,) "linear", "quadratic", "cubic" or "shared" (a neighbour's shape)."""
+    nominal_index: int
+    """Index of the no-failure path (the shortest in the weighted joint distance)."""
+    margin_m: float
+    """Safety margin the surface is certified with [m]."""
+    resolution_rad: float
+    """Largest joint step between consecutive path samples [rad]."""
+    collision_checks: int
+    timing_s: Mapping[str, float]
+    """Wall time per planner step [s]."""
+    measures: Mapping[str, Any]
+    """Tolerance measures of the goal and start manifolds (eqs. 10-13), as dicts."""
+    manifold_start: tuple[np.ndarray, ...] = ()
+    """Obstacle-free arcs (N_k, dof) [rad] of the start manifolds."""
+    manifold_goal: tuple[np.ndarray, ...] = ()
+    """Obstacle-free arcs (N_k, dof) [rad] of the goal manifolds."""
+    pairs_tried: int = 1
+
+    def __post_init__(self) -> None:
+        set_ = object.__setattr__
+        for name in ("theta_s", "gamma_g", "gamma_u", "surface_u", "surface_paths"):
+            set_(self, name, _frozen(getattr(self, name)))
+        set_(self, "manifold_start", tuple(_frozen(m) for m in self.manifold_start))
+        set_(self, "manifold_goal", tuple(_frozen(m) for m in self.manifold_goal))
+        set_(self, "hyperplane_hits", tuple(None if h is None else float(h) for h in self.hyperplane_hits))
+        set_(self, "hits_all", tuple(tuple(float(u) for u in h) for h in self.hits_all))
+        for name in ("critical_joints", "tolerant_joints", "coincident_joints"):
+            set_(self, name, tuple(int(j) for j in getattr(self, name)))
+        set_(self, "path_kinds", tuple(str(k) for k in self.path_kinds))
+        set_(self, "obstacles", tuple(self.obstacles))
+
+    @property
+    def dof(self) -> int:
+        return int(self.theta_s.shape[0])
+
+    @property
+    def nominal_path(self) -> np.ndarray:
+        """(T, dof) the no-failure motion: the shortest surface path [rad]."""
+        return self.surface_paths[self.nominal_index]
+
+    # ------------------------------------------------------------------ codec
+    def to_dict(self) -> dict:
+        """The plan.json dict (format ``fttestbed.plan/1``)."""
+        return {
+            "format": PLAN_FORMAT,
+            "scenario": self.scenario_name,
+            "robot": self.robot_name,
+            "robot_path": self.robot_path,
+            "joint_limits": self.joint_limits,
+            "dof": self.dof,
+            "start_pose": _pose_dict(self.start_pose),
+            "goal_pose": _pose_dict(self.goal_pose),
+            "obstacles": [o.to_dict() for o in self.obstacles],
+            "self_collision": self.self_collision,
+            "floor": self.floor,
+            "theta_s": self.theta_s.tolist(),
+            "theta_s_deg": np.degrees(self.theta_s).tolist(),
+            "gamma_g": self.gamma_g.tolist(),
+            "gamma_u": self.gamma_u.tolist(),
+            "hyperplane_hits": list(self.hyperplane_hits),
+            "hyperplane_hits_all": [list(h) for h in self.hits_all],
+            "critical_joints": list(self.critical_joints),
+            "tolerant_joints": list(self.tolerant_joints),
+            "coincident_joints": list(self.coincident_joints),
+            "surface_u": self.surface_u.tolist(),
+            "surface_paths": self.surface_paths.tolist(),
+            "path_kinds": list(self.path_kinds),
+            "nominal_index": self.nominal_index,
+            "nominal_path": self.nominal_path.tolist(),
+            "margin_m": self.margin_m,
+            "resolution_rad": self.resolution_rad,
+            "collision_checks": self.collision_checks,
+            "timing_s": dict(self.timing_s),
+            "measures": dict(self.measures),
+            "manifold_start": [m.tolist() for m in self.manifold_start],
+            "manifold_goal": [m.tolist() for m in self.manifold_goal],
+            "pairs_tried": self.pairs_tried,
+        }
+
+    def save(self, path: str | Path) -> None:
+        """Write plan.json atomically."""
+        from ..io import atomic_write
+
+        atomic_write(path, json.dumps(self.to_dict()))
+
+    @classmethod
+    def from_dict(cls, d: Mapping[str, Any], where: str = "plan") -> "PlanRecord":
+        """Parse a plan.json dict; InputError naming ``where`` and the field if malformed."""
+        if not isinstance(d, Mapping):
+            raise InputError(MSG_PLAN_FORMAT.format(where=where))
+        try:
+            theta_s = np.array(d["theta_s"], dtype=float)
+            paths = np.array(d["surface_paths"], dtype=float)
+            dof = len(theta_s)
+            if paths.ndim != 3 or paths.shape[2] != dof:
+                raise InputError(MSG_PLAN_PATHS.format(where=where, dof=dof, shape=paths.shape))
+            pose = lambda p: Pose(np.array(p["position"]), np.array(p["rotation"]))  # noqa: E731
+            return PlanRecord(
+                scenario_name=str(d.get("scenario", "")),
+                robot_name=str(d["robot"]),
+                robot_path=str(d.get("robot_path", d["robot"])),
+                joint_limits=bool(d.get("joint_limits", False)),
+                start_pose=pose(d["start_pose"]),
+                goal_pose=pose(d["goal_pose"]),
+                obstacles=tuple(Sphere(tuple(o["center"]), o["radius"]) for o in d["obstacles"]),
+                self_collision=bool(d.get("self_collision")),
+                floor=bool(d.get("floor")),
+                theta_s=theta_s,
+                gamma_g=np.array(d["gamma_g"], dtype=float),
+                gamma_u=np.array(d["gamma_u"], dtype=float),
+                hyperplane_hits=tuple(d["hyperplane_hits"]),
+                hits_all=tuple(d.get("hyperplane_hits_all", [])),
+                critical_joints=tuple(d["critical_joints"]),
+                tolerant_joints=tuple(d["tolerant_joints"]),
+                coincident_joints=tuple(d.get("coincident_joints", ())),
+                surface_u=np.array(d["surface_u"], dtype=float),
+                surface_paths=paths,
+                path_kinds=tuple(d.get("path_kinds", [])),
+                nominal_index=int(d["nominal_index"]),
+                margin_m=float(d["margin_m"]),
+                resolution_rad=float(d["resolution_rad"]),
+                collision_checks=int(d["collision_checks"]),
+                timing_s=dict(d["timing_s"]),
+                measures=dict(d["measures"]),
+                manifold_start=tuple(np.array(m) for m in d.get("manifold_start", [])),
+                manifold_goal=tuple(np.array(m) for m in d.get("manifold_goal", [])),
+                pairs_tried=int(d.get("pairs_tried", 1)),
+            )
+        except KeyError as exc:
+            raise InputError(MSG_PLAN_MISSING.format(where=where, field=exc.args[0])) from None
+
+    @staticmethod
+    def read_json(path: str | Path) -> dict:
+        """The dict of a plan.json file (format checked); InputError if missing or not a plan."""
+        p = Path(path)
+        try:
+            d = json.loads(p.read_text())
+        except FileNotFoundError:
+            raise InputError(MSG_PLAN_NO_FILE.format(path=str(p))) from None
+        except json.JSONDecodeError as exc:
+            raise InputError(MSG_PLAN_NOT_JSON.format(where=p, why=f"{exc.msg} at line {exc.lineno}")) from None
+        except UnicodeDecodeError as exc:
+            raise InputError(MSG_PLAN_NOT_JSON.format(where=p, why=exc.reason)) from None
+        if not isinstance(d, dict) or d.get("format") != PLAN_FORMAT:
+            raise InputError(MSG_PLAN_FORMAT.format(where=p))
+        return d
+
+    @classmethod
+    def load(cls, path: str | Path) -> "PlanRecord":
+        """Read a plan.json file."""
+        return PlanRecord.from_dict(PlanRecord.read_json(path), str(Path(path)))
+
+    def table(self) -> str:
+        """Table-I-style text: θ_s [deg] and where each H_i(θ_s) crosses γ_g (n.a. if critical)."""
+        n = self.dof
+        head = " ".join(f"{'θs' + str(i + 1):>7}" for i in range(n)) + " |" + " ".join(f"{'H' + str(i + 1):>5}" for i in range(n))
+        vals = " ".join(f"{v:7.1f}" for v in np.degrees(self.theta_s))
+        hits = " ".join(f"{'n.a.':>5}" if h is None else f"{h:5.2f}" for h in self.hyperplane_hits)
+        return f"{head}\n{vals} |{hits}"
+
+
+@dataclass(frozen=True, kw_only=True, eq=False)
+class Plan(PlanRecord):
+    """A failure-tolerant plan with the live robot and scene: θ_s, γ_g, the certified failure
+    surface, and runtime escapes (``escape_path``)."""
+
+    robot: Robot
+    scene: Scene
+
+    def __post_init__(self) -> None:
+        super().__post_init__()
+        if self.scene.robot is not self.robot or self.robot.name != self.robot_name or self.robot.dof != self.dof:
+            raise InputError(f"plan: scene/robot do not match the record (robot {self.robot_name!r}, {self.dof} joints)")
+
+    @classmethod
+    def from_record(cls, record: PlanRecord, where: str = "plan") -> "Plan":
+        """The live plan of a record: loads its robot and rebuilds its scene."""
+        name = record.robot_name
+        robot = load_robot(name if name in ROBOTS else record.robot_path, joint_limits=record.joint_limits)
+        if robot.dof != record.dof:
+            raise InputError(MSG_PLAN_DOF.format(where=where, robot=name, dof=robot.dof, plan_dof=record.dof))
+        scene = Scene(robot, record.obstacles, margin=record.margin_m, self_collision=record.self_collision,
+                      floor=record.floor)
+        return cls(**{f.name: getattr(record, f.name) for f in fields(PlanRecord)}, robot=robot, scene=scene)
+
+    @property
+    def record(self) -> PlanRecord:
+        """The data of this plan, without robot and scene."""
+        return PlanRecord(**{f.name: getattr(self, f.name) for f in fields(PlanRecord)})
+
+    @classmethod
+    def from_dict(cls, d: Mapping[str, Any], where: str = "plan") -> "Plan":  # type: ignore[override]
+        return cls.from_record(PlanRecord.from_dict(d, where), where)
+
+    @classmethod
+    def load(cls, path: str | Path) -> "Plan":  # type: ignore[override]
+        where = str(Path(path))
+        return cls.from_record(PlanRecord.from_dict(PlanRecord.read_json(path), where), where)
+
+    @cached_property
+    def tracer(self) -> LevelSetTracer:
+        """Level sets of the triangulated surface (built on first use)."""
+        return LevelSetTracer(self.surface_paths)
+
+    def escape_path(self, joint: int, q_now: np.ndarray) -> np.ndarray:
+        """(N, dof) on-surface path keeping ``joint`` (1-based) at q_now's value, ending on M_g.
+
+        See :func:`fttestbed.planning.escape.escape_path`.
+        """
+        from .escape import escape_path
+
+        return escape_path(self, joint, q_now)
+
+
+__all__ = ["PlanRecord", "Plan", "PLAN_FORMAT"]
