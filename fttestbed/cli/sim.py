@@ -1,19 +1,19 @@
-"""CLI commands that execute plans: simulate, render, campaign and the demo main job."""
+"""``fttestbed simulate`` and ``fttestbed render``: execute a plan in MuJoCo with a locked-joint
+failure (and render it); the failure and outcome helpers the demo shares."""
 
 from __future__ import annotations
 
 import argparse
 import json
-from pathlib import Path
 
 import numpy as np
 
 from ..errors import InputError
+from .common import EXIT_OK
 
-from ..resources import DEFAULT_SCENARIO
 
-
-def _failure_args(p: argparse.ArgumentParser) -> None:
+def failure_args(p: argparse.ArgumentParser) -> None:
+    """The options that choose the plan and the failure (simulate, render)."""
     p.add_argument("--plan", metavar="PLAN", help="plan JSON (default: plan the scenario now)")
     p.add_argument("--fail-joint", default="random", metavar="J|random|none",
                    help="1-based joint to lock, 'random' (a tolerant joint) or 'none' (default: random)")
@@ -23,7 +23,8 @@ def _failure_args(p: argparse.ArgumentParser) -> None:
     p.add_argument("--mode", choices=("dynamic", "kinematic"), default="dynamic")
 
 
-def _load_or_plan(args):
+def load_or_plan(args):
+    """(scenario, plan): the scenario of ``args.scenario`` and ``--plan`` loaded or planned now."""
     from ..planning.planner import Plan, plan
     from ..scenario.format import load_scenario
 
@@ -37,8 +38,12 @@ def _load_or_plan(args):
     return scenario, p
 
 
-def _failure(args, plan):
-    from ..sim.simulate import LockedJointFailure, nominal_duration
+def failure_from_args(args: argparse.Namespace, plan):
+    """The LockedJointFailure of ``--fail-joint`` / ``--fail-time`` (None for ``none``); random
+    parts come from :func:`~fttestbed.sim.failure.draw_failure` with ``--seed`` (joint first,
+    then time: the same seed gives the same failure as the library and campaigns)."""
+    from ..sim.failure import LockedJointFailure, draw_failure
+    from ..sim.timing import nominal_duration
 
     rng = np.random.default_rng(args.seed)
     fj, ft_ = str(args.fail_joint), str(args.fail_time)
@@ -46,26 +51,30 @@ def _failure(args, plan):
         return None
     duration = nominal_duration(plan)
     if fj == "random":
-        joint = int(plan.tolerant_joints[int(rng.integers(len(plan.tolerant_joints)))])
+        pool = tuple(int(j) for j in plan.tolerant_joints)
     else:
         try:
             joint = int(fj)
         except ValueError:
             raise InputError(f"--fail-joint: {fj!r} is not a joint; valid: 1..{plan.dof}, random, none") from None
         plan.robot.check_joint(joint)
-    if ft_ == "random":
-        t = float(rng.uniform(0.0, duration))
-    else:
+        pool = (joint,)
+    t = None
+    if ft_ != "random":
         try:
             t = float(ft_)
         except ValueError:
             raise InputError(f"--fail-time: {ft_!r} is not a time [s]; valid: 0..{duration:.3f} or random") from None
         if not np.isfinite(t) or t < 0 or t > duration:
             raise InputError(f"--fail-time: {ft_} is outside the motion; valid: 0..{duration:.3f} [s] or random")
-    return LockedJointFailure(joint, t)
+        if len(pool) == 1:
+            return LockedJointFailure(pool[0], t)
+    drawn = draw_failure(rng, pool, duration)
+    return drawn if t is None else LockedJointFailure(drawn.joint, t)
 
 
-def _outcome_lines(out) -> list[str]:
+def outcome_lines(out) -> list[str]:
+    """The two report lines of an Outcome (failure, then the outcome)."""
     d = out.to_dict()
     f = d["failure"]
     lines = []
@@ -85,7 +94,8 @@ def _outcome_lines(out) -> list[str]:
     return lines
 
 
-def _render(scenario, plan, out, path: str, gif: bool = False, snapshots: int = 0):
+def render_outcome(scenario, plan, out, path: str, gif: bool = False, snapshots: int = 0):
+    """Render a simulated Outcome to ``path`` with a caption naming the failure."""
     from ..viz.render import render_trajectory
 
     f = out.fail_joint or None
@@ -102,7 +112,7 @@ def _setup_simulate(sub) -> None:
                        description="Plan (or load --plan), lock a joint at a time, switch to the "
                                    "on-surface escape path and report whether the goal is reached.")
     p.add_argument("scenario", metavar="SCENARIO")
-    _failure_args(p)
+    failure_args(p)
     p.add_argument("--json", metavar="OUT", help="write the outcome as JSON")
     p.add_argument("--trajectory", metavar="NPZ", help="write time, qpos, fail_joint, fail_time")
     p.add_argument("--video", metavar="MP4", help="render the trajectory to a video")
@@ -113,24 +123,24 @@ def _cmd_simulate(args) -> int:
     from ..io import atomic_write
     from ..sim.simulate import simulate
 
-    scenario, plan = _load_or_plan(args)
-    out = simulate(plan.scene, plan, failure=_failure(args, plan), mode=args.mode)
-    print("\n".join(_outcome_lines(out)))
+    scenario, plan = load_or_plan(args)
+    out = simulate(plan.scene, plan, failure=failure_from_args(args, plan), mode=args.mode)
+    print("\n".join(outcome_lines(out)))
     if args.json:
         atomic_write(args.json, json.dumps(out.to_dict(), indent=1))
     if args.trajectory:
         out.save_trajectory(args.trajectory)
     if args.video:
-        r = _render(scenario, plan, out, args.video)
+        r = render_outcome(scenario, plan, out, args.video)
         print(f"wrote {r.video_path if hasattr(r, 'video_path') else args.video}")
-    return 0
+    return EXIT_OK
 
 
 # ----------------------------------------------------------------------- render
 def _setup_render(sub) -> None:
     p = sub.add_parser("render", help="simulate and render a failure trial to mp4 (off-screen EGL)")
     p.add_argument("scenario", metavar="SCENARIO")
-    _failure_args(p)
+    failure_args(p)
     p.add_argument("-o", "--output", required=True, metavar="MP4", help="output video (.mp4 or .gif)")
     p.add_argument("--gif", action="store_true", help="also write a GIF next to the mp4")
     p.add_argument("--snapshots", type=int, default=0, metavar="N", help="also write an N-frame snapshot strip PNG")
@@ -140,77 +150,12 @@ def _setup_render(sub) -> None:
 def _cmd_render(args) -> int:
     from ..sim.simulate import simulate
 
-    scenario, plan = _load_or_plan(args)
-    out = simulate(plan.scene, plan, failure=_failure(args, plan), mode=args.mode)
-    print("\n".join(_outcome_lines(out)))
-    r = _render(scenario, plan, out, args.output, gif=args.gif, snapshots=args.snapshots)
+    scenario, plan = load_or_plan(args)
+    out = simulate(plan.scene, plan, failure=failure_from_args(args, plan), mode=args.mode)
+    print("\n".join(outcome_lines(out)))
+    r = render_outcome(scenario, plan, out, args.output, gif=args.gif, snapshots=args.snapshots)
     print(f"wrote {args.output}" + (f" and {r.snapshot_path}" if getattr(r, "snapshot_path", None) else ""))
-    return 0
+    return EXIT_OK
 
 
-# --------------------------------------------------------------------- campaign
-def _setup_campaign(sub) -> None:
-    p = sub.add_parser("campaign", help="randomized failure-injection campaign (JSON lines, resumable)")
-    p.add_argument("scenarios", nargs="+", metavar="SCENARIO")
-    p.add_argument("--trials", type=int, required=True, help="trials per scenario")
-    p.add_argument("--seed", type=int, default=0)
-    p.add_argument("--joints", choices=("tolerant", "all"), default="tolerant")
-    p.add_argument("--mode", choices=("dynamic", "kinematic"), default="dynamic")
-    p.add_argument("--workers", type=int, default=2)
-    p.add_argument("--resume", action="store_true", help="skip trials already in the output file")
-    p.add_argument("-o", "--output", required=True, metavar="JSONL")
-    p.set_defaults(func=_cmd_campaign)
-
-
-def _cmd_campaign(args) -> int:
-    from ..experiments.campaign import run_campaign, summarize
-
-    recs = run_campaign(args.scenarios, args.trials, args.seed, args.output, joints=args.joints,
-                        mode=args.mode, workers=args.workers, resume=args.resume)
-    print(summarize(recs))
-    bad = [r for r in recs if r["expected_tolerant"] and (not r["reached"] or r["obstacle_contact_steps"])]
-    for r in bad[:10]:
-        print(f"FAILED trial: {r['replay']}")
-    return 0
-
-
-# ------------------------------------------------------------------------- demo
-def _setup_demo(sub) -> None:
-    p = sub.add_parser("demo", help="the main job: plan a paper scenario, simulate a random failure, render")
-    p.add_argument("--scenario", default=str(DEFAULT_SCENARIO), metavar="SCENARIO")
-    p.add_argument("--seed", type=int, default=0, help="seed of the random failure")
-    p.add_argument("--out", default="renders", metavar="DIR")
-    p.set_defaults(func=_cmd_demo)
-
-
-def _cmd_demo(args) -> int:
-    from ..planning.planner import plan as make_plan
-    from ..viz.plot import plot_failure_surface
-    from ..scenario.format import load_scenario
-    from ..sim.simulate import LockedJointFailure, simulate
-
-    out_dir = Path(args.out)
-    out_dir.mkdir(parents=True, exist_ok=True)
-    scenario = load_scenario(args.scenario)
-    name = scenario.name
-    print(f"1. plan {args.scenario} ({scenario.robot.name}, {len(scenario.obstacles)} obstacles)")
-    plan = make_plan(scenario)
-    plan.save(out_dir / f"{name}_plan.json")
-    print(plan.table())
-    print(f"   plan time {plan.timing_s.get('total', 0):.2f} s, {len(plan.surface_paths)} surface paths, "
-          f"critical joints: {', '.join(map(str, plan.critical_joints)) or 'none'}")
-    fig = plot_failure_surface(plan, out_dir / f"{name}_fig4.png")
-    print(f"   wrote {out_dir / (name + '_plan.json')} and {fig}")
-    rng = np.random.default_rng(args.seed)
-    failure = LockedJointFailure.random(plan, rng)
-    print(f"2. simulate in MuJoCo dynamics: joint {failure.joint} locks at t = {failure.time:.2f} s (seed {args.seed})")
-    out = simulate(plan.scene, plan, failure=failure, mode="dynamic")
-    print("   " + "\n   ".join(_outcome_lines(out)))
-    out.save_trajectory(out_dir / f"{name}_trajectory.npz")
-    print("3. render (off-screen EGL)")
-    r = _render(scenario, plan, out, str(out_dir / f"{name}.mp4"), snapshots=6)
-    print(f"   wrote {out_dir / (name + '.mp4')}" + (f" and {r.snapshot_path}" if getattr(r, "snapshot_path", None) else ""))
-    return 0 if out.reached and out.obstacle_contact_steps == 0 else 1
-
-
-COMMANDS = [_setup_simulate, _setup_render, _setup_campaign, _setup_demo]
+COMMANDS = [_setup_simulate, _setup_render]

@@ -1,0 +1,85 @@
+"""What every command module shares: the parser class, argument types, exit codes, the one-line
+error format and the output helper."""
+
+from __future__ import annotations
+
+import argparse
+import sys
+
+import numpy as np
+
+from ..io import atomic_write
+
+PROG = "fttestbed"
+#: Exit codes.
+EXIT_OK, EXIT_ERROR, EXIT_INTERRUPT = 0, 2, 130
+
+
+class UsageError(Exception):
+    """Bad command line (reported like any other error: one line, exit 2)."""
+
+
+class Parser(argparse.ArgumentParser):
+    """An ArgumentParser whose usage errors raise :class:`UsageError` (one line, exit 2)."""
+
+    def error(self, message: str) -> None:  # argparse would print the usage block and exit
+        raise UsageError(f"{message} (see '{self.prog} -h')")
+
+
+def _one_line(text: str) -> str:
+    return "; ".join(part.strip() for part in str(text).splitlines() if part.strip()) or "unknown error"
+
+
+def error_message(exc: BaseException) -> str:
+    """The one-line text the CLI prints for ``exc``."""
+    if isinstance(exc, OSError) and exc.strerror:
+        where = exc.filename if exc.filename is not None else ""
+        return _one_line(f"{where}: {exc.strerror}" if where else exc.strerror)
+    return _one_line(str(exc) or type(exc).__name__)
+
+
+def nonneg_int(text: str) -> int:
+    try:
+        value = int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected an integer >= 0, got {text!r}") from None
+    if value < 0:
+        raise argparse.ArgumentTypeError(f"expected an integer >= 0, got {text!r}")
+    return value
+
+
+def write_or_print(text: str, output: str | None) -> None:
+    if output is None or output == "-":
+        sys.stdout.write(text)
+    else:
+        atomic_write(output, text)
+
+
+def finite_float(text: str) -> float:
+    """A finite float (NaN and inf are rejected by the parser: one line, exit 2)."""
+    try:
+        value = float(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected a number, got {text!r}") from None
+    if not np.isfinite(value):
+        raise argparse.ArgumentTypeError(f"expected a finite number, got {text!r}")
+    return value
+
+
+def joint_pair(text: str) -> tuple[int, int]:
+    parts = text.split(",")
+    try:
+        if len(parts) != 2:
+            raise ValueError
+        return int(parts[0]), int(parts[1])
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected a joint pair I,J (1-based), got {text!r}") from None
+
+
+def print_error(exc: BaseException) -> None:
+    """Print ``exc`` as the one line ``fttestbed: error: ...`` on stderr."""
+    print(f"{PROG}: error: {error_message(exc)}", file=sys.stderr)
+
+
+__all__ = ["error_message", "EXIT_ERROR", "EXIT_INTERRUPT", "EXIT_OK", "finite_float", "joint_pair", "nonneg_int",
+           "Parser", "print_error", "PROG", "UsageError", "write_or_print"]

@@ -1,0 +1,78 @@
+"""``fttestbed plan`` and ``fttestbed plot``: the failure-tolerant planner and its failure surface."""
+
+from __future__ import annotations
+
+import argparse
+import json
+from pathlib import Path
+
+import numpy as np
+
+from ..errors import InputError
+from .common import EXIT_OK, joint_pair, nonneg_int
+
+
+def _setup_plan(sub: argparse._SubParsersAction) -> None:
+    p = sub.add_parser("plan", help="plan a failure-tolerant motion for a scenario",
+                       description="Load SCENARIO, run the failure-tolerant planner and write the "
+                                   "plan JSON; print the Table-I-style summary, timing and counts. "
+                                   "No plan (PlanningError): one-line error, exit 2, no file.")
+    p.add_argument("scenario", metavar="SCENARIO", help="scenario TOML file")
+    p.add_argument("-o", "--output", metavar="FILE", required=True, help="output plan JSON")
+    p.add_argument("--seed", type=nonneg_int, help="planner random seed (default: the scenario's)")
+    p.set_defaults(func=_cmd_plan)
+
+
+def _cmd_plan(args: argparse.Namespace) -> int:
+    from ..planning.planner import plan
+    from ..scenario.format import load_scenario
+
+    s = load_scenario(args.scenario)
+    rng = None if args.seed is None else np.random.default_rng(args.seed)
+    result = plan(s, rng)
+    result.save(args.output)
+    t = result.timing_s or {}
+    timing = ", ".join(f"{k} {v:.2f}" for k, v in t.items())
+    out = [
+        f"scenario: {result.scenario_name or s.name} ({result.robot.name}, {len(result.scene.obstacles)} obstacles)",
+        result.table(),
+        f"timing [s]: {timing}",
+        f"surface paths: {len(result.surface_paths)}, gamma_g samples: {len(result.gamma_g)}, "
+        f"(theta_s, gamma_g) pairs tried: {result.pairs_tried}, collision checks: {result.collision_checks}",
+        f"critical joints: {', '.join(map(str, result.critical_joints)) or 'none'}",
+        f"wrote {args.output}",
+    ]
+    print("\n".join(out))
+    return EXIT_OK
+
+
+# ---------------------------------------------------------------------- plot
+def _setup_plot(sub: argparse._SubParsersAction) -> None:
+    p = sub.add_parser("plot", help="draw a plan's failure surface (paper Fig. 4)",
+                       description="Draw the failure surface of a plan JSON as joint-pair "
+                                   "projections (default for 7 joints: 1,3 2,7 5,6; a 3-DOF arm "
+                                   "without --pairs gets the 3-D C-space picture).")
+    p.add_argument("plan", metavar="PLAN", help="plan JSON (fttestbed plan -o)")
+    p.add_argument("-o", "--output", metavar="FILE", required=True, help="output image (.png, .pdf, .svg)")
+    p.add_argument("--pairs", type=joint_pair, nargs="+", metavar="I,J", help="1-based joint pairs")
+    p.set_defaults(func=_cmd_plot)
+
+
+def _cmd_plot(args: argparse.Namespace) -> int:
+    from ..viz.plot import plot_failure_surface
+
+    path = Path(args.plan)
+    try:
+        d = json.loads(path.read_text())
+    except FileNotFoundError:
+        raise InputError(f"plan: no such file {str(path)!r}") from None
+    except (json.JSONDecodeError, UnicodeDecodeError) as exc:
+        raise InputError(f"{path}: not a plan JSON file ({exc})") from None
+    if not isinstance(d, dict) or d.get("format") != "fttestbed.plan/1":
+        raise InputError(f"{path}: not a fttestbed plan (format field missing or wrong)")
+    written = plot_failure_surface(d, args.output, pairs=args.pairs)
+    print(f"wrote {written}")
+    return EXIT_OK
+
+
+COMMANDS = [_setup_plan, _setup_plot]

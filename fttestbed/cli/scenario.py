@@ -1,0 +1,59 @@
+"""``fttestbed scenario random|check``: make or validate scenario files."""
+
+from __future__ import annotations
+
+import argparse
+
+from ..errors import FTError
+from .common import EXIT_ERROR, EXIT_OK, Parser, nonneg_int, print_error, write_or_print
+
+
+def _setup_scenario(sub: argparse._SubParsersAction) -> None:
+    p = sub.add_parser("scenario", help="make or check scenario files",
+                       description="Make a random scenario, or validate scenario files.")
+    ssub = p.add_subparsers(dest="action", metavar="ACTION", required=True, parser_class=Parser)
+    r = ssub.add_parser("random", help="write a random paper-like scenario (10 spheres of 0.254 m)",
+                        description="A random start and goal pose (FK of random configurations, "
+                                    "tool above the floor, > 0.3 m apart) and 10 random spheres of "
+                                    "diameter 0.254 m, all from --seed.")
+    r.add_argument("--seed", type=nonneg_int, required=True, help="random seed (integer >= 0)")
+    r.add_argument("--robot", default="pa10", help="bundled robot or MJCF path (default: pa10)")
+    r.add_argument("-o", "--output", metavar="FILE", help="output TOML file (default: stdout)")
+    r.set_defaults(func=_cmd_scenario_random)
+    c = ssub.add_parser("check", help="validate scenario files and print a summary",
+                        description="Validate each FILE (format, obstacles, IK reachability of the "
+                                    "start and goal poses) and print a summary. Exit 2 if any fails.")
+    c.add_argument("files", nargs="+", metavar="FILE")
+    c.set_defaults(func=_cmd_scenario_check)
+
+
+def _cmd_scenario_random(args: argparse.Namespace) -> int:
+    from ..scenario.format import random_scenario  # looked up at call time (tests patch it there)
+
+    s = random_scenario(args.seed, robot=args.robot)
+    write_or_print(s.to_toml(), args.output)
+    if args.output not in (None, "-"):
+        print(f"wrote {args.output}: {s.name} ({s.robot.name}, {len(s.obstacles)} obstacles)")
+    return EXIT_OK
+
+
+def _cmd_scenario_check(args: argparse.Namespace) -> int:
+    from ..scenario.format import load_scenario
+
+    failed = 0
+    for k, path in enumerate(args.files):
+        try:
+            s = load_scenario(path)
+            s.check_reachable()
+        except FTError as exc:
+            failed += 1
+            print_error(exc)
+            continue
+        if k:
+            print()
+        print(f"{path}: ok")
+        print("\n".join("  " + line for line in s.summary().splitlines()))
+    return EXIT_ERROR if failed else EXIT_OK
+
+
+COMMANDS = [_setup_scenario]
