@@ -10,15 +10,6 @@ from scipy.spatial.transform import Rotation
 import fttestbed as ft
 
 
-@pytest.fixture(scope="module")
-def pa10():
-    return ft.load_robot("pa10")
-
-
-@pytest.fixture(scope="module")
-def planar3r():
-    return ft.load_robot("planar3r")
-
 
 def rot_angle(a: np.ndarray, b: np.ndarray) -> float:
     """Angle of the rotation a b^T [rad], from |a - b|_F = 2 sqrt(2) sin(angle / 2).

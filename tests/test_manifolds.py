@@ -15,21 +15,12 @@ from fttestbed.planning.measures import (
     measures_from_excursion,
     tolerance_measures,
 )
-from fttestbed.kinematics.robot import TWO_PI
+from fttestbed.kinematics.angles import TWO_PI
 
 POSE_TOL = 1e-8  # [m] and [rad]
 SLACK = 1e-9
 N_POSES = 3
 
-
-@pytest.fixture(scope="module")
-def pa10():
-    return ft.load_robot("pa10")
-
-
-@pytest.fixture(scope="module")
-def planar():
-    return ft.load_robot("planar3r")
 
 
 @pytest.fixture(scope="module")
@@ -45,13 +36,13 @@ def pa10_cases(pa10):
 
 
 @pytest.fixture(scope="module")
-def planar_cases(planar):
+def planar_cases(planar3r):
     rng = np.random.default_rng(7)
     out = []
     for k in range(3):
-        q = random_configuration(planar, rng)
-        pose = planar.forward(q)
-        out.append((q, pose, self_motion_manifolds(planar, pose, np.random.default_rng(k))))
+        q = random_configuration(planar3r, rng)
+        pose = planar3r.forward(q)
+        out.append((q, pose, self_motion_manifolds(planar3r, pose, np.random.default_rng(k))))
     return out
 
 
@@ -142,21 +133,21 @@ def test_determinism(pa10, pa10_cases):
 
 
 # ---------------------------------------------------------------------- planar3r
-def test_planar3r_manifolds(planar, planar_cases):
+def test_planar3r_manifolds(planar3r, planar_cases):
     for _, pose, ms in planar_cases:
         assert 1 <= len(ms) <= 2, len(ms)
         for m in ms:
             assert m.closed
-            _check_samples(planar, m, pose)
+            _check_samples(planar3r, m, pose)
             _no_backtracking(m)
         for a in range(len(ms)):
             for b in range(a + 1, len(ms)):
-                assert _manifold_distance(planar, ms[a], ms[b]) > 2 * DEFAULT_GAP
+                assert _manifold_distance(planar3r, ms[a], ms[b]) > 2 * DEFAULT_GAP
 
 
-def test_planar3r_known_configuration(planar, planar_cases):
+def test_planar3r_known_configuration(planar3r, planar_cases):
     for q, _, ms in planar_cases:
-        assert min(m.distance_to(planar, q) for m in ms) <= DEFAULT_GAP + SLACK
+        assert min(m.distance_to(planar3r, q) for m in ms) <= DEFAULT_GAP + SLACK
 
 
 # ---------------------------------------------------------------------- free arcs
@@ -223,10 +214,10 @@ def test_measures_exact():
         measures_from_excursion([np.nan, 1.0])
 
 
-def test_estimate_robot_measures(pa10, planar):
+def test_estimate_robot_measures(pa10, planar3r):
     r = estimate_robot_measures(pa10, 5, np.random.default_rng(0), progress=False)
     assert r.samples == 5 and r.critical_joints == (4,)
-    r3 = estimate_robot_measures(planar, 5, np.random.default_rng(0), progress=False)
+    r3 = estimate_robot_measures(planar3r, 5, np.random.default_rng(0), progress=False)
     assert r3.samples == 5 and r3.critical_joints == ()
 
 
@@ -236,9 +227,9 @@ def test_unreachable_pose(pa10):
         self_motion_manifolds(pa10, ft.Pose(np.array([3.0, 0.0, 0.5])), np.random.default_rng(0))
 
 
-def test_rng_must_be_generator(pa10, planar):
+def test_rng_must_be_generator(pa10, planar3r):
     pose = pa10.forward(pa10.home)
     with pytest.raises(ft.InputError, match="rng"):
         self_motion_manifolds(pa10, pose, 0)
     with pytest.raises(ft.InputError, match="rng"):
-        estimate_robot_measures(planar, 2, np.random.RandomState(0), progress=False)
+        estimate_robot_measures(planar3r, 2, np.random.RandomState(0), progress=False)

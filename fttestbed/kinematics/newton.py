@@ -13,6 +13,11 @@ from __future__ import annotations
 
 import numpy as np
 
+#: Relative residual of J_a dq = e above which an undamped step counts as singular.
+SINGULAR_RESIDUAL = 1e-6
+#: Relative singular-value cut-off of the pseudo-inverse fallback.
+PINV_RCOND = 1e-10
+
 
 def newton_step(
     J: np.ndarray,
@@ -31,8 +36,10 @@ def newton_step(
       damping: λ >= 0 [same units as e per rad]; 0 gives the minimum-norm step.
       max_step: if given, dq is scaled so that ``max |dq| <= max_step`` [rad].
 
-    An exactly singular ``J_a J_a^T`` (only possible with λ = 0) falls back to the
-    pseudo-inverse (``lstsq``), which is the same minimum-norm step where it exists.
+    With λ = 0 and a (numerically) rank-deficient J_a, the normal equations give garbage;
+    this is detected by the residual of the linearisation (``|J_a dq - e| > SINGULAR_RESIDUAL
+    |e|``, one mat-vec) and the step falls back to the pseudo-inverse (``lstsq``, the
+    least-squares minimum-norm step), which equals the normal-equation step where both exist.
     """
     J = np.asarray(J, dtype=float)
     e = np.asarray(e, dtype=float)
@@ -42,8 +49,11 @@ def newton_step(
         A = A + damping * damping * np.eye(len(e))
     try:
         da = Ja.T @ np.linalg.solve(A, e)
+        singular = not damping and np.abs(Ja @ da - e).max() > SINGULAR_RESIDUAL * np.abs(e).max()
     except np.linalg.LinAlgError:
-        da = np.linalg.lstsq(Ja, e, rcond=1e-10)[0]
+        singular = True
+    if singular:
+        da = np.linalg.lstsq(Ja, e, rcond=PINV_RCOND)[0]
     if max_step is not None:
         step = np.abs(da).max()
         if step > max_step:
@@ -55,4 +65,4 @@ def newton_step(
     return dq
 
 
-__all__ = ["newton_step"]
+__all__ = ["newton_step", "SINGULAR_RESIDUAL", "PINV_RCOND"]
