@@ -1,13 +1,19 @@
-"""Pictures: off-screen EGL video renders and failure-surface plots (paper Fig. 4)."""
+"""Pictures: off-screen EGL renders of trials, camera framing, failure-surface and campaign plots."""
 
 from __future__ import annotations
 
 from .render import (
+    CAMERAS,
     frame_time,
+    parse_size,
+    pixel_coords,
+    render_compare,
     render_trajectory,
     RenderError,
     RenderResult,
     scene_camera,
+    Track,
+    Verdict,
 )
 from .plot import (
     check_pairs,
@@ -18,11 +24,17 @@ from .plot import (
 )
 
 __all__ = [
+    "CAMERAS",
     "frame_time",
+    "parse_size",
+    "pixel_coords",
+    "render_compare",
     "render_trajectory",
     "RenderError",
     "RenderResult",
     "scene_camera",
+    "Track",
+    "Verdict",
     "check_pairs",
     "default_pairs",
     "PAPER_PAIRS",

@@ -1,11 +1,23 @@
-"""Off-screen videos, GIFs and snapshot strips of an arm moving among its obstacles.
+"""Off-screen videos, GIFs and snapshot strips of a trial: the arm moving among its obstacles.
 
 ``render_trajectory`` resamples a joint trajectory at the video frame rate, poses a copy of
-``scene.model`` frame by frame and renders it with ``mujoco.Renderer`` under EGL (headless;
-Mesa's software EGL works on a CPU-only machine). A fixed free camera frames the arm over
-the whole trajectory and every obstacle: an oblique front view for spatial arms, a top view
-for planar (``xy`` task) arms. From the failure time on, the links carried by the failed
-joint's body are drawn bright red, and a caption names the locked joint and the time.
+``scene.model`` frame by frame and renders it off-screen (:mod:`fttestbed.viz.gl`, EGL by
+default: Mesa's software EGL works on a CPU-only machine). Each frame shows, besides the arm
+and its sphere obstacles:
+
+* the goal: the goal tool frame as an RGB triad and a translucent ghost of the arm at the
+  final configuration;
+* the tool's traced path up to now (cyan before the lock, yellow along the escape);
+* from the failure time on, the links carried by the locked joint in red, with a short
+  "joint i locked" flash;
+* obstacles closer than the scene's margin to the arm at that frame tinted violet;
+* on the last frame (and ``hold`` seconds after it) the outcome, e.g. "goal reached: 0.0 mm,
+  0 contacts" in green or "goal missed by 141 mm" in red.
+
+The camera (:mod:`fttestbed.viz.camera`) is fixed over the video and frames the arm, the
+tool path, the goal and the obstacles near the motion; ``camera`` picks the direction.
+``render_compare`` writes two trials side by side in sync (e.g. the failure trial and the
+same plan without failure), with one camera for both.
 
 Shadows and floor reflections are off by default: with Mesa's llvmpipe (CPU) EGL a
 640x480 PA-10 frame takes ~125-260 ms with shadows, ~22-28 ms without shadows and
@@ -13,7 +25,8 @@ Shadows and floor reflections are off by default: with Mesa's llvmpipe (CPU) EGL
 both back on.
 
 Every output file is written atomically (a temporary file in the same folder, then
-``os.replace``), so an interrupted run leaves no half-written video or image.
+``os.replace``), so an interrupted run leaves no half-written video or image. The same
+inputs give identical frames and byte-identical PNG snapshot strips.
 """
 
 from __future__ import annotations
@@ -22,55 +35,69 @@ import copy
 import io as _io
 import os
 import secrets
-import threading
 import time as _time
-from dataclasses import dataclass
-from functools import lru_cache
+from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Sequence
+from typing import Any, Mapping, Sequence
 
 import mujoco
 import numpy as np
 
-from ..errors import FTError, InputError
-from ..io import atomic_write
 from ..collision.scene import Scene
+from ..errors import InputError
+from ..io import atomic_write
+from ..kinematics.robot import TOOL_SITE
+from .camera import (
+    CAMERAS,
+    VISIBLE_GROUPS,
+    check_camera,
+    fit_camera,
+    framing_spheres,
+    project,
+    robot_visual_geoms,
+    view_of,
+)
+from .gl import OffscreenRenderer, RenderError
+from .overlay import TEXT_RGB, add_path, add_sphere, add_triad, banner, blit_text, text_size, tint
 
-#: Geom groups drawn: 0 floor, 1 obstacles, 2 robot visuals; 3 (collision capsules) hidden.
-VISIBLE_GROUPS = (1, 1, 1, 0, 0, 0)
 #: Colour of the failed joint's link from the failure time on (RGBA, 0..1).
 FAILED_RGBA = (1.0, 0.0, 0.0, 1.0)
-#: Caption colours (RGB, 0..255): normal text, and the failure line once the joint is locked.
-TEXT_RGB = (255, 255, 255)
+#: Translucent sphere drawn around the locked joint from the lock on (RGBA).
+LOCK_MARK_RGBA = (1.0, 0.0, 0.0, 0.45)
+#: Caption colour of the failure line once the joint is locked (RGB, 0..255).
 FAILED_TEXT_RGB = (255, 150, 140)
-#: Free-camera view angles [deg]: (azimuth, elevation) for spatial and planar arms.
-VIEW_SPATIAL = (150.0, -20.0)
-VIEW_PLANAR = (90.0, -90.0)
-#: Extra room around the framed bounding box (1.0 = tight).
-FRAME_MARGIN = 1.08
+#: Outcome caption colours (RGB 0..255): goal reached without contact / missed or touched.
+REACHED_RGB = (110, 235, 120)
+MISSED_RGB = (255, 95, 85)
+#: Tool path colours (RGBA): before the lock, and along the escape after it.
+PATH_RGBA = (0.0, 0.8, 1.0, 1.0)
+ESCAPE_RGBA = (1.0, 0.85, 0.0, 1.0)
+#: Translucent ghost of the arm at the final configuration (RGBA).
+GHOST_RGBA = (0.55, 1.0, 0.6, 0.28)
+#: Obstacles closer to the arm than the scene margin at a frame are drawn in this colour.
+NEAR_RGBA = (0.62, 0.25, 1.0, 0.95)
+#: How long the "joint i locked" flash stays [s] (fading out over its last third).
+FLASH_S = 0.8
 #: GIFs are written at half the video resolution and at most this frame rate [Hz].
 GIF_MAX_FPS = 15.0
-#: White gap between the pictures of a snapshot strip [px].
+#: White gap between the pictures of a snapshot strip and between compare panels [px].
 SNAPSHOT_GAP = 6
-#: Trajectory samples used to find the arm's bounding box for the camera.
-FRAMING_SAMPLES = 60
 VIDEO_SUFFIXES = (".mp4", ".gif")
 
-_GL_LOCK = threading.Lock()
-
-
-class RenderError(FTError):
-    """No off-screen OpenGL context (EGL missing), or the video encoder failed."""
+MSG_GOAL = "goal: expected a Pose (position (3,) [m], rotation (3, 3)), got {value!r}"
+MSG_VERDICT = ("outcome: expected an Outcome, its to_dict() or a Verdict (reached, position_error_m, "
+               "obstacle_contact_steps), got {value!r}")
+MSG_SIZE = "size: expected WxH with even integers >= 16 (e.g. 640x480), got {value!r}"
 
 
 @dataclass(frozen=True)
 class RenderResult:
-    """What ``render_trajectory`` wrote."""
+    """What ``render_trajectory`` / ``render_compare`` wrote."""
 
     video_path: str
     """The video written at ``out_path`` (.mp4 or .gif)."""
     frames: int
-    """Frames rendered (= frames in the mp4)."""
+    """Frames rendered (= frames in the mp4, hold frames included)."""
     snapshot_path: str | None
     """The snapshot-strip PNG, or None when ``snapshots == 0``."""
     wall_time: float
@@ -84,7 +111,94 @@ class RenderResult:
     fps: float = 0.0
     """Video frame rate [Hz]."""
     frame_time: float = 0.0
-    """Mean time to pose and render one frame (scene update + GL render + read-back) [s]."""
+    """Mean time to pose and render one panel (scene update + GL render + read-back) [s]."""
+    camera: mujoco.MjvCamera | None = field(default=None, repr=False, compare=False)
+    """The fixed free camera of every panel (for ``pixel_coords``)."""
+
+
+@dataclass(frozen=True)
+class Verdict:
+    """The outcome numbers a render shows at the end of a trial."""
+
+    reached: bool
+    """The goal pose was reached (within the simulator's tolerances)."""
+    position_error_m: float
+    """Final tool position error [m]."""
+    contact_steps: int = 0
+    """Simulation steps with robot-obstacle penetration."""
+
+    @classmethod
+    def of(cls, outcome: Any) -> "Verdict":
+        """From a sim ``Outcome``, its ``to_dict()``, or a Verdict; InputError otherwise."""
+        if isinstance(outcome, Verdict):
+            return outcome
+        get = outcome.get if isinstance(outcome, Mapping) else (lambda k, d=None: getattr(outcome, k, d))
+        reached, err = get("reached"), get("position_error_m")
+        contacts = get("obstacle_contact_steps", 0)
+        try:
+            if reached is None or err is None or isinstance(reached, str):
+                raise TypeError
+            v = cls(bool(reached), float(err), int(contacts or 0))
+        except (TypeError, ValueError):
+            raise InputError(MSG_VERDICT.format(value=outcome)) from None
+        if not np.isfinite(v.position_error_m) or v.position_error_m < 0 or v.contact_steps < 0:
+            raise InputError(MSG_VERDICT.format(value=outcome))
+        return v
+
+    @property
+    def ok(self) -> bool:
+        """Reached and never touched an obstacle (the failure-tolerance guarantee held)."""
+        return self.reached and self.contact_steps == 0
+
+    def text(self) -> str:
+        """E.g. "goal reached: 0.0 mm, 0 contacts" or "goal missed by 141 mm"."""
+        mm = self.position_error_m * 1e3
+        contacts = f"{self.contact_steps} contact{'s' if self.contact_steps != 1 else ''}"
+        if self.reached:
+            return f"goal reached: {mm:.1f} mm, {contacts}"
+        return f"goal missed by {mm:.0f} mm" + (f", {contacts}" if self.contact_steps else "")
+
+    @property
+    def rgb(self) -> tuple[int, int, int]:
+        return REACHED_RGB if self.ok else MISSED_RGB
+
+
+@dataclass(frozen=True)
+class Track:
+    """One trial to draw: its trajectory, failure and outcome (a panel of ``render_compare``)."""
+
+    time: Sequence[float]
+    """(T,) non-decreasing sample times [s]."""
+    qpos: Sequence[Sequence[float]]
+    """(T, dof) joint positions [rad]."""
+    fail_joint: int | None = None
+    """1-based locked joint, or None for a healthy run."""
+    fail_time: float | None = None
+    """Lock time [s] (None with a fail_joint: locked from the start)."""
+    outcome: Any = None
+    """Outcome / its dict / Verdict shown at the end, or None."""
+    label: str | None = None
+    """Panel title (default: the failure, e.g. "joint 3 locks at t = 0.50 s", or "no failure")."""
+
+    @classmethod
+    def of(cls, outcome: Any, label: str | None = None) -> "Track":
+        """The trial of a sim ``Outcome`` (its time, qpos, fail_joint, fail_time and numbers)."""
+        f = int(getattr(outcome, "fail_joint", 0) or 0) or None
+        return cls(outcome.time, outcome.qpos, f, None if f is None else float(outcome.fail_time), outcome, label)
+
+
+def parse_size(value: object) -> tuple[int, int]:
+    """``"640x480"`` (or a (w, h) pair) -> (width, height) [px]; even, 16..8192."""
+    try:
+        if isinstance(value, str):
+            w, h = (int(p) for p in value.lower().split("x"))
+        else:
+            w, h = (int(p) for p in value)  # type: ignore[union-attr]
+    except (TypeError, ValueError):
+        raise InputError(MSG_SIZE.format(value=value)) from None
+    if not (16 <= w <= 8192 and 16 <= h <= 8192) or w % 2 or h % 2:
+        raise InputError(MSG_SIZE.format(value=value))
+    return w, h
 
 
 # ----------------------------------------------------------------------------- checks
@@ -133,182 +247,227 @@ def _check_trajectory(scene: Scene, time: object, qpos: object) -> tuple[np.ndar
     return t, q
 
 
-def _resample(robot, t: np.ndarray, q: np.ndarray, fps: float) -> tuple[np.ndarray, np.ndarray]:
-    """Frame times (F,) [s] at ``fps`` from t[0] to t[-1], and qpos (F, dof) interpolated."""
+def _check_goal(goal: Any) -> tuple[np.ndarray, np.ndarray] | None:
+    if goal is None:
+        return None
+    try:
+        p = np.asarray(goal.position, dtype=float).reshape(3)
+        R = np.asarray(goal.rotation, dtype=float).reshape(3, 3)
+    except (AttributeError, TypeError, ValueError):
+        raise InputError(MSG_GOAL.format(value=goal)) from None
+    if not (np.all(np.isfinite(p)) and np.all(np.isfinite(R))):
+        raise InputError(MSG_GOAL.format(value=goal))
+    return p, R
+
+
+def _sample(robot, t: np.ndarray, q: np.ndarray, frame_t: np.ndarray) -> np.ndarray:
+    """qpos (F, dof) at ``frame_t`` (F,) [s], linear, held constant outside [t[0], t[-1]]."""
     # unwrap angles that wrap at 2 pi, so a jump from +pi to -pi is not rendered as a spin
     q = q.copy()
     if robot.wraps.any() and len(q) > 1:
         q[:, robot.wraps] = np.unwrap(q[:, robot.wraps], axis=0)
-    n = int(np.floor((t[-1] - t[0]) * fps + 1e-9)) + 1
-    ft = t[0] + np.arange(n) / fps
     # keep the last of repeated time stamps (np.interp wants increasing abscissae)
     keep = np.append(np.diff(t) > 0, True)
     tk, qk = t[keep], q[keep]
     if len(tk) == 1:
-        return ft, np.repeat(qk, n, axis=0)
-    fq = np.column_stack([np.interp(ft, tk, qk[:, i]) for i in range(q.shape[1])])
-    return ft, fq
+        return np.repeat(qk, len(frame_t), axis=0)
+    return np.column_stack([np.interp(frame_t, tk, qk[:, i]) for i in range(q.shape[1])])
 
 
-# ----------------------------------------------------------------------------- camera
-def _visual_geoms(model: mujoco.MjModel, obstacles: set[int]) -> np.ndarray:
-    """Ids of the drawn robot geoms (not obstacles, not the floor plane, not group 3)."""
-    ids = [
-        g
-        for g in range(model.ngeom)
-        if g not in obstacles
-        and model.geom_type[g] != mujoco.mjtGeom.mjGEOM_PLANE
-        and VISIBLE_GROUPS[min(int(model.geom_group[g]), 5)]
-    ]
-    return np.array(ids, dtype=int)
+def _frame_times(t0: float, t1: float, fps: float) -> np.ndarray:
+    n = int(np.floor((t1 - t0) * fps + 1e-9)) + 1
+    return t0 + np.arange(n) / fps
 
 
-def _frame_points(scene: Scene, model: mujoco.MjModel, data: mujoco.MjData, qs: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """Bounding spheres to keep in view: centres (P, 3) [m] and radii (P,) [m].
+# ----------------------------------------------------------------------------- panels
+class _Panel:
+    """One trial's frames: sampled configurations, tool path, near obstacles, markers."""
 
-    The robot's drawn geoms at up to FRAMING_SAMPLES configurations of ``qs`` (its reach
-    over the trajectory) and every obstacle.
-    """
-    obstacles = set(int(i) for i in scene.obstacle_geom_ids)
-    geoms = _visual_geoms(model, obstacles)
-    pts, rad = [], []
-    idx = np.unique(np.linspace(0, len(qs) - 1, min(len(qs), FRAMING_SAMPLES)).round().astype(int))
-    for k in idx:
-        data.qpos[:] = qs[k]
-        mujoco.mj_kinematics(model, data)
-        pts.append(data.geom_xpos[geoms].copy())
-        rad.append(model.geom_rbound[geoms])
-    for ob in scene.obstacles:
-        pts.append(np.array([ob.center]))
-        rad.append(np.array([ob.radius]))
-    return np.concatenate(pts), np.concatenate(rad)
+    def __init__(self, scene: Scene, model: mujoco.MjModel, track: Track, frame_t: np.ndarray, tool_site: int):
+        robot = scene.robot
+        t, q = _check_trajectory(scene, track.time, track.qpos)
+        self.fail_idx: int | None = None
+        self.fail_time = float("nan")
+        if track.fail_joint is not None:
+            self.fail_idx = robot.check_joint(track.fail_joint)
+            self.fail_time = float(t[0]) if track.fail_time is None else _finite_float(track.fail_time, "fail_time", "s")
+        elif track.fail_time is not None:
+            raise InputError(f"fail_time: given ({track.fail_time!r}) without a fail_joint")
+        if track.label is not None and not isinstance(track.label, str):
+            raise InputError(f"label: expected a string, got {type(track.label).__name__}")
+        self.verdict = None if track.outcome is None else Verdict.of(track.outcome)
+        self.label = track.label
+        self.t_end = float(t[-1])
+        self.q = _sample(robot, t, q, frame_t)
+        self.final_q = q[-1].copy()
+        # per frame: tool position and the obstacles closer than the margin
+        data = mujoco.MjData(model)
+        obs = [int(g) for g in scene.obstacle_geom_ids]
+        sensor_obstacle = np.array([obs.index(int(r)) if int(r) in obs else -1 for r in model.sensor_refid], dtype=int)
+        adr = model.sensor_adr.astype(int)
+        self.tool = np.zeros((len(frame_t), 3))
+        self.near = np.zeros((len(frame_t), len(obs)), dtype=bool)
+        for k in range(len(frame_t)):
+            data.qpos[:] = self.q[k]
+            mujoco.mj_kinematics(model, data)
+            self.tool[k] = data.site_xpos[tool_site] if tool_site >= 0 else data.xpos[-1]
+            if len(obs) and model.nsensor:
+                mujoco.mj_sensorPos(model, data)
+                d = data.sensordata[adr]
+                for o in range(len(obs)):
+                    sel = sensor_obstacle == o
+                    self.near[k, o] = bool(sel.any() and d[sel].min() < scene.margin)
+        self.lock_frame = None
+        if self.fail_idx is not None:
+            after = np.nonzero(frame_t >= self.fail_time - 1e-9)[0]
+            self.lock_frame = int(after[0]) if len(after) else None
+        self.highlight = np.zeros(0, dtype=int)
+        if self.fail_idx is not None:
+            body = int(model.jnt_bodyid[self.fail_idx])
+            vis = robot_visual_geoms(model, set(obs))
+            self.highlight = vis[model.geom_bodyid[vis] == body]
+        self.obstacles = np.array(obs, dtype=int)
+        self.ghost = mujoco.MjData(model)
+        self.ghost.qpos[:] = self.final_q
+        mujoco.mj_kinematics(model, self.ghost)
+        self.data = data
 
-
-def _camera(points: np.ndarray, radii: np.ndarray, view: tuple[float, float], fovy_deg: float, aspect: float) -> mujoco.MjvCamera:
-    """A free camera at the given (azimuth, elevation) [deg] that keeps every sphere in view.
-
-    The look-at point starts at the centre of the spheres' bounding box and is moved to
-    the middle of their projection; the distance is the smallest that fits them all
-    (times FRAME_MARGIN), for the vertical ``fovy_deg`` and the ``aspect`` (width/height).
-    """
-    az, el = np.radians(view[0]), np.radians(view[1])
-    fwd = np.array([np.cos(el) * np.cos(az), np.cos(el) * np.sin(az), np.sin(el)])
-    up = np.array([-np.sin(el) * np.cos(az), -np.sin(el) * np.sin(az), np.cos(el)])
-    right = np.cross(fwd, up)
-    tan_v = np.tan(np.radians(fovy_deg) / 2.0)
-    tan_h = tan_v * aspect
-    r = radii
-    lookat = 0.5 * ((points - r[:, None]).min(axis=0) + (points + r[:, None]).max(axis=0))
-    dist = 1.0
-    for _ in range(4):  # the perspective projection depends on the distance: refine
-        rel = points - lookat
-        x, y, z = rel @ right, rel @ up, -(rel @ fwd)  # z > 0 towards the camera
-        # a sphere fits when (|x| + r) <= tan * (depth - r), depth = dist - z
-        dist = float(max(np.max(z + r + (np.abs(x) + r) / tan_h), np.max(z + r + (np.abs(y) + r) / tan_v)))
-        dist *= FRAME_MARGIN
-        depth = np.maximum(dist - z, 1e-6)
-        sx_lo, sx_hi = ((x - r) / depth).min(), ((x + r) / depth).max()
-        sy_lo, sy_hi = ((y - r) / depth).min(), ((y + r) / depth).max()
-        lookat = lookat + (right * 0.5 * (sx_lo + sx_hi) + up * 0.5 * (sy_lo + sy_hi)) * dist
-    cam = mujoco.MjvCamera()
-    cam.type = mujoco.mjtCamera.mjCAMERA_FREE
-    cam.lookat[:] = lookat
-    cam.distance = max(dist, 1e-3)
-    cam.azimuth = float(view[0])
-    cam.elevation = float(view[1])
-    return cam
-
-
-def scene_camera(scene: Scene, qpos: np.ndarray, width: int = 640, height: int = 480,
-                 view: tuple[float, float] | None = None) -> mujoco.MjvCamera:
-    """The fixed camera ``render_trajectory`` uses for configurations ``qpos`` (N, dof) [rad]."""
-    model = scene.model
-    data = mujoco.MjData(model)
-    pts, rad = _frame_points(scene, model, data, np.atleast_2d(np.asarray(qpos, dtype=float)))
-    if view is None:
-        view = VIEW_PLANAR if scene.robot.task == "xy" else VIEW_SPATIAL
-    return _camera(pts, rad, view, float(model.vis.global_.fovy), width / height)
+    def line(self, caption: str | None, tk: float) -> tuple[str, tuple[int, int, int]]:
+        """The one top caption line at time ``tk`` ("<label or caption>: <failure>") and its colour."""
+        head = self.label if self.label is not None else caption
+        if self.fail_idx is None:
+            status, rgb = "no failure", TEXT_RGB
+        else:
+            locked = tk >= self.fail_time - 1e-9
+            status = f"joint {self.fail_idx + 1} {'locked' if locked else 'locks'} at t = {self.fail_time:.2f} s"
+            rgb = FAILED_TEXT_RGB if locked else TEXT_RGB
+        return (f"{head}: {status}" if head else status), rgb
 
 
-# ----------------------------------------------------------------------------- text
-@lru_cache(maxsize=4)
-def _font(size: int):
-    from PIL import ImageFont
+class _Frames:
+    """Draws the panels of one video frame by frame with one renderer and one camera."""
 
-    try:
-        from matplotlib import font_manager
+    def __init__(self, scene: Scene, tracks: Sequence[Track], fps: float, width: int, height: int,
+                 camera: str, goal: Any, caption: str | None, shadows: bool, ghost: bool, trace: bool):
+        self.scene = scene
+        self.width, self.height = width, height
+        self.caption = caption
+        self.ghost, self.trace = bool(ghost), bool(trace)
+        self.goal = _check_goal(goal)
+        model = copy.copy(scene.model)
+        model.vis.global_.offwidth = max(int(model.vis.global_.offwidth), width)
+        model.vis.global_.offheight = max(int(model.vis.global_.offheight), height)
+        self.model = model
+        self.tool_site = int(mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_SITE, TOOL_SITE))
+        starts, ends = [], []
+        for tr in tracks:
+            t, _ = _check_trajectory(scene, tr.time, tr.qpos)
+            starts.append(float(t[0]))
+            ends.append(float(t[-1]))
+        self.frame_t = _frame_times(min(starts), max(ends), fps)
+        self.fps = fps
+        self.panels = [_Panel(scene, model, tr, self.frame_t, self.tool_site) for tr in tracks]
+        qs = np.concatenate([p.q for p in self.panels] + [p.final_q[None] for p in self.panels])
+        framing = framing_spheres(scene, qs, None if self.goal is None else self.goal[0], self.tool_site)
+        fovy = float(model.vis.global_.fovy)
+        view = view_of(camera, framing, scene.robot.task == "xy", fovy, width / height)
+        self.camera = fit_camera(framing.centers, framing.radii, view, fovy, width / height)
+        self.opt = mujoco.MjvOption()
+        self.opt.geomgroup[:] = VISIBLE_GROUPS
+        self.ghost_opt = mujoco.MjvOption()
+        self.ghost_opt.geomgroup[:] = (0, 0, 1, 0, 0, 0)
+        self.base_rgba = model.geom_rgba.copy()
+        self.base_mat = model.geom_matid.copy()
+        self.reach = float(np.max(np.ptp(framing.centers, axis=0))) if len(framing.centers) > 1 else 1.0
+        self.renderer = OffscreenRenderer(model, width, height, shadows=shadows)
+        self.render_time = 0.0
+        self.text = max(10, int(round(height / 26)))
+        self.pad = max(4, self.text // 2)
 
-        return ImageFont.truetype(font_manager.findfont("DejaVu Sans"), size)
-    except Exception:  # no matplotlib font: Pillow's built-in one
-        return ImageFont.load_default(size)
+    def close(self) -> None:
+        self.renderer.close()
 
+    def _colour(self, p: _Panel, k: int, failed: bool) -> None:
+        m = self.model
+        m.geom_rgba[:] = self.base_rgba
+        m.geom_matid[:] = self.base_mat
+        if failed and len(p.highlight):
+            m.geom_rgba[p.highlight] = FAILED_RGBA
+            m.geom_matid[p.highlight] = -1
+        near = p.obstacles[p.near[k]]
+        if len(near):
+            m.geom_rgba[near] = NEAR_RGBA
 
-@lru_cache(maxsize=256)
-def _text_bitmap(text: str, size: int, rgb: tuple[int, int, int]) -> tuple[np.ndarray, np.ndarray]:
-    """(rgb (h, w, 3) float, alpha (h, w, 1) float) of ``text`` on a translucent dark box."""
-    from PIL import Image, ImageDraw
+    def panel(self, p: _Panel, k: int) -> np.ndarray:
+        """Panel ``p`` at frame ``k`` as (height, width, 3) uint8 (with its text)."""
+        tk = float(self.frame_t[k])
+        failed = p.fail_idx is not None and tk >= p.fail_time - 1e-9
+        r0 = _time.perf_counter()
+        self._colour(p, k, failed)
+        d = p.data
+        d.qpos[:] = p.q[k]
+        mujoco.mj_kinematics(self.model, d)
+        mujoco.mj_camlight(self.model, d)
+        R = self.renderer
+        R.update_scene(d, self.camera, self.opt)
+        scn = R.scene
+        if self.ghost and np.max(np.abs(p.q[k] - p.final_q)) > 0.02:
+            tint(scn, R.add_geoms(p.ghost, self.ghost_opt), GHOST_RGBA)
+        if failed:  # the locked joint itself, so even a small last link reads as "locked"
+            add_sphere(scn, d.xanchor[p.fail_idx], 0.03 * self.reach + 0.02, LOCK_MARK_RGBA)
+        if self.goal is not None:
+            add_triad(scn, self.goal[0], self.goal[1], length=0.09 * self.reach + 0.04, radius=0.005 * self.reach + 0.004)
+        if self.trace and k > 0:
+            rad = 0.003 * self.reach + 0.003
+            lock = p.lock_frame if p.lock_frame is not None and p.lock_frame <= k else None
+            if lock is None:
+                add_path(scn, p.tool[: k + 1], PATH_RGBA, rad)
+            else:
+                add_path(scn, p.tool[: lock + 1], PATH_RGBA, rad)
+                add_path(scn, p.tool[lock : k + 1], ESCAPE_RGBA, rad)
+        img = R.render()
+        self.render_time += _time.perf_counter() - r0
+        self._text(img, p, k, tk, failed)
+        return img
 
-    font = _font(size)
-    l, t, r, b = font.getbbox(text)
-    pad = max(2, size // 4)
-    w, h = r - l + 2 * pad, b - t + 2 * pad
-    img = Image.new("RGBA", (w, h), (0, 0, 0, 150))
-    ImageDraw.Draw(img).text((pad - l, pad - t), text, font=font, fill=(*rgb, 255))
-    a = np.asarray(img, dtype=np.float32) / 255.0
-    return a[..., :3] * 255.0, a[..., 3:4]
+    def _text(self, img: np.ndarray, p: _Panel, k: int, tk: float, failed: bool) -> None:
+        H = self.height
+        size, pad = self.text, self.pad
+        text, rgb = p.line(self.caption, tk)
+        if text:
+            blit_text(img, text, size, pad, pad, rgb)
+        last = k == len(self.frame_t) - 1 or tk > p.t_end - 1.0 / self.fps + 1e-9
+        if failed and p.fail_time <= tk < p.fail_time + FLASH_S and not (p.verdict is not None and last):
+            age = (tk - p.fail_time) / FLASH_S
+            opacity = 1.0 if age < 2.0 / 3.0 else 3.0 * (1.0 - age)
+            banner(img, f"joint {p.fail_idx + 1} locked", int(round(H / 13)), (255, 90, 80), int(0.13 * H), opacity)
+        if p.verdict is not None and last:
+            banner(img, p.verdict.text(), int(round(H / 15)), p.verdict.rgb, int(0.13 * H))
+        blit_text(img, f"t = {tk:6.2f} s", size, pad, H - pad, anchor_bottom=True)
 
+    def legend(self, img: np.ndarray) -> None:
+        """Colour key in the bottom-right corner of ``img``."""
+        size = max(9, int(round(self.height / 34)))
+        items = [("tool path", PATH_RGBA), ("escape after the lock", ESCAPE_RGBA),
+                 ("goal frame, final pose (ghost)", GHOST_RGBA)]
+        if any(p.near.any() for p in self.panels):
+            items.append((f"obstacle closer than {self.scene.margin * 1e3:.0f} mm", NEAR_RGBA))
+        y = img.shape[0] - self.pad
+        for text, rgba in reversed(items):
+            w, h = text_size("\u2014 " + text, size)
+            rgb = tuple(int(round(255 * c)) for c in rgba[:3])
+            blit_text(img, "\u2014 " + text, size, img.shape[1] - w - self.pad, y - h, rgb)
+            y -= h + 1
 
-def _blit(frame: np.ndarray, text: str, size: int, x: int, y: int, rgb=TEXT_RGB, anchor_bottom: bool = False) -> int:
-    """Alpha-blend ``text`` into ``frame`` at (x, y) (top-left, or bottom-left); return its height."""
-    col, alpha = _text_bitmap(text, size, tuple(rgb))
-    h, w = alpha.shape[:2]
-    H, W = frame.shape[:2]
-    if anchor_bottom:
-        y = y - h
-    y0, x0 = max(y, 0), max(x, 0)
-    y1, x1 = min(y + h, H), min(x + w, W)
-    if y1 <= y0 or x1 <= x0:
-        return h
-    c = col[y0 - y : y1 - y, x0 - x : x1 - x]
-    a = alpha[y0 - y : y1 - y, x0 - x : x1 - x]
-    region = frame[y0:y1, x0:x1].astype(np.float32)
-    frame[y0:y1, x0:x1] = (region * (1.0 - a) + c * a + 0.5).astype(np.uint8)
-    return h
-
-
-# ----------------------------------------------------------------------------- GL
-def _renderer(model: mujoco.MjModel, height: int, width: int) -> mujoco.Renderer:
-    """A mujoco.Renderer on the backend MUJOCO_GL names (EGL by default), or RenderError.
-
-    mujoco picks its GL backend when it is first imported. If that happened before
-    fttestbed set MUJOCO_GL=egl (``import mujoco`` first, no MUJOCO_GL), it picked GLFW,
-    which needs a display; the context class is then swapped for EGL while the Renderer
-    is built (the Renderer keeps its own context object).
-    """
-    from mujoco.rendering.classic import gl_context
-
-    want = os.environ.get("MUJOCO_GL", "egl").strip().lower() or "egl"
-    chosen = getattr(gl_context, "_MUJOCO_GL", want)
-    with _GL_LOCK:
-        saved = getattr(gl_context, "GLContext", None)
-        try:
-            if chosen != want and want in ("egl", "osmesa"):
-                if want == "egl":
-                    from mujoco.egl import GLContext
-                else:
-                    from mujoco.osmesa import GLContext
-                gl_context.GLContext = GLContext
-            return mujoco.Renderer(model, height=height, width=width)
-        except Exception as exc:  # ImportError, mujoco.FatalError, GLError, RuntimeError ...
-            first = (str(exc).strip().splitlines() or [type(exc).__name__])[0]
-            raise RenderError(
-                f"render: no off-screen OpenGL context (MUJOCO_GL={want}): {first}; "
-                "install EGL (e.g. apt-get install libegl1 libgl1-mesa-dri) or set MUJOCO_GL=osmesa"
-            ) from None
-        finally:
-            if saved is not None:
-                gl_context.GLContext = saved
-
+    def snapshot_frames(self, n: int) -> list[int]:
+        """Frame indices of an n-picture strip: the start, the lock, then the escape (Fig. 5)."""
+        last = len(self.frame_t) - 1
+        even = np.linspace(0, last, n).round().astype(int).tolist()
+        lock = self.panels[0].lock_frame
+        if lock is None or n < 3 or lock <= 0 or last - lock < n - 2:
+            return even
+        idx = [0, lock] + np.linspace(lock, last, n - 1)[1:].round().astype(int).tolist()
+        return idx if len(set(idx)) == n else even
 
 # ----------------------------------------------------------------------------- output
 def _tmp_path(path: Path) -> Path:
@@ -405,7 +564,112 @@ def _strip(frames: list[np.ndarray], gap: int = SNAPSHOT_GAP) -> np.ndarray:
     return out
 
 
+
+
 # ----------------------------------------------------------------------------- main
+def _check_common(fps: object, width: object, height: object, snapshots: object, hold: object,
+                  out_path: Any, snapshot_path: Any, gif: bool, caption: object, camera: object):
+    fps = _finite_float(fps, "fps", "Hz")
+    if not 0 < fps <= 240:
+        raise InputError(f"fps: must be in (0, 240] [Hz], got {fps!r}")
+    width = _positive_int(width, "width", 16, even=True)
+    height = _positive_int(height, "height", 16, even=True)
+    if width > 8192 or height > 8192:
+        raise InputError(f"width/height: at most 8192 px, got {width}x{height}")
+    snapshots = _positive_int(snapshots, "snapshots", 0)
+    hold = _finite_float(hold, "hold", "s")
+    if not 0 <= hold <= 60:
+        raise InputError(f"hold: must be in [0, 60] [s], got {hold!r}")
+    if caption is not None and not isinstance(caption, str):
+        raise InputError(f"caption: expected a string, got {type(caption).__name__}")
+    check_camera(camera)
+    out = Path(out_path)
+    if out.suffix.lower() not in VIDEO_SUFFIXES:
+        raise InputError(f"out_path: {str(out)!r} must end in one of {', '.join(VIDEO_SUFFIXES)}")
+    gif_only = out.suffix.lower() == ".gif"
+    gif_path = out if gif_only else (out.with_suffix(".gif") if gif else None)
+    snap = None
+    if snapshots:
+        snap = Path(snapshot_path) if snapshot_path is not None else out.with_name(out.stem + "_snapshots.png")
+        if snap.suffix.lower() != ".png":
+            raise InputError(f"snapshot_path: {str(snap)!r} must end in .png")
+    elif snapshot_path is not None:
+        raise InputError("snapshot_path: given without snapshots > 0")
+    return fps, width, height, snapshots, hold, out, gif_only, gif_path, snap
+
+
+def _render(scene: Scene, tracks: Sequence[Track], out_path, fps, width, height, caption, gif, snapshots,
+            snapshot_path, camera, goal, shadows, hold, ghost, trace) -> RenderResult:
+    t_start = _time.perf_counter()
+    if not isinstance(scene, Scene):
+        raise InputError(f"scene: expected fttestbed.Scene, got {type(scene).__name__}")
+    fps, width, height, snapshots, hold, out, gif_only, gif_path, snap = _check_common(
+        fps, width, height, snapshots, hold, out_path, snapshot_path, gif, caption, camera)
+    # validates every track before any GL or file work; the renderer is made last
+    frames = _Frames(scene, tracks, fps, width, height, camera, goal, caption, shadows, ghost, trace)
+    try:
+        nframes = len(frames.frame_t)
+        if snapshots > nframes:
+            raise InputError(f"snapshots: {snapshots} > the {nframes} frames of this trajectory")
+        snap_idx = frames.snapshot_frames(snapshots) if snapshots else []
+        nhold = int(round(hold * fps))
+        gif_step = max(1, int(round(fps / GIF_MAX_FPS))) if gif_path is not None else 0
+        out.parent.mkdir(parents=True, exist_ok=True)
+        if snap is not None:
+            snap.parent.mkdir(parents=True, exist_ok=True)
+        writer = None
+        gif_frames: list[np.ndarray] = []
+        snap_frames: dict[int, np.ndarray] = {}
+        try:
+            if not gif_only:
+                writer = _Mp4Writer(out, fps)
+            img = None
+            written = 0
+            for k in range(nframes):
+                img = _side_by_side([frames.panel(p, k) for p in frames.panels])
+                if k in snap_idx:
+                    snap_frames[k] = img.copy()
+                frames.legend(img)
+                for _ in range(1 + (nhold if k == nframes - 1 else 0)):
+                    if writer is not None:
+                        writer.append(img)
+                    if gif_step and written % gif_step == 0:
+                        gif_frames.append(_half(img))
+                    written += 1
+            if gif_path is not None:
+                atomic_write(gif_path, _gif_bytes(gif_frames, fps / gif_step))
+            if snap is not None:
+                strip_frames = [snap_frames[k] for k in snap_idx]
+                strip_frames[0] = strip_frames[0].copy()
+                frames.legend(strip_frames[0])
+                atomic_write(snap, _png_bytes(_strip(strip_frames)))
+            if writer is not None:
+                writer.commit()
+                writer = None
+        finally:
+            if writer is not None:
+                writer.abort()
+        total = nframes + nhold
+        return RenderResult(
+            video_path=str(out),
+            frames=total,
+            snapshot_path=str(snap) if snap is not None else None,
+            wall_time=_time.perf_counter() - t_start,
+            gif_path=str(gif_path) if gif_path is not None else None,
+            width=img.shape[1],
+            height=height,
+            fps=fps,
+            frame_time=frames.render_time / max(nframes * len(frames.panels), 1),
+            camera=frames.camera,
+        )
+    finally:
+        frames.close()
+
+
+def _side_by_side(panels: list[np.ndarray], gap: int = SNAPSHOT_GAP) -> np.ndarray:
+    return panels[0] if len(panels) == 1 else _strip(panels, gap)
+
+
 def render_trajectory(
     scene: Scene,
     time: Sequence[float],
@@ -422,6 +686,12 @@ def render_trajectory(
     snapshot_path: str | os.PathLike | None = None,
     *,
     shadows: bool = False,
+    goal: Any = None,
+    outcome: Any = None,
+    camera: str = "auto",
+    hold: float = 0.0,
+    ghost: bool = True,
+    trace: bool = True,
 ) -> RenderResult:
     """Render a joint trajectory of ``scene.robot`` among ``scene``'s obstacles.
 
@@ -435,153 +705,91 @@ def render_trajectory(
         means locked from the start.
       fps: video frame rate [Hz]; frames at time[0] + k / fps up to time[-1].
       width, height: frame size [px], even.
-      caption: an extra line shown at the top of every frame (e.g. the scenario name).
+      caption: the scene's name, shown at the top of every frame before the failure status
+        (one line: "paper_a: joint 7 locked at t = 0.29 s").
       gif: also write a GIF (half resolution, <= 15 fps) next to an .mp4 (same stem).
-      snapshots: N > 0 writes N evenly spaced frames side by side as one PNG (paper Fig. 5).
+      snapshots: N > 0 writes N frames side by side as one PNG: evenly spaced, or with a
+        failure (N >= 3) the start, the lock and N - 2 frames along the escape (paper Fig. 5).
       snapshot_path: that PNG; default ``<out stem>_snapshots.png`` next to the video.
       shadows: render shadows (about 6x slower with Mesa's software EGL).
+      goal: the goal tool pose (a ``Pose``: position (3,) [m], rotation (3, 3)), drawn as an
+        RGB triad; None draws none.
+      outcome: the trial's ``Outcome`` (or its dict, or a ``Verdict``): the last frame shows
+        "goal reached: 0.0 mm, 0 contacts" (green) or "goal missed by 141 mm" (red).
+      camera: one of ``CAMERAS`` (auto, front, side, top); see :mod:`fttestbed.viz.camera`.
+      hold: the last frame is repeated for this long [s] in the video (not in the strip).
+      ghost: draw the translucent arm at the final configuration ``qpos[-1]``.
+      trace: draw the tool's traced path.
 
     Returns:
       RenderResult. Raises InputError on bad arguments, RenderError without EGL.
     """
-    t_start = _time.perf_counter()
-    if not isinstance(scene, Scene):
-        raise InputError(f"scene: expected fttestbed.Scene, got {type(scene).__name__}")
-    robot = scene.robot
-    t, q = _check_trajectory(scene, time, qpos)
-    fps = _finite_float(fps, "fps", "Hz")
-    if not 0 < fps <= 240:
-        raise InputError(f"fps: must be in (0, 240] [Hz], got {fps!r}")
-    width = _positive_int(width, "width", 16, even=True)
-    height = _positive_int(height, "height", 16, even=True)
-    if width > 8192 or height > 8192:
-        raise InputError(f"width/height: at most 8192 px, got {width}x{height}")
-    snapshots = _positive_int(snapshots, "snapshots", 0)
-    fail_idx = None
-    if fail_joint is not None:
-        fail_idx = robot.check_joint(fail_joint)
-        fail_time = t[0] if fail_time is None else _finite_float(fail_time, "fail_time", "s")
-    elif fail_time is not None:
-        raise InputError(f"fail_time: given ({fail_time!r}) without a fail_joint")
-    if caption is not None and not isinstance(caption, str):
-        raise InputError(f"caption: expected a string, got {type(caption).__name__}")
-    out = Path(out_path)
-    if out.suffix.lower() not in VIDEO_SUFFIXES:
-        raise InputError(f"out_path: {str(out)!r} must end in one of {', '.join(VIDEO_SUFFIXES)}")
-    gif_only = out.suffix.lower() == ".gif"
-    gif_path = out if gif_only else (out.with_suffix(".gif") if gif else None)
-    snap = None
-    if snapshots:
-        snap = Path(snapshot_path) if snapshot_path is not None else out.with_name(out.stem + "_snapshots.png")
-        if snap.suffix.lower() != ".png":
-            raise InputError(f"snapshot_path: {str(snap)!r} must end in .png")
-    elif snapshot_path is not None:
-        raise InputError("snapshot_path: given without snapshots > 0")
+    track = Track(time, qpos, fail_joint, fail_time, outcome)
+    return _render(scene, [track], out_path, fps, width, height, caption, gif, snapshots, snapshot_path,
+                   camera, goal, shadows, hold, ghost, trace)
 
-    frame_t, frame_q = _resample(robot, t, q, fps)
-    nframes = len(frame_t)
-    if snapshots > nframes:
-        raise InputError(f"snapshots: {snapshots} > the {nframes} frames of this trajectory")
-    snap_idx = set(np.linspace(0, nframes - 1, snapshots).round().astype(int).tolist()) if snapshots else set()
-    gif_step = max(1, int(round(fps / GIF_MAX_FPS))) if gif_path is not None else 0
 
-    # render model: a copy with a large enough off-screen buffer and the highlight colours
-    model = copy.copy(scene.model)
-    model.vis.global_.offwidth = max(int(model.vis.global_.offwidth), width)
-    model.vis.global_.offheight = max(int(model.vis.global_.offheight), height)
+def render_compare(
+    scene: Scene,
+    left: Track,
+    right: Track,
+    out_path: str | os.PathLike,
+    fps: float = 30,
+    width: int = 480,
+    height: int = 360,
+    caption: str | None = None,
+    gif: bool = False,
+    snapshots: int = 0,
+    snapshot_path: str | os.PathLike | None = None,
+    *,
+    shadows: bool = False,
+    goal: Any = None,
+    camera: str = "auto",
+    hold: float = 0.0,
+    ghost: bool = True,
+    trace: bool = True,
+) -> RenderResult:
+    """Two trials of ``scene`` side by side in one video, in sync, seen by one camera.
+
+    ``left`` and ``right`` are ``Track`` s (e.g. ``Track.of(failure_outcome)`` and
+    ``Track.of(healthy_outcome)``); frames run from the earlier start to the later end,
+    and a trial that ends first holds its last pose (with its outcome caption). ``width``
+    and ``height`` are one panel's size [px]; the video is ``2 * width + SNAPSHOT_GAP``
+    wide. The other arguments are those of :func:`render_trajectory`; the snapshot strip
+    shows the two panels at each picked time, with frames picked by the left trial's lock.
+    """
+    for name, tr in (("left", left), ("right", right)):
+        if not isinstance(tr, Track):
+            raise InputError(f"{name}: expected a fttestbed.viz.render.Track, got {type(tr).__name__}")
+    return _render(scene, [left, right], out_path, fps, width, height, caption, gif, snapshots, snapshot_path,
+                   camera, goal, shadows, hold, ghost, trace)
+
+
+def scene_camera(scene: Scene, qpos: np.ndarray, width: int = 640, height: int = 480,
+                 view: tuple[float, float] | None = None, camera: str = "auto", goal: Any = None) -> mujoco.MjvCamera:
+    """The fixed camera ``render_trajectory`` uses for configurations ``qpos`` (N, dof) [rad].
+
+    ``view`` (azimuth, elevation) [deg] overrides the ``camera`` preset's direction.
+    """
+    g = _check_goal(goal)
+    model = scene.model
+    site = int(mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_SITE, TOOL_SITE))
+    framing = framing_spheres(scene, np.atleast_2d(np.asarray(qpos, dtype=float)), None if g is None else g[0], site)
+    fovy = float(model.vis.global_.fovy)
+    if view is None:
+        view = view_of(camera, framing, scene.robot.task == "xy", fovy, width / height)
+    return fit_camera(framing.centers, framing.radii, view, fovy, width / height)
+
+
+def pixel_coords(scene: Scene, cam: mujoco.MjvCamera, points: np.ndarray, width: int, height: int) -> np.ndarray:
+    """Where world points (N, 3) [m] land in a ``width`` x ``height`` frame seen by ``cam``:
+    (N, 2) (column, row) [px], row 0 at the top (the projection mjr_render uses)."""
+    model = scene.model
     data = mujoco.MjData(model)
-    obstacles = set(int(i) for i in scene.obstacle_geom_ids)
-    highlight = np.zeros(0, dtype=int)
-    if fail_idx is not None:
-        body = int(model.jnt_bodyid[fail_idx])
-        vis = _visual_geoms(model, obstacles)
-        highlight = vis[model.geom_bodyid[vis] == body]
-    normal_rgba = model.geom_rgba[highlight].copy()
-    normal_mat = model.geom_matid[highlight].copy()
-
-    opt = mujoco.MjvOption()
-    opt.geomgroup[:] = VISIBLE_GROUPS
-    cam = scene_camera(scene, frame_q, width, height)
-
-    size = max(10, int(round(height / 26)))
-    margin = max(4, size // 2)
-    fail_line_before = fail_line_after = None
-    if fail_idx is not None:
-        fail_line_before = f"joint {fail_idx + 1} locks at t = {fail_time:.2f} s"
-        fail_line_after = f"joint {fail_idx + 1} locked at t = {fail_time:.2f} s"
-
-    out.parent.mkdir(parents=True, exist_ok=True)
-    if snap is not None:
-        snap.parent.mkdir(parents=True, exist_ok=True)
-    renderer = _renderer(model, height, width)
-    writer = None
-    gif_frames: list[np.ndarray] = []
-    snap_frames: list[np.ndarray] = []
-    render_time = 0.0
-    try:
-        renderer.scene.flags[mujoco.mjtRndFlag.mjRND_SHADOW] = bool(shadows)
-        renderer.scene.flags[mujoco.mjtRndFlag.mjRND_REFLECTION] = bool(shadows)
-        if not gif_only:
-            writer = _Mp4Writer(out, fps)
-        failed_drawn = False
-        frame = np.empty((height, width, 3), dtype=np.uint8)
-        for k in range(nframes):
-            tk = float(frame_t[k])
-            failed = fail_idx is not None and tk >= fail_time - 1e-9
-            if failed != failed_drawn and len(highlight):
-                if failed:
-                    model.geom_rgba[highlight] = FAILED_RGBA
-                    model.geom_matid[highlight] = -1
-                else:
-                    model.geom_rgba[highlight] = normal_rgba
-                    model.geom_matid[highlight] = normal_mat
-                failed_drawn = failed
-            r0 = _time.perf_counter()
-            data.qpos[:] = frame_q[k]
-            mujoco.mj_kinematics(model, data)
-            mujoco.mj_camlight(model, data)
-            renderer.update_scene(data, cam, opt)
-            renderer.render(out=frame)
-            render_time += _time.perf_counter() - r0
-            img = frame.copy()
-            y = margin
-            if caption:
-                y += _blit(img, caption, size, margin, y) + 2
-            if fail_idx is not None:
-                if failed:
-                    _blit(img, fail_line_after, size, margin, y, FAILED_TEXT_RGB)
-                else:
-                    _blit(img, fail_line_before, size, margin, y)
-            _blit(img, f"t = {tk:6.2f} s", size, margin, height - margin, anchor_bottom=True)
-            if writer is not None:
-                writer.append(img)
-            if gif_step and k % gif_step == 0:
-                gif_frames.append(_half(img))
-            if k in snap_idx:
-                snap_frames.append(img)
-        if gif_path is not None:
-            atomic_write(gif_path, _gif_bytes(gif_frames, fps / gif_step))
-        if snap is not None:
-            atomic_write(snap, _png_bytes(_strip(snap_frames)))
-        if writer is not None:
-            writer.commit()
-            writer = None
-    finally:
-        if writer is not None:
-            writer.abort()
-        renderer.close()
-
-    return RenderResult(
-        video_path=str(out),
-        frames=nframes,
-        snapshot_path=str(snap) if snap is not None else None,
-        wall_time=_time.perf_counter() - t_start,
-        gif_path=str(gif_path) if gif_path is not None else None,
-        width=width,
-        height=height,
-        fps=fps,
-        frame_time=render_time / max(nframes, 1),
-    )
+    mujoco.mj_kinematics(model, data)
+    scn = mujoco.MjvScene(model, maxgeom=model.ngeom + 10)
+    mujoco.mjv_updateScene(model, data, mujoco.MjvOption(), mujoco.MjvPerturb(), cam, mujoco.mjtCatBit.mjCAT_ALL.value, scn)
+    return project(mujoco.mjv_averageCamera(scn.camera[0], scn.camera[1]), points, width, height)
 
 
 def frame_time(scene: Scene, q: Sequence[float] | None = None, width: int = 640, height: int = 480,
@@ -595,24 +803,22 @@ def frame_time(scene: Scene, q: Sequence[float] | None = None, width: int = 640,
     cam = scene_camera(scene, np.asarray([q]), width, height)
     opt = mujoco.MjvOption()
     opt.geomgroup[:] = VISIBLE_GROUPS
-    renderer = _renderer(model, height, width)
-    try:
-        renderer.scene.flags[mujoco.mjtRndFlag.mjRND_SHADOW] = bool(shadows)
-        renderer.scene.flags[mujoco.mjtRndFlag.mjRND_REFLECTION] = bool(shadows)
+    with OffscreenRenderer(model, width, height, shadows=shadows) as renderer:
         out = np.empty((height, width, 3), dtype=np.uint8)
         data.qpos[:] = q
         mujoco.mj_kinematics(model, data)
         mujoco.mj_camlight(model, data)
         renderer.update_scene(data, cam, opt)
-        renderer.render(out=out)  # warm-up
+        renderer.render(out)  # warm-up
         t0 = _time.perf_counter()
         for _ in range(repeats):
             mujoco.mj_kinematics(model, data)
             renderer.update_scene(data, cam, opt)
-            renderer.render(out=out)
+            renderer.render(out)
         return (_time.perf_counter() - t0) / repeats
-    finally:
-        renderer.close()
 
 
-__all__ = ["render_trajectory", "RenderResult", "RenderError", "frame_time", "scene_camera"]
+__all__ = [
+    "render_trajectory", "render_compare", "Track", "Verdict", "RenderResult", "RenderError", "frame_time",
+    "scene_camera", "pixel_coords", "parse_size", "CAMERAS",
+]
