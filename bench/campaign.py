@@ -22,7 +22,9 @@ sys.path.insert(0, str(ROOT))
 from fttestbed.experiments.campaign import run_campaign  # noqa: E402
 from fttestbed.planning.planner import plan as make_plan  # noqa: E402
 from fttestbed.scenario.format import load_scenario  # noqa: E402
-from fttestbed.sim.simulate import LockedJointFailure, simulate  # noqa: E402
+from fttestbed.sim.failure import LockedJointFailure  # noqa: E402
+from fttestbed.sim.simulate import simulate  # noqa: E402
+from fttestbed.sim.simulator import Simulator  # noqa: E402
 
 
 def main() -> int:
@@ -36,12 +38,17 @@ def main() -> int:
     for _ in range(n):
         mujoco.mj_step(m, d)
     raw_step = (time.perf_counter() - t0) / n
-    # one dynamic trial, single process, to split physics vs Python
+    # one dynamic trial, single process, to split physics vs Python: on a reused Simulator, and
+    # from a Scene (a Simulator compiled for the trial)
     f = LockedJointFailure(3, 0.5)
-    out = simulate(p.scene, p, failure=f, mode="dynamic")
+    with Simulator(p.scene) as sim:
+        out = simulate(sim, p, failure=f, mode="dynamic")
+        t0 = time.perf_counter()
+        out = simulate(sim, p, failure=f, mode="dynamic")
+        trial = time.perf_counter() - t0
     t0 = time.perf_counter()
-    out = simulate(p.scene, p, failure=f, mode="dynamic")
-    trial = time.perf_counter() - t0
+    simulate(p.scene, p, failure=f, mode="dynamic")
+    trial_scene = time.perf_counter() - t0
     physics = out.steps * raw_step
     rows = []
     floors = {"dynamic": 5.0, "kinematic": 50.0}
@@ -58,6 +65,8 @@ def main() -> int:
     print(f"raw mj_step: {1 / raw_step:,.0f} steps/s ({raw_step * 1e6:.1f} us/step)")
     print(f"one dynamic trial: {trial * 1e3:.1f} ms for {out.steps} steps; physics (steps x raw mj_step) "
           f"{physics * 1e3:.1f} ms = {physics / trial:.0%} of the trial, Python/controller/escape {1 - physics / trial:.0%}")
+    print(f"the same trial from a Scene (Simulator compiled per trial): {trial_scene * 1e3:.1f} ms "
+          f"= {trial_scene / trial:.2f}x the reused Simulator")
     print(f"{'mode':<10} {'trials':>6} {'wall [s]':>9} {'trials/s':>9} {'floor':>6}")
     for mode, trials, wall, rate, floor in rows:
         print(f"{mode:<10} {trials:>6} {wall:>9.2f} {rate:>9.1f} {floor:>6.0f} {'ok' if rate >= floor else 'BELOW FLOOR'}")

@@ -351,3 +351,62 @@ def test_scenario_like_object_and_planar_robot(planar3r):
 def test_default_limits_documented():
     assert DEFAULT_VMAX == 1.0 and DEFAULT_AMAX == 2.0
     assert POSITION_TOL_M == 2e-3 and ORIENTATION_TOL_RAD == pytest.approx(math.radians(0.5))
+
+
+# ============================================================================ Simulator, records, the draw
+def test_simulator_reuse_equals_fresh_trials(free_scene, plan):
+    """One Simulator for many trials gives exactly the outcomes of a fresh model per trial (the
+    reset restores every lock), and close() ends its use."""
+    from fttestbed.sim.simulator import Simulator
+
+    failures = (LockedJointFailure(3, 0.4), LockedJointFailure(4, 0.5), None, LockedJointFailure(6, 0.2))
+    with Simulator(free_scene) as sim:
+        reused = [ft.simulate(sim, plan, failure=f) for f in failures]
+        assert sim.data.eq_active.any()  # the last trial left its lock on ...
+        sim.reset()
+        assert not sim.data.eq_active.any() and not sim.model.eq_data.any()  # ... reset releases it
+    fresh = [ft.simulate(free_scene, plan, failure=f) for f in failures]
+    for a, b in zip(reused, fresh):
+        da, db = a.to_dict(), b.to_dict()
+        da.pop("wall_time_s"), db.pop("wall_time_s")
+        assert json.dumps(da) == json.dumps(db)
+        assert np.array_equal(a.qpos, b.qpos)
+    assert sim.closed
+    with pytest.raises(ft.SimulationError, match="used after close"):
+        ft.simulate(sim, plan)
+
+
+def test_failure_record_json_keys(free_scene, plan, pa10, pose_pair):
+    """The typed FailureRecord serialises to the keys (and order) of the former failure dict."""
+    from fttestbed.sim.outcome import FailureRecord, Mode, Recovery
+
+    out = ft.simulate(free_scene, plan, failure=LockedJointFailure(3, 0.4), mode="kinematic")
+    assert isinstance(out.failure, FailureRecord) and out.failure.recovery is Recovery.ESCAPE_PATH
+    assert out.mode is Mode.KINEMATIC and out.to_dict()["mode"] == "kinematic"
+    assert list(out.to_dict()["failure"]) == [
+        "joint", "time_s", "requested_time_s", "recovery", "escape_start_gap_rad", "escape_joint_motion_rad",
+        "escape_duration_s", "escape_points", "escape_start_speed", "locked_value_rad", "max_drift_rad"]
+    assert json.loads(json.dumps(out.to_dict()))["failure"]["recovery"] == "escape_path"
+    crit = ft.simulate(free_scene, plan, failure=LockedJointFailure(4, 0.5), mode="kinematic")
+    assert list(crit.to_dict()["failure"]) == [
+        "joint", "time_s", "requested_time_s", "recovery", "note", "escape_duration_s", "escape_points",
+        "escape_start_speed", "locked_value_rad", "max_drift_rad"]
+    assert "escape_start_gap_rad" not in crit.failure
+    with pytest.raises(KeyError):
+        crit.failure["escape_start_gap_rad"]
+
+
+def test_draw_failure_order_is_joint_then_time(plan):
+    """draw_failure draws the joint first, then the time; LockedJointFailure.random uses it."""
+    from fttestbed.sim.failure import draw_failure
+
+    rng = np.random.default_rng(11)
+    joints = (1, 2, 3, 5, 6, 7)
+    j = joints[int(rng.integers(len(joints)))]
+    t = float(rng.uniform(0.0, 2.0))
+    f = draw_failure(np.random.default_rng(11), joints, 2.0)
+    assert (f.joint, f.time) == (j, t)
+    g = LockedJointFailure.random(plan, np.random.default_rng(11), 2.0, joints)
+    assert g == f
+    with pytest.raises(ft.SimulationError, match="no tolerant joints"):
+        draw_failure(np.random.default_rng(0), (), 1.0)
