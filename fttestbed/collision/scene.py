@@ -94,6 +94,9 @@ class Scene:
         self.margin = margin
         self.self_collision = bool(self_collision)
         self.floor = bool(floor)
+        spec, robot_geoms, self._obstacle_names = self._spec(0.0)
+        #: names of the robot collision geoms some joint moves (the others: ``_static``)
+        self._moving_geoms = self._moving(spec.compile(), robot_geoms)
         self.model = self._compile(obstacle_margin=0.0, sensors=True, contacts=True)
         self._check_model = self._compile(obstacle_margin=margin, sensors=False, contacts=True)
         self._dist_model = self._compile(obstacle_margin=0.0, sensors=True, contacts=False)
@@ -154,10 +157,7 @@ class Scene:
         return [name for name in names if not fixed_to_world(model, model.geom(name).id)]
 
     def _build_spec(self, obstacle_margin: float, sensors: bool, contacts: bool) -> mujoco.MjSpec:
-        spec, robot_geoms, obstacle_names = self._spec(obstacle_margin)
-        if not hasattr(self, "_moving_geoms"):
-            self._moving_geoms = self._moving(spec.copy().compile(), robot_geoms)
-            self._obstacle_names = obstacle_names
+        spec, _, obstacle_names = self._spec(obstacle_margin)
         if sensors:
             for rg in self._moving_geoms:
                 for og in obstacle_names:

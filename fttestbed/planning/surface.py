@@ -95,6 +95,8 @@ class LevelSetTracer:
         for n, (a, b, c) in enumerate(self.tris):
             for e in ((a, b), (b, c), (c, a)):
                 self.edge_tris.setdefault((min(e), max(e)), []).append(n)
+        #: (E, 2) every mesh edge (paths, rungs, diagonals), sorted
+        self.edges = np.array(sorted(self.edge_tris), dtype=int)
 
     def _crossing(self, a: int, b: int, F: np.ndarray, c: float, i: int) -> np.ndarray:
         fa, fb = F[a], F[b]
@@ -105,8 +107,6 @@ class LevelSetTracer:
 
     def start_points(self, i: int, c: float) -> list[tuple[tuple[int, int], np.ndarray]]:
         """Crossings of θ_i = c on every mesh edge (paths, rungs, diagonals): [((a, b), point)]."""
-        if not hasattr(self, "edges"):
-            self.edges = np.array(sorted(self.edge_tris), dtype=int)
         E = self.edges
         F = self.V[:, i]
         pos = F >= c
