@@ -3,12 +3,9 @@
 from __future__ import annotations
 
 import argparse
-import json
-from pathlib import Path
 
 import numpy as np
 
-from ..errors import InputError
 from .common import EXIT_OK, joint_pair, nonneg_int
 
 
@@ -59,17 +56,10 @@ def _setup_plot(sub: argparse._SubParsersAction) -> None:
 
 
 def _cmd_plot(args: argparse.Namespace) -> int:
+    from ..planning.plan import PlanRecord
     from ..viz.plot import plot_failure_surface
 
-    path = Path(args.plan)
-    try:
-        d = json.loads(path.read_text())
-    except FileNotFoundError:
-        raise InputError(f"plan: no such file {str(path)!r}") from None
-    except (json.JSONDecodeError, UnicodeDecodeError) as exc:
-        raise InputError(f"{path}: not a plan JSON file ({exc})") from None
-    if not isinstance(d, dict) or d.get("format") != "fttestbed.plan/1":
-        raise InputError(f"{path}: not a fttestbed plan (format field missing or wrong)")
+    d = PlanRecord.read_json(args.plan)  # the plan codec's reader: format checked, one-line errors
     written = plot_failure_surface(d, args.output, pairs=args.pairs)
     print(f"wrote {written}")
     return EXIT_OK
