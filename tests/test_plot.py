@@ -27,7 +27,18 @@ def synthetic_plan(robot: str = "pa10", dof: int = 7, paths: int = 7, samples: i
     ends = np.array([[np.interp(x, u, gamma[:, i]) for i in range(dof)] for x in su])
     surface = np.stack([theta_s + (e - theta_s) * s**1.5 for e in ends])
     ext = np.linspace(-0.4, 0.0, 12)
+    pose = {"position": [0.3, 0.0, 0.5], "rotation": np.eye(3).tolist()}
     return {
+        "format": "fttestbed.plan/1",
+        "start_pose": pose,
+        "goal_pose": pose,
+        "obstacles": [],
+        "nominal_index": 0,
+        "margin_m": 0.01,
+        "resolution_rad": 0.05,
+        "collision_checks": 0,
+        "timing_s": {},
+        "measures": {},
         "robot": robot,
         "dof": dof,
         "theta_s": theta_s.tolist(),
@@ -57,16 +68,15 @@ def test_pa10_three_panels(tmp_path):
     assert [p.name for p in tmp_path.iterdir()] == ["fig4.png"]  # no temporary left
 
 
-def test_plan_object_and_numpy_arrays(tmp_path):
-    # a Plan-like object: numpy arrays, tuples of joints, a Robot, a nominal path
-    d = synthetic_plan()
-    obj = SimpleNamespace(**{k: (np.asarray(v) if k not in ("robot", "hyperplane_hits", "manifold_goal", "manifold_start")
-                                 else v) for k, v in d.items()})
-    obj.manifold_goal = [np.asarray(m) for m in d["manifold_goal"]]
-    obj.critical_joints, obj.tolerant_joints = tuple(d["critical_joints"]), tuple(d["tolerant_joints"])
-    obj.robot = ft.load_robot("pa10")
-    obj.nominal_index = 2
-    png_size(plot.plot_failure_surface(obj, tmp_path / "obj.png"))
+def test_plan_record_object(tmp_path):
+    # a PlanRecord (what Plan is built on) draws like its plan.json dict
+    from fttestbed.planning.plan import PlanRecord
+
+    rec = PlanRecord.from_dict(synthetic_plan())
+    a = plot.plot_failure_surface(rec, tmp_path / "obj.png")
+    b = plot.plot_failure_surface(synthetic_plan(), tmp_path / "dict.png")
+    png_size(a)
+    assert open(a, "rb").read() == open(b, "rb").read()
 
 
 def test_planar3r_3d(tmp_path):
@@ -108,9 +118,106 @@ def test_bad_plan_fields(tmp_path):
     assert list(tmp_path.iterdir()) == []
 
 
-def test_minimal_plan(tmp_path):
-    # only theta_s: an empty picture with the start point, still a valid figure
-    png_size(plot.plot_failure_surface({"theta_s": [0.1] * 7}, tmp_path / "min.png"))
+def test_not_a_plan(tmp_path):
+    with pytest.raises(ft.InputError, match="plan: expected a Plan, a PlanRecord or a plan.json dict, got list"):
+        plot.plot_failure_surface([1, 2], tmp_path / "x.png")
+    d = synthetic_plan()
+    del d["goal_pose"]
+    with pytest.raises(ft.InputError, match="goal_pose"):
+        plot.plot_failure_surface(d, tmp_path / "x.png")
+    assert list(tmp_path.iterdir()) == []
+
+
+def synthetic_trajectory(d: dict, joint: int = 2, lock: int = 4) -> dict:
+    """A trial over the synthetic plan: nominal path up to sample ``lock``, then joint fixed."""
+    nominal = np.asarray(d["surface_paths"][d["nominal_index"]])
+    q = np.vstack([nominal[: lock + 1], nominal[lock] + np.outer(np.linspace(0, 1, 6)[1:], nominal[-1] - nominal[lock])])
+    q[lock:, joint - 1] = nominal[lock, joint - 1]
+    t = np.linspace(0.0, 1.0, len(q))
+    return dict(time=t, qpos=q, fail_joint=np.int64(joint), fail_time=np.float64(t[lock]))
+
+
+def test_trajectory_overlay_from_npz(tmp_path):
+    d = synthetic_plan()
+    np.savez(tmp_path / "traj.npz", **synthetic_trajectory(d))
+    base = plot.plot_failure_surface(d, tmp_path / "plain.png")
+    over = plot.plot_failure_surface(d, tmp_path / "over.png", trajectory=tmp_path / "traj.npz")
+    a, b = imageio.imread(base)[..., :3].astype(int), imageio.imread(over)[..., :3].astype(int)
+    magenta = lambda img: int(np.sum((img[..., 0] > 200) & (img[..., 1] < 60) & (img[..., 2] > 200)))  # noqa: E731
+    assert magenta(b) > 200 and magenta(a) == 0  # the escape is drawn (magenta), only with the trajectory
+    tr = plot.load_trajectory(tmp_path / "traj.npz")
+    assert tr.fail_joint == 2 and tr.lock_index == 4
+
+
+def test_trajectory_errors(tmp_path):
+    d = synthetic_plan()
+    with pytest.raises(ft.InputError, match="trajectory: no such file"):
+        plot.plot_failure_surface(d, tmp_path / "x.png", trajectory=tmp_path / "none.npz")
+    np.savez(tmp_path / "bad.npz", time=np.zeros(3))
+    with pytest.raises(ft.InputError, match=r"trajectory: .* is not a trajectory .npz \(needs time, qpos, fail_joint, fail_time; has time\)"):
+        plot.plot_failure_surface(d, tmp_path / "x.png", trajectory=tmp_path / "bad.npz")
+    t = synthetic_trajectory(d)
+    t["qpos"] = t["qpos"][:, :5]
+    np.savez(tmp_path / "dof.npz", **t)
+    with pytest.raises(ft.InputError, match="trajectory: qpos has 5 joints, the plan 7"):
+        plot.plot_failure_surface(d, tmp_path / "x.png", trajectory=tmp_path / "dof.npz")
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["bad.npz", "dof.npz"]
+
+
+@pytest.mark.parametrize("suffix", [".png", ".svg", ".pdf"])
+def test_plots_are_deterministic(tmp_path, suffix):
+    d = synthetic_plan()
+    a = plot.plot_failure_surface(d, tmp_path / f"a{suffix}")
+    b = plot.plot_failure_surface(d, tmp_path / f"b{suffix}")
+    assert open(a, "rb").read() == open(b, "rb").read()
+
+
+def campaign_records() -> list[dict]:
+    rng = np.random.default_rng(3)
+    recs = []
+    for k in range(24):
+        joint = int(rng.integers(1, 5))
+        critical = joint == 4
+        reached = not critical or k % 3 == 0
+        recs.append({"scenario": "syn", "mode": "kinematic", "trial": k, "joint": joint, "time_s": float(rng.uniform(0, 1)),
+                     "reached": reached, "position_error_m": 0.0 if reached else 0.14,
+                     "min_clearance_m": float(rng.uniform(-0.01, 0.3)), "obstacle_contact_steps": int(k == 5),
+                     "expected_tolerant": not critical})
+    return recs
+
+
+def test_campaign_plot_from_jsonl(tmp_path):
+    import json
+
+    from fttestbed.viz import campaign_plot
+
+    recs = campaign_records()
+    path = tmp_path / "c.jsonl"
+    path.write_text(json.dumps({"format": "fttestbed.campaign/1", "seed": 0}) + "\n" + "".join(json.dumps(r) + "\n" for r in recs))
+    a = campaign_plot.plot_campaign(path, tmp_path / "a.png")
+    b = campaign_plot.plot_campaign(recs, tmp_path / "b.png")
+    assert open(a, "rb").read() == open(b, "rb").read()  # header skipped; deterministic bytes
+    img = imageio.imread(a)[..., :3].astype(int)
+    red = np.sum((img[..., 0] > 180) & (img[..., 1] < 80) & (img[..., 2] < 80))
+    assert red > 50  # misses drawn in red
+    reached = sum(r["reached"] for r in recs)
+    touched = sum(r["obstacle_contact_steps"] > 0 for r in recs)
+    assert campaign_plot.summary_line(recs) == f"syn (kinematic): 24 trials, {reached} reached, {touched} with contact"
+
+
+def test_campaign_plot_errors(tmp_path):
+    from fttestbed.viz import campaign_plot
+
+    with pytest.raises(ft.InputError, match="campaign: no such file"):
+        campaign_plot.plot_campaign(tmp_path / "none.jsonl", tmp_path / "x.png")
+    (tmp_path / "bad.jsonl").write_text('{"joint": 1}\nnot json\n')
+    with pytest.raises(ft.InputError, match=r"campaign: .*bad.jsonl:2: not a JSON record"):
+        campaign_plot.plot_campaign(tmp_path / "bad.jsonl", tmp_path / "x.png")
+    with pytest.raises(ft.InputError, match="campaign: record 0 has no field 'time_s'; needs joint, time_s, reached, min_clearance_m"):
+        campaign_plot.plot_campaign([{"joint": 1}], tmp_path / "x.png")
+    with pytest.raises(ft.InputError, match="campaign: no trial records to plot"):
+        campaign_plot.plot_campaign([], tmp_path / "x.png")
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["bad.jsonl"]
 
 
 def test_plot_manifolds(tmp_path):

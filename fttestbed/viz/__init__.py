@@ -18,9 +18,16 @@ from .render import (
 from .plot import (
     check_pairs,
     default_pairs,
+    ExecutedPath,
+    load_trajectory,
     PAPER_PAIRS,
     plot_failure_surface,
     plot_manifolds,
+)
+from .campaign_plot import (
+    plot_campaign,
+    read_records,
+    summary_line,
 )
 
 __all__ = [
@@ -40,4 +47,9 @@ __all__ = [
     "PAPER_PAIRS",
     "plot_failure_surface",
     "plot_manifolds",
+    "ExecutedPath",
+    "load_trajectory",
+    "plot_campaign",
+    "read_records",
+    "summary_line",
 ]

@@ -19,7 +19,7 @@ import io as _io
 import itertools
 import os
 from pathlib import Path
-from typing import Any, Mapping, Sequence
+from typing import Any, Mapping, NamedTuple, Sequence
 
 import numpy as np
 
@@ -37,6 +37,18 @@ CONNECTIONS = 5
 PAD = 0.25
 DPI = 130
 
+MSG_PLAN_TYPE = "plan: expected a Plan, a PlanRecord or a plan.json dict, got {type}"
+MSG_TRAJ_FILE = "trajectory: no such file {path!r}"
+MSG_TRAJ_KEYS = "trajectory: {path!r} is not a trajectory .npz (needs time, qpos, fail_joint, fail_time; has {keys})"
+MSG_TRAJ_SHAPE = "trajectory: qpos must be (T, dof) with T = len(time) = {n}, got {shape}"
+
+#: matplotlib metadata that would make the same figure differ between runs (or versions).
+_METADATA = {
+    ".png": {"Software": None},
+    ".pdf": {"Creator": None, "Producer": None, "CreationDate": None},
+    ".svg": {"Creator": None, "Date": None},
+}
+
 _STYLE = {
     "path": dict(color="tab:blue", lw=0.6, alpha=0.75),
     "conn": dict(color="tab:blue", lw=0.4, alpha=0.45),
@@ -44,19 +56,77 @@ _STYLE = {
     "start": dict(color="0.45", lw=1.0),
     "gamma": dict(color="tab:red", lw=1.8),
     "nominal": dict(color="navy", lw=1.6),
+    "executed": dict(color="darkorange", lw=2.4, solid_capstyle="round"),
+    "escape": dict(color="magenta", lw=2.4, solid_capstyle="round"),
 }
 
 
+class ExecutedPath(NamedTuple):
+    """A simulated trial to overlay on the failure surface (``Outcome.save_trajectory`` npz)."""
+
+    time: np.ndarray
+    """(T,) sample times [s]."""
+    qpos: np.ndarray
+    """(T, dof) joint positions [rad]."""
+    fail_joint: int
+    """1-based locked joint, 0 for none."""
+    fail_time: float
+    """Lock time [s] (NaN for none)."""
+
+    @property
+    def lock_index(self) -> int | None:
+        """First sample at or after the lock, or None without a failure."""
+        if not self.fail_joint or not np.isfinite(self.fail_time):
+            return None
+        after = np.nonzero(self.time >= self.fail_time - 1e-12)[0]
+        return int(after[0]) if len(after) else None
+
+
+def load_trajectory(path: str | os.PathLike) -> ExecutedPath:
+    """Read a trajectory .npz (time, qpos, fail_joint, fail_time) written by ``simulate --trajectory``."""
+    p = Path(path)
+    if not p.is_file():
+        raise InputError(MSG_TRAJ_FILE.format(path=str(p)))
+    try:
+        with np.load(p, allow_pickle=False) as z:
+            keys = sorted(z.files)
+            if not {"time", "qpos", "fail_joint", "fail_time"} <= set(keys):
+                raise InputError(MSG_TRAJ_KEYS.format(path=str(p), keys=", ".join(keys) or "nothing"))
+            t = np.asarray(z["time"], dtype=float).reshape(-1)
+            q = np.asarray(z["qpos"], dtype=float)
+            fj, ftime = int(z["fail_joint"]), float(z["fail_time"])
+    except (OSError, ValueError) as exc:
+        raise InputError(f"trajectory: {str(p)!r} is not a .npz file ({str(exc).splitlines()[0]})") from None
+    if q.ndim != 2 or len(q) != len(t) or len(t) == 0:
+        raise InputError(MSG_TRAJ_SHAPE.format(n=len(t), shape=q.shape))
+    if not (np.all(np.isfinite(q)) and np.all(np.isfinite(t))):
+        raise InputError("trajectory: time and qpos must be finite (found NaN or inf)")
+    return ExecutedPath(t, q, fj, ftime)
+
+
+def _executed(value: Any) -> "ExecutedPath | None":
+    if value is None or isinstance(value, ExecutedPath):
+        return value
+    if isinstance(value, (str, os.PathLike)):
+        return load_trajectory(value)
+    try:  # an Outcome (time, qpos, fail_joint, fail_time)
+        return ExecutedPath(np.asarray(value.time, float), np.asarray(value.qpos, float),
+                            int(value.fail_joint or 0), float(value.fail_time))
+    except (AttributeError, TypeError, ValueError):
+        raise InputError(f"trajectory: expected a .npz path, an Outcome or an ExecutedPath, got {type(value).__name__}") from None
+
+
 # ----------------------------------------------------------------------------- input
-def _field(plan: Any, key: str) -> Any:
+def _record(plan: Any):
+    """The plan as a ``PlanRecord`` (a ``Plan`` is one); a plan.json dict goes through the one
+    plan codec, ``PlanRecord.from_dict``."""
+    from ..planning.plan import PlanRecord
+
+    if isinstance(plan, PlanRecord):
+        return plan
     if isinstance(plan, Mapping):
-        return plan.get(key)
-    value = getattr(plan, key, None)
-    if value is None and hasattr(plan, "to_dict"):
-        d = plan.to_dict()
-        if isinstance(d, Mapping):
-            return d.get(key)
-    return value
+        return PlanRecord.from_dict(plan, "plan")
+    raise InputError(MSG_PLAN_TYPE.format(type=type(plan).__name__))
 
 
 def _array(value: Any, name: str, shape_text: str) -> np.ndarray:
@@ -89,16 +159,6 @@ def _curves(value: Any, dof: int, name: str) -> list[np.ndarray]:
             raise InputError(f"{name}[{k}]: must be finite (found NaN or inf)")
         out.append(a)
     return out
-
-
-def _joints(value: Any, name: str) -> list[int]:
-    """A list of 1-based joint numbers from None, a list or an array."""
-    if value is None:
-        return []
-    try:
-        return [int(j) for j in np.asarray(value).reshape(-1)]
-    except (TypeError, ValueError):
-        raise InputError(f"{name}: expected a list of 1-based joint numbers, got {value!r}") from None
 
 
 def default_pairs(dof: int) -> list[tuple[int, int]]:
@@ -152,62 +212,51 @@ def _breaks(xy: np.ndarray, jump: float = np.pi) -> np.ndarray:
 class _Surface:
     """The plan's arrays, translated to theta_s (and wrapped), ready to draw."""
 
-    def __init__(self, plan: Any, wrap: bool):
-        if plan is None:
-            raise InputError("plan: expected a plan or its plan.json dict, got None")
-        theta_s = _field(plan, "theta_s")
-        if theta_s is None:
-            raise InputError("plan: has no theta_s (the start configuration) to draw")
-        ts = _array(theta_s, "theta_s", "(dof,)")
+    def __init__(self, plan: Any, wrap: bool, trajectory: "ExecutedPath | None" = None):
+        rec = _record(plan)
+        ts = np.asarray(rec.theta_s, dtype=float)
         if ts.ndim != 1 or len(ts) < 2 or not np.all(np.isfinite(ts)):
             raise InputError(f"theta_s: expected a finite (dof,) array [rad], got {np.round(ts, 6).tolist()}")
         dof = len(ts)
-        d = _field(plan, "dof")
-        if d is not None and int(d) != dof:
-            raise InputError(f"dof: {d!r} does not match theta_s, which has {dof} joints")
         self.dof = dof
-        robot = _field(plan, "robot")
-        self.robot = str(getattr(robot, "name", robot) or f"{dof}-DOF arm")
+        robot = getattr(rec, "robot", None)
+        self.robot = str(getattr(robot, "name", None) or rec.robot_name or f"{dof}-DOF arm")
         self.theta_s = ts
         # joints whose offsets wrap at 2 pi: the robot's unlimited hinges when the plan
         # carries a Robot, none when its plan.json says joint limits were enforced, else all
         wraps = getattr(robot, "wraps", None)
         if wraps is None or np.shape(wraps) != (dof,):
-            wraps = np.full(dof, not bool(_field(plan, "joint_limits")))
+            wraps = np.full(dof, not bool(rec.joint_limits))
         self.wraps = np.asarray(wraps, dtype=bool) & bool(wrap)
-        gamma = _curves(_field(plan, "gamma_g"), dof, "gamma_g")
+        gamma = _curves(rec.gamma_g, dof, "gamma_g")
         self.gamma = gamma[0] if gamma else np.zeros((0, dof))
-        gu = _field(plan, "gamma_u")
-        if gu is None or len(self.gamma) == 0:
-            self.gamma_u = np.linspace(0.0, 1.0, len(self.gamma))
-        else:
-            self.gamma_u = _array(gu, "gamma_u", "(M,)").reshape(-1)
-            if len(self.gamma_u) != len(self.gamma):
-                raise InputError(f"gamma_u: expected {len(self.gamma)} values (one per gamma_g point), got {len(self.gamma_u)}")
-        hits = _field(plan, "hyperplane_hits")
-        self.hits = np.full(dof, np.nan)
-        if hits is not None:
-            h = [np.nan if v is None else float(v) for v in list(hits)]
-            if len(h) != dof:
-                raise InputError(f"hyperplane_hits: expected {dof} values (one per joint), got {len(h)}")
-            self.hits = np.array(h)
-        self.paths = _curves(_field(plan, "surface_paths"), dof, "surface_paths")
-        su = _field(plan, "surface_u")
+        self.gamma_u = np.asarray(rec.gamma_u, dtype=float).reshape(-1)
+        if len(self.gamma) and len(self.gamma_u) != len(self.gamma):
+            raise InputError(f"gamma_u: expected {len(self.gamma)} values (one per gamma_g point), got {len(self.gamma_u)}")
+        h = [np.nan if v is None else float(v) for v in rec.hyperplane_hits]
+        if len(h) != dof:
+            raise InputError(f"hyperplane_hits: expected {dof} values (one per joint), got {len(h)}")
+        self.hits = np.array(h)
+        self.paths = _curves(rec.surface_paths, dof, "surface_paths")
+        su = np.asarray(rec.surface_u, dtype=float).reshape(-1)
         order = np.arange(len(self.paths))
-        if su is not None and len(self.paths):
-            su = _array(su, "surface_u", "(K,)").reshape(-1)
+        if len(self.paths):
             if len(su) != len(self.paths):
                 raise InputError(f"surface_u: expected {len(self.paths)} values (one per surface path), got {len(su)}")
             order = np.argsort(su, kind="stable")
         self.nominal = None
-        nominal = _field(plan, "nominal_index")
-        if nominal is not None and 0 <= int(nominal) < len(self.paths):
-            self.nominal = self.paths[int(nominal)]
+        if 0 <= int(rec.nominal_index) < len(self.paths):
+            self.nominal = self.paths[int(rec.nominal_index)]
         self.paths = [self.paths[k] for k in order]
-        self.start = _curves(_field(plan, "manifold_start"), dof, "manifold_start")
-        self.goal = _curves(_field(plan, "manifold_goal"), dof, "manifold_goal")
-        self.critical = _joints(_field(plan, "critical_joints"), "critical_joints")
-        self.tolerant = _joints(_field(plan, "tolerant_joints"), "tolerant_joints")
+        self.start = _curves(list(rec.manifold_start), dof, "manifold_start")
+        self.goal = _curves(list(rec.manifold_goal), dof, "manifold_goal")
+        self.critical = [int(j) for j in rec.critical_joints]
+        self.tolerant = [int(j) for j in rec.tolerant_joints]
+        self.trajectory = None
+        if trajectory is not None:
+            if trajectory.qpos.shape[1] != dof:
+                raise InputError(f"trajectory: qpos has {trajectory.qpos.shape[1]} joints, the plan {dof}")
+            self.trajectory = trajectory
 
     def rel(self, curve: np.ndarray) -> np.ndarray:
         """theta - theta_s (wrapped on wrapping joints) of points (N, dof) [rad]."""
@@ -245,6 +294,8 @@ class _Surface:
         if len(self.gamma):
             parts.append(self.rel(self.gamma))
         parts += [self.rel(p) for p in self.paths]
+        if self.trajectory is not None:
+            parts.append(self.rel(self.trajectory.qpos))
         return np.concatenate(parts)
 
     def everything(self) -> np.ndarray:
@@ -268,7 +319,10 @@ def _save(fig, out_path: str | os.PathLike) -> str:
         raise InputError(f"out_path: {str(path)!r} must end in one of {', '.join(FORMATS)}")
     path.parent.mkdir(parents=True, exist_ok=True)
     buf = _io.BytesIO()
-    fig.savefig(buf, format=fmt[1:], dpi=DPI)
+    from matplotlib import rc_context
+
+    with rc_context({"svg.hashsalt": "fttestbed"}):  # stable SVG ids: same bytes for the same figure
+        fig.savefig(buf, format=fmt[1:], dpi=DPI, metadata=_METADATA[fmt])
     atomic_write(path, buf.getvalue())
     return str(path)
 
@@ -304,7 +358,31 @@ def _line3(ax, curve: np.ndarray, breaks: bool, **kw):
 
 def _title(s: _Surface) -> str:
     crit = ", ".join(map(str, s.critical)) or "none"
-    return f"{s.robot}: failure surface, {len(s.paths)} paths; critical joints: {crit}"
+    text = f"{s.robot}: failure surface, {len(s.paths)} paths; critical joints: {crit}"
+    tr = s.trajectory
+    if tr is not None:
+        text += (f"; trial: joint {tr.fail_joint} locked at t = {tr.fail_time:.2f} s" if tr.lock_index is not None
+                 else "; trial without failure")
+    return text
+
+
+def _trial_parts(s: _Surface):
+    """(nominal part, escape part or None, lock point or None, end point, joint) relative to theta_s."""
+    tr = s.trajectory
+    q = s.rel(tr.qpos)
+    k = tr.lock_index
+    if k is None:
+        return q, None, None, q[-1], 0
+    return q[: k + 1], q[k:], q[k], q[-1], int(tr.fail_joint)
+
+
+def _draw_trial2(ax, s: _Surface, i: int, j: int, breaks: bool) -> None:
+    before, after, lock, end, joint = _trial_parts(s)
+    _line2(ax, before, i, j, breaks, label="executed: nominal part", zorder=7, **_STYLE["executed"])
+    if after is not None:
+        _line2(ax, after, i, j, breaks, label=f"escape, $\\theta_{{{joint}}}$ locked", zorder=7, **_STYLE["escape"])
+        ax.plot([lock[i - 1]], [lock[j - 1]], "s", color="red", mec="black", ms=8, zorder=8, label=f"lock: joint {joint}")
+    ax.plot([end[i - 1]], [end[j - 1]], "*", color="gold", mec="black", ms=13, zorder=8, label="end of the trial")
 
 
 def _panels(s: _Surface, pairs: list[tuple[int, int]], out_path) -> str:
@@ -340,6 +418,8 @@ def _panels(s: _Surface, pairs: list[tuple[int, int]], out_path) -> str:
             x, y = s.rel(p[None])[0, [i - 1, j - 1]]
             ax.plot([x], [y], "x", color="0.15", ms=5, mew=1.2, zorder=5)
             ax.annotate(f"H{joint}", (x, y), xytext=(-4, -11), textcoords="offset points", fontsize=7, color="0.15")
+        if s.trajectory is not None:
+            _draw_trial2(ax, s, i, j, w)
         ax.plot([0], [0], "o", color="black", ms=6, zorder=6, label="$\\theta_s$")
         ax.annotate("$\\theta_s$", (0, 0), xytext=(6, -12), textcoords="offset points", fontsize=11, zorder=6)
         ax.axhline(0, color="0.7", lw=0.6, zorder=1)
@@ -352,9 +432,10 @@ def _panels(s: _Surface, pairs: list[tuple[int, int]], out_path) -> str:
         ax.set_title(f"joints {i} and {j}", fontsize=10)
         ax.tick_params(labelsize=8)
     handles, labels = axes[0].get_legend_handles_labels()
-    fig.legend(handles, labels, loc="lower center", ncol=min(len(labels), 7), fontsize=8, frameon=False)
+    rows = 1 if len(labels) <= 7 else 2
+    fig.legend(handles, labels, loc="lower center", ncol=-(-len(labels) // rows), fontsize=8, frameon=False)
     fig.suptitle(_title(s), fontsize=11)
-    fig.tight_layout(rect=(0, 0.1, 1, 0.95))
+    fig.tight_layout(rect=(0, 0.06 + 0.05 * rows, 1, 0.95))
     return _save(fig, out_path)
 
 
@@ -425,6 +506,13 @@ def _space3(s: _Surface, out_path) -> str:
         q = s.rel(p[None])[0]
         ax.scatter(*q, color="0.15", marker="x", s=20)
         ax.text(*q, f" H{joint}", color="0.15", fontsize=7)
+    if s.trajectory is not None:
+        before, after, lock, end, joint = _trial_parts(s)
+        _line3(ax, before, w, label="executed: nominal part", **_STYLE["executed"])
+        if after is not None:
+            _line3(ax, after, w, label=f"escape, $\\theta_{{{joint}}}$ locked", **_STYLE["escape"])
+            ax.scatter(*lock, color="red", marker="s", s=50, edgecolor="black", depthshade=False, label=f"lock: joint {joint}")
+        ax.scatter(*end, color="gold", marker="*", s=120, edgecolor="black", depthshade=False, label="end of the trial")
     ax.scatter([0], [0], [0], color="black", s=30, depthshade=False, label="$\\theta_s$")
     ax.text(0, 0, 0, "  $\\theta_s$", fontsize=11)
     ax.set_xlim(*lim[0])
@@ -444,26 +532,25 @@ def _space3(s: _Surface, out_path) -> str:
 
 # ----------------------------------------------------------------------------- API
 def plot_failure_surface(plan: Any, out_path: str | os.PathLike, pairs: Sequence[Sequence[int]] | None = None,
-                         wrap: bool = True) -> str:
+                         wrap: bool = True, trajectory: Any = None) -> str:
     """Draw a plan's failure surface (paper Fig. 4, or Fig. 1 for a 3-DOF arm).
 
     Args:
-      plan: a plan object (attributes) or its plan.json dict (keys) with ``theta_s``
-        (dof) [rad] and, all optional, ``robot`` (name or Robot), ``dof``, ``gamma_g``
-        (M, dof), ``gamma_u`` (M,) in [0, 1], ``hyperplane_hits`` (dof; u on gamma_g or
-        None), ``surface_paths`` (K, T, dof), ``surface_u`` (K,), ``nominal_index`` (drawn
-        bold), ``manifold_start`` / ``manifold_goal`` (lists of (N, dof) portions of
-        M_s / M_g), ``critical_joints``, ``tolerant_joints`` (1-based), ``joint_limits``.
+      plan: a ``Plan``, a ``PlanRecord``, or a plan.json dict (parsed by
+        ``PlanRecord.from_dict``, the one plan codec).
       out_path: .png, .pdf or .svg.
       pairs: 1-based joint pairs to project on; default (1, 3), (2, 7), (5, 6) for 7 joints.
         For a 3-DOF arm without ``pairs`` the 3-D C-space picture is drawn instead.
       wrap: wrap theta - theta_s to (-pi, pi] on joints that turn freely (a Robot's
         ``wraps``; all joints for a plan.json unless ``joint_limits`` is true).
+      trajectory: a trial to overlay (a ``simulate --trajectory`` .npz path, an ``Outcome``
+        or an ``ExecutedPath``): the executed nominal part, the lock point, the escape with
+        the locked joint fixed (a level set of the surface) and the end of the trial.
 
     Returns the path written. Raises InputError on malformed input or bad pairs.
     """
     _check_out(out_path)
-    s = _Surface(plan, bool(wrap))
+    s = _Surface(plan, bool(wrap), _executed(trajectory))
     if s.dof == 3 and pairs is None:
         return _space3(s, out_path)
     return _panels(s, check_pairs(pairs, s.dof), out_path)
@@ -530,4 +617,5 @@ def plot_manifolds(manifolds: Sequence[Any], out_path: str | os.PathLike, pairs:
     return _save(fig, out_path)
 
 
-__all__ = ["plot_failure_surface", "plot_manifolds", "default_pairs", "check_pairs", "PAPER_PAIRS"]
+__all__ = ["plot_failure_surface", "plot_manifolds", "default_pairs", "check_pairs", "PAPER_PAIRS", "ExecutedPath",
+           "load_trajectory"]
