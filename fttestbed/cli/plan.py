@@ -52,6 +52,8 @@ def _setup_plot(sub: argparse._SubParsersAction) -> None:
     p.add_argument("plan", metavar="PLAN", help="plan JSON (fttestbed plan -o)")
     p.add_argument("-o", "--output", metavar="FILE", required=True, help="output image (.png, .pdf, .svg)")
     p.add_argument("--pairs", type=joint_pair, nargs="+", metavar="I,J", help="1-based joint pairs")
+    p.add_argument("--trajectory", metavar="NPZ",
+                   help="overlay a trial (simulate --trajectory): nominal part, lock, escape, end")
     p.set_defaults(func=_cmd_plot)
 
 
@@ -60,7 +62,7 @@ def _cmd_plot(args: argparse.Namespace) -> int:
     from ..viz.plot import plot_failure_surface
 
     d = PlanRecord.read_json(args.plan)  # the plan codec's reader: format checked, one-line errors
-    written = plot_failure_surface(d, args.output, pairs=args.pairs)
+    written = plot_failure_surface(d, args.output, pairs=args.pairs, trajectory=args.trajectory)
     print(f"wrote {written}")
     return EXIT_OK
 

@@ -94,15 +94,22 @@ def outcome_lines(out) -> list[str]:
     return lines
 
 
-def render_outcome(scenario, plan, out, path: str, gif: bool = False, snapshots: int = 0):
-    """Render a simulated Outcome to ``path`` with a caption naming the failure."""
-    from ..viz.render import render_trajectory
+def render_outcome(scenario, plan, out, path: str, gif: bool = False, snapshots: int = 0,
+                   camera: str = "auto", size: tuple[int, int] = (640, 480), compare=None):
+    """Render a simulated Outcome to ``path``: goal marker, traced path, locked link, outcome
+    caption; with ``compare`` (a second Outcome) both trials side by side."""
+    from ..viz.render import Track, render_compare, render_trajectory
 
+    w, h = size
+    if compare is not None:
+        return render_compare(plan.scene, Track.of(out), Track.of(compare), path, width=w, height=h,
+                              caption=scenario.name, gif=gif, snapshots=snapshots, goal=plan.goal_pose,
+                              camera=camera, hold=1.0)
     f = out.fail_joint or None
-    caption = f"{scenario.name}: " + ("no failure" if f is None else f"joint {f} locks at t = {out.fail_time:.2f} s")
     return render_trajectory(
         plan.scene, out.time, out.qpos, path, fail_joint=f, fail_time=None if f is None else out.fail_time,
-        caption=caption, gif=gif, snapshots=snapshots,
+        width=w, height=h, caption=scenario.name, gif=gif, snapshots=snapshots, goal=plan.goal_pose,
+        outcome=out, camera=camera, hold=1.0,
     )
 
 
@@ -144,16 +151,26 @@ def _setup_render(sub) -> None:
     p.add_argument("-o", "--output", required=True, metavar="MP4", help="output video (.mp4 or .gif)")
     p.add_argument("--gif", action="store_true", help="also write a GIF next to the mp4")
     p.add_argument("--snapshots", type=int, default=0, metavar="N", help="also write an N-frame snapshot strip PNG")
+    p.add_argument("--camera", default="auto", choices=("auto", "front", "side", "top"),
+                   help="camera direction (default auto: frames the arm, its path, the goal, near obstacles)")
+    p.add_argument("--size", default="640x480", metavar="WxH", help="frame (panel) size in pixels, even (default 640x480)")
+    p.add_argument("--compare", action="store_true",
+                   help="two panels in sync: this trial and the same plan without failure")
     p.set_defaults(func=_cmd_render)
 
 
 def _cmd_render(args) -> int:
     from ..sim.simulate import simulate
 
+    from ..viz.render import parse_size
+
+    size = parse_size(args.size)
     scenario, plan = load_or_plan(args)
     out = simulate(plan.scene, plan, failure=failure_from_args(args, plan), mode=args.mode)
     print("\n".join(outcome_lines(out)))
-    r = render_outcome(scenario, plan, out, args.output, gif=args.gif, snapshots=args.snapshots)
+    healthy = simulate(plan.scene, plan, failure=None, mode=args.mode) if args.compare else None
+    r = render_outcome(scenario, plan, out, args.output, gif=args.gif, snapshots=args.snapshots,
+                       camera=args.camera, size=size, compare=healthy)
     print(f"wrote {args.output}" + (f" and {r.snapshot_path}" if getattr(r, "snapshot_path", None) else ""))
     return EXIT_OK
 
