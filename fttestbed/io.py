@@ -2,9 +2,13 @@
 
 from __future__ import annotations
 
+import contextlib
 import os
 import secrets
+import shutil
+import tempfile
 from pathlib import Path
+from typing import Callable, Iterator
 
 
 def atomic_write(path: str | os.PathLike, data: bytes | str) -> Path:
@@ -45,4 +49,62 @@ def atomic_write(path: str | os.PathLike, data: bytes | str) -> Path:
     return path
 
 
-__all__ = ["atomic_write"]
+#: ``staged_outputs`` was given the same destination twice.
+MSG_STAGE_TWICE = "output {path!r} is given twice"
+
+
+@contextlib.contextmanager
+def staged_outputs() -> Iterator[Callable[[str | os.PathLike], Path]]:
+    """All-or-nothing outputs of one command.
+
+    ``with staged_outputs() as stage: tmp = stage(dest)`` returns a path in a temporary
+    directory next to ``dest`` (``.fttestbed-stage.<random>``, created at once: an unwritable
+    or missing directory raises OSError naming ``dest`` before any work); write the output to
+    ``tmp``. When the block ends without an exception every staged file that exists is moved
+    onto its destination (``os.replace``, same filesystem); on any exception (including
+    KeyboardInterrupt) nothing is moved and the temporary directories are removed, so a failed
+    command leaves no new output file. Writers that derive extra files from the staged name
+    (``x.mp4`` -> ``x_snapshots.png``) may write them into the same temporary directory: every
+    file there is moved next to ``dest`` too.
+    """
+    stages: dict[Path, Path] = {}  # destination directory -> its temporary directory
+    wanted: dict[Path, Path] = {}  # destination -> staged path
+
+    def stage(dest: str | os.PathLike) -> Path:
+        dest = Path(dest)
+        key = dest.resolve()
+        if key in wanted:
+            raise ValueError(MSG_STAGE_TWICE.format(path=str(dest)))
+        directory = dest.parent
+        tmp_dir = stages.get(directory.resolve())
+        if tmp_dir is None:
+            try:
+                tmp_dir = Path(tempfile.mkdtemp(prefix=".fttestbed-stage.", dir=directory))
+            except OSError as exc:
+                raise OSError(exc.errno, exc.strerror, str(dest)) from None
+            stages[directory.resolve()] = tmp_dir
+        wanted[key] = tmp_dir / dest.name
+        return tmp_dir / dest.name
+
+    try:
+        yield stage
+        mode = 0o666 & ~_umask()  # mkstemp-style writers create 0o600 files: give the usual mode
+        for tmp_dir in stages.values():
+            for f in tmp_dir.iterdir():
+                if f.is_file():
+                    f.chmod(mode)
+        for directory, tmp_dir in stages.items():
+            for f in sorted(tmp_dir.iterdir()):
+                os.replace(f, directory / f.name)
+    finally:
+        for tmp_dir in stages.values():
+            shutil.rmtree(tmp_dir, ignore_errors=True)
+
+
+def _umask() -> int:
+    mask = os.umask(0)
+    os.umask(mask)
+    return mask
+
+
+__all__ = ["atomic_write", "staged_outputs", "MSG_STAGE_TWICE"]

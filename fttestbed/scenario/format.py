@@ -78,11 +78,12 @@ from .validate import check_bool, check_integer, check_numbers, check_positive, 
 # The names below are re-exported: every message template and constant of the scenario format,
 # and the scenario API, stays readable as ``fttestbed.scenario.format.NAME``.
 from .obstacles import (  # noqa: F401  (re-exported)
-    MSG_RANDOM_FULL, MSG_UNREACHABLE, RANDOM_DEFAULTS, RANDOM_INNER_RADIUS, RANDOM_MAX_DRAWS,
+    MSG_RANDOM_COUNT, MSG_RANDOM_FULL, MSG_UNREACHABLE, RANDOM_DEFAULTS, RANDOM_INNER_RADIUS, RANDOM_MAX_COUNT,
+    RANDOM_MAX_DRAWS,
 )
 from .random import RANDOM_MIN_TASK_DISTANCE, RANDOM_MIN_TOOL_Z, random_scenario  # noqa: F401
 from .validate import (  # noqa: F401  (re-exported)
-    MSG_LENGTH, MSG_NOT_BOOL, MSG_NOT_FINITE, MSG_NOT_INT, MSG_NOT_LIST, MSG_NOT_NUMBER, MSG_NOT_POSITIVE,
+    MAX_ANGLE_DEG, MSG_ANGLE_RANGE, MSG_LENGTH, MSG_NOT_BOOL, MSG_NOT_FINITE, MSG_NOT_INT, MSG_NOT_LIST, MSG_NOT_NUMBER, MSG_NOT_POSITIVE,
     MSG_NOT_STRING, MSG_NOT_TABLE, MSG_UNKNOWN_KEY,
 )
 from .workspace import Workspace, workspace  # noqa: F401  (re-exported)
@@ -113,6 +114,15 @@ MSG_START_TOUCHES = (
     "(clearance {clearance:.3f} m, margin {margin:g} m)"
 )
 MSG_START_COLLIDES = "{where}: start.configuration_deg: robot is in collision ({what})"
+#: The start or goal tool point lies inside an obstacle (0-based index, explicit then random).
+MSG_POINT_IN_OBSTACLE = (
+    "{where}: {key}: the tool point {point} m is inside obstacle {index} "
+    "(center {center} m, radius {radius:g} m)"
+)
+#: An obstacle contains the robot base (the anchor of joint 1).
+MSG_BASE_IN_OBSTACLE = (
+    "{where}: obstacle {index} (center {center} m, radius {radius:g} m) contains the robot base at {point} m"
+)
 
 # ----------------------------------------------------------------------- constants
 TOP_KEYS = ("name", "robot", "joint_limits", "self_collision", "floor", "start", "goal",
@@ -317,7 +327,8 @@ def _parse_pose(d: Mapping, key: str, robot: Robot, where: str) -> tuple[Pose | 
         others = [k for k in POSE_KEYS if k in t and k != "configuration_deg"]
         if others:
             raise fail(MSG_START_EXCLUSIVE, where=where, key=key, keys=", ".join(sorted(t)))
-        deg = check_numbers(t["configuration_deg"], robot.dof, f"{key}.configuration_deg", where)
+        deg = check_numbers(t["configuration_deg"], robot.dof, f"{key}.configuration_deg", where,
+                            max_abs_deg=MAX_ANGLE_DEG)
         q = np.radians(deg)
         _check_limits(robot, q, f"{key}.configuration_deg", where)
         q.flags.writeable = False
@@ -334,7 +345,7 @@ def _parse_pose(d: Mapping, key: str, robot: Robot, where: str) -> tuple[Pose | 
                         hint=f"robot {robot.name!r} has a 6-D pose task: give euler_zxz_deg or quaternion_wxyz")
         okey = given[0]
         if okey == "euler_zxz_deg":
-            angles = check_numbers(t[okey], 3, f"{key}.{okey}", where)
+            angles = check_numbers(t[okey], 3, f"{key}.{okey}", where, max_abs_deg=MAX_ANGLE_DEG)
             return Pose.from_euler(pos, angles, "ZXZ"), None
         quat = check_numbers(t[okey], 4, f"{key}.{okey}", where)
         if np.linalg.norm(quat) < 1e-9:
@@ -376,8 +387,11 @@ def _parse_random(d: Mapping, where: str) -> RandomObstacles | None:
         return None
     t = check_table(d["obstacles_random"], "obstacles_random", where, RANDOM_KEYS)
     v = {**RANDOM_DEFAULTS, **t}
+    count = check_integer(v["count"], "obstacles_random.count", where, low=0)
+    if count > RANDOM_MAX_COUNT:
+        raise fail(MSG_RANDOM_COUNT, where=where, max=RANDOM_MAX_COUNT, value=count)
     return RandomObstacles(
-        count=check_integer(v["count"], "obstacles_random.count", where, low=0),
+        count=count,
         diameter=check_positive(v["diameter"], "obstacles_random.diameter", where),
         seed=check_integer(v["seed"], "obstacles_random.seed", where, low=0),
     )
@@ -398,6 +412,33 @@ def _check_start(robot: Robot, q: np.ndarray, obstacles: Sequence[Sphere], margi
         if scene.in_collision(q):
             what = " or ".join(w for w, on in (("self-collision", self_collision), ("floor", floor)) if on)
             raise fail(MSG_START_COLLIDES, where=where, what=what)
+
+
+def _base_point(robot: Robot) -> np.ndarray:
+    """(3,) the robot base [m]: the anchor of joint 1 (it does not move with q)."""
+    import mujoco
+
+    m = robot.model
+    d = mujoco.MjData(m)
+    mujoco.mj_kinematics(m, d)
+    return np.array(d.xanchor[0], dtype=float)
+
+
+def _check_inside(robot: Robot, points: Sequence[tuple[str, np.ndarray]], obstacles: Sequence[Sphere],
+                  where: str) -> None:
+    """No obstacle may contain the robot base or a start/goal tool point (``points``: (key, (3,)))."""
+    if not obstacles:
+        return
+    base = _base_point(robot)
+    for k, o in enumerate(obstacles):
+        c = np.asarray(o.center, dtype=float)
+        if np.linalg.norm(base - c) < o.radius:
+            raise fail(MSG_BASE_IN_OBSTACLE, where=where, index=k, center=_fmt(c, 3), radius=o.radius,
+                       point=_fmt(base, 3))
+        for key, p in points:
+            if np.linalg.norm(np.asarray(p, dtype=float) - c) < o.radius:
+                raise fail(MSG_POINT_IN_OBSTACLE, where=where, key=key, point=_fmt(p, 3), index=k,
+                           center=_fmt(c, 3), radius=o.radius)
 
 
 def scenario_from_dict(
@@ -435,6 +476,8 @@ def scenario_from_dict(
         q0 = reference_config(robot, start_pose, start_config, rng, where)
         obstacles += generate_obstacles(robot, rand, q0, rng, planner.margin_m, existing=obstacles,
                                         goal_position=goal_pose.position, where=where)
+    start_tool = start_pose if start_pose is not None else robot.forward(start_config)
+    _check_inside(robot, (("start", start_tool.position), ("goal", goal_pose.position)), obstacles, where)
     if start_config is not None:
         _check_start(robot, start_config, obstacles, planner.margin_m, self_collision, floor, where)
     return Scenario(

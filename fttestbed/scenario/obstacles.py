@@ -40,6 +40,11 @@ RANDOM_DEFAULTS = {"count": 10, "diameter": 0.254, "seed": 0}
 RANDOM_INNER_RADIUS = 0.3
 #: Random draws allowed to place all spheres.
 RANDOM_MAX_DRAWS = 10000
+#: Largest ``obstacles_random.count`` accepted (the paper uses 10; more than 100 spheres of any
+#: useful size do not fit around an arm, so a larger count fails at once instead of searching).
+RANDOM_MAX_COUNT = 100
+#: ``obstacles_random.count`` above :data:`RANDOM_MAX_COUNT`.
+MSG_RANDOM_COUNT = "{where}: obstacles_random.count: must be <= {max}, got {value!r}"
 
 
 @dataclass(frozen=True)

@@ -21,6 +21,12 @@ MSG_NOT_NUMBER = "{where}: {key}: expected a number, got {value!r}"
 MSG_NOT_FINITE = "{where}: {key}: must be finite, got {value!r}"
 MSG_NOT_POSITIVE = "{where}: {key}: must be > 0 [{unit}], got {value!r}"
 MSG_NOT_INT = "{where}: {key}: expected an integer >= {low}, got {value!r}"
+#: An angle (euler_zxz_deg, configuration_deg) beyond :data:`MAX_ANGLE_DEG`.
+MSG_ANGLE_RANGE = "{where}: {key}: |angle| must be <= {max:g} deg, got {value!r}"
+
+#: Largest |angle| [deg] accepted in euler_zxz_deg and configuration_deg (about 28 turns: any
+#: sane angle, while 1e300 -- which makes sin/cos meaningless -- is refused).
+MAX_ANGLE_DEG = 1e4
 
 
 def fail(template: str, **kw: Any) -> ScenarioError:
@@ -41,8 +47,10 @@ def is_number(v: Any) -> bool:
     return isinstance(v, numbers.Real) and not isinstance(v, (bool, np.bool_))
 
 
-def check_numbers(value: Any, n: int | tuple[int, ...], key: str, where: str) -> np.ndarray:
-    """A finite float vector of one of the allowed lengths ``n``."""
+def check_numbers(value: Any, n: int | tuple[int, ...], key: str, where: str,
+                  max_abs_deg: float | None = None) -> np.ndarray:
+    """A finite float vector of one of the allowed lengths ``n``; with ``max_abs_deg`` an angle
+    vector [deg] whose every |value| <= max_abs_deg (:data:`MSG_ANGLE_RANGE`)."""
     allowed = (n,) if isinstance(n, int) else tuple(n)
     desc = " or ".join(str(a) for a in allowed)
     if isinstance(value, np.ndarray):
@@ -56,6 +64,8 @@ def check_numbers(value: Any, n: int | tuple[int, ...], key: str, where: str) ->
             raise fail(MSG_NOT_NUMBER, where=where, key=f"{key}[{i}]", value=v)
         if not math.isfinite(v):
             raise fail(MSG_NOT_FINITE, where=where, key=f"{key}[{i}]", value=v)
+        if max_abs_deg is not None and abs(v) > max_abs_deg:
+            raise fail(MSG_ANGLE_RANGE, where=where, key=f"{key}[{i}]", max=max_abs_deg, value=v)
     return np.array(value, dtype=float)
 
 
@@ -94,4 +104,6 @@ __all__ = [
     "MSG_NOT_FINITE",
     "MSG_NOT_POSITIVE",
     "MSG_NOT_INT",
+    "MSG_ANGLE_RANGE",
+    "MAX_ANGLE_DEG",
 ]
