@@ -9,7 +9,7 @@ import pytest
 import fttestbed as ft
 from fttestbed.kinematics.robot import MODELS_DIR, ROBOTS
 
-DOF = {"pa10": 7, "planar3r": 3}
+DOF = {"pa10": 7, "panda": 7, "planar3r": 3}
 PA10_RANGE_DEG = [177, 94, 174, 137, 255, 165, 255]
 PA10_MASS_KG = {"base": 3.04, "link1": 9.78, "link2": 8.41, "link3": 3.52,
                 "link4": 4.31, "link5": 3.45, "link6": 1.46, "link7": 0.24}

@@ -1,15 +1,28 @@
 """Arm kinematics from MuJoCo: tool pose, task Jacobian (mj_jacSite) and its null vector.
 
-Works for any MJCF arm whose joints are all 1-DOF (hinge or slide) and that has a site
-named ``tool``. The task is read from ``<custom><text name="fttestbed.task" data=.../>``:
-``pose`` (6-D, the default), ``position`` (3-D) or ``xy`` (planar 2-D position).
+Works for any MJCF arm whose joints are all 1-DOF (hinge or slide) with a tool site, by
+default named ``tool`` (MuJoCo Menagerie arms call it ``attachment_site``: pass
+``tool_site``). The task is the ``task`` argument, else the model's
+``<custom><text name="fttestbed.task" data=.../>``, else ``pose``: ``pose`` (6-D),
+``position`` (3-D) or ``xy`` (planar 2-D position).
+
+Joint limits (``joint_limits``)
+-------------------------------
+* ``"model"`` (default): enforce exactly the ranges the MJCF declares as limited
+  (``limited="true"``, or ``range`` with ``autolimits``), as MuJoCo compiles them.
+* ``True``: enforce every joint's recorded range.
+* ``False``: enforce none (``limited`` is cleared on every joint of the spec).
+
+:attr:`Robot.enforced` is the resulting per-joint mask; a hinge wraps at 2 pi (a torus
+coordinate) exactly when its limits are not enforced (:attr:`Robot.wraps`), so no joint is
+ever both unbounded and non-periodic.
 """
 
 from __future__ import annotations
 
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Sequence
+from typing import Literal, Sequence, Union
 
 import mujoco
 import numpy as np
@@ -21,10 +34,28 @@ from .pose import Pose
 #: Directory of the bundled MJCF models.
 from ..resources import MODELS_DIR  # noqa: E402  (re-exported)
 #: Bundled robots, by name.
-ROBOTS = {"pa10": "pa10.xml", "planar3r": "planar3r.xml"}
+ROBOTS = {"pa10": "pa10.xml", "panda": "panda.xml", "planar3r": "planar3r.xml"}
 #: Valid task types and their dimension.
 TASKS = {"pose": 6, "position": 3, "xy": 2}
+#: Default name of the tool site (the task point).
 TOOL_SITE = "tool"
+#: A joint-limit mode: "model", True (all enforced) or False (none); module docstring.
+JointLimits = Union[Literal["model"], bool]
+#: Valid joint-limit modes, as written in scenario files and plans.
+JOINT_LIMIT_MODES = ("model", True, False)
+
+MSG_JOINT_LIMITS = "robot {name!r}: joint_limits {value!r} is not valid; valid: \"model\", true, false"
+MSG_NO_SITE = "robot {name!r}: MJCF has no site named {site!r} (the tool point); sites: {sites}"
+MSG_TASK = "robot {name!r}: task {task!r} unknown; valid: {valid}"
+
+
+def check_joint_limits(value: object, name: str = "robot") -> JointLimits:
+    """``value`` as a joint-limit mode ("model", True or False) or raise RobotError."""
+    if value == "model" and isinstance(value, str):
+        return "model"
+    if isinstance(value, (bool, np.bool_)):
+        return bool(value)
+    raise RobotError(MSG_JOINT_LIMITS.format(name=name, value=value))
 
 
 def _rotvec(target: np.ndarray, current: np.ndarray) -> np.ndarray:
@@ -48,16 +79,41 @@ class RobotInfo:
     task_dim: int
 
 
+@dataclass(frozen=True)
+class RobotSpec:
+    """Everything needed to load a robot identically: what a scenario's ``[robot]`` table and a
+    plan's ``robot`` record hold."""
+
+    ref: str
+    """Bundled name (``pa10``, ``panda``, ``planar3r``) or MJCF path."""
+    tool_site: str = TOOL_SITE
+    """Name of the tool site."""
+    task: str | None = None
+    """Task override (``pose``, ``position``, ``xy``); None = the model's fttestbed.task, else pose."""
+    joint_limits: JointLimits = "model"
+    """Joint-limit mode (module docstring)."""
+
+    def load(self) -> "Robot":
+        """:func:`load_robot` with these arguments."""
+        return load_robot(self.ref, joint_limits=self.joint_limits, tool_site=self.tool_site, task=self.task)
+
+
 class Robot:
     """An arm MJCF with a ``tool`` site: forward kinematics, Jacobian, null vector.
 
     Joints are 0-based in arrays (``q[0]`` is ``joint1``) and 1-based in user-facing text.
     """
 
-    def __init__(self, spec: mujoco.MjSpec, name: str, path: str, joint_limits: bool = False):
+    def __init__(self, spec: mujoco.MjSpec, name: str, path: str, joint_limits: JointLimits = "model",
+                 tool_site: str = TOOL_SITE, task: str | None = None):
         self.name = name
         self.path = path
-        self.joint_limits = bool(joint_limits)
+        mode = check_joint_limits(joint_limits, name)
+        self.joint_limits_mode: JointLimits = mode
+        """The joint-limit mode asked for: "model", True or False."""
+        self.tool_site = str(tool_site)
+        """Name of the tool site."""
+        self._task_override = task
         self.spec = spec
         for j in spec.joints:
             if j.type not in (mujoco.mjtJoint.mjJNT_HINGE, mujoco.mjtJoint.mjJNT_SLIDE):
@@ -65,26 +121,33 @@ class Robot:
                     f"robot {name!r}: joint {j.name!r} has type {j.type.name}; "
                     "only hinge and slide joints are supported"
                 )
-            if joint_limits:
+            if mode is True:
                 j.limited = mujoco.mjtLimited.mjLIMITED_TRUE
+            elif mode is False:
+                j.limited = mujoco.mjtLimited.mjLIMITED_FALSE
         try:
             self.model = spec.compile()
         except Exception as exc:  # mujoco raises ValueError with a multi-line text
             raise RobotError(f"robot {name!r}: MJCF does not compile: {str(exc).splitlines()[0]}")
         m = self.model
-        self.site_id = mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_SITE, TOOL_SITE)
+        self.site_id = mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_SITE, self.tool_site)
         if self.site_id < 0:
-            raise RobotError(f"robot {name!r}: MJCF has no site named {TOOL_SITE!r} (the tool point)")
+            sites = ", ".join(repr(m.site(i).name) for i in range(m.nsite) if m.site(i).name) or "none"
+            raise RobotError(MSG_NO_SITE.format(name=name, site=self.tool_site, sites=sites))
         if m.njnt == 0 or m.nq != m.njnt or m.nv != m.njnt:
             raise RobotError(f"robot {name!r}: expected only 1-DOF joints, got nq={m.nq}, njnt={m.njnt}")
         self.dof = int(m.nq)
         self.joint_names = tuple(m.joint(i).name or f"joint{i + 1}" for i in range(m.njnt))
-        task = "pose"
-        for t in spec.texts:
-            if t.name == "fttestbed.task":
-                task = t.data.strip()
-        if task not in TASKS:
-            raise RobotError(f"robot {name!r}: fttestbed.task {task!r} unknown; valid: {', '.join(TASKS)}")
+        if task is not None:
+            if task not in TASKS:
+                raise RobotError(MSG_TASK.format(name=name, task=task, valid=", ".join(TASKS)))
+        else:
+            task = "pose"
+            for t in spec.texts:
+                if t.name == "fttestbed.task":
+                    task = t.data.strip()
+            if task not in TASKS:
+                raise RobotError(f"robot {name!r}: fttestbed.task {task!r} unknown; valid: {', '.join(TASKS)}")
         self.task = task
         self.task_dim = TASKS[task]
         if self.dof <= self.task_dim:
@@ -92,13 +155,15 @@ class Robot:
                 f"robot {name!r}: {self.dof} joints for a {self.task_dim}-D task is not redundant"
             )
         self.redundancy = self.dof - self.task_dim
-        #: (dof,) True where the coordinate is an angle that wraps at 2 pi (unlimited hinge).
-        self.wraps = np.array(
-            [m.jnt_type[i] == mujoco.mjtJoint.mjJNT_HINGE and not m.jnt_limited[i] for i in range(m.njnt)]
-        )
-        #: (dof, 2) joint ranges [rad] recorded in the model (enforced only if joint_limits).
+        #: (dof,) True where the joint's range is enforced (planner, IK, and MuJoCo's limit constraint).
+        self.enforced = np.array(m.jnt_limited, dtype=bool).copy()
+        #: (dof,) True where the coordinate is an angle that wraps at 2 pi: a hinge whose limits
+        #: are not enforced (wraps = hinge & ~enforced).
+        self.wraps = np.array([m.jnt_type[i] == mujoco.mjtJoint.mjJNT_HINGE for i in range(m.njnt)]) & ~self.enforced
+        #: (dof, 2) joint ranges [rad] recorded in the model (enforced where ``enforced``).
         self.limits = np.array(m.jnt_range, dtype=float).copy()
-        self.limited = np.array(m.jnt_limited, dtype=bool).copy()
+        #: (dof,) the same mask as ``enforced`` (older name).
+        self.limited = self.enforced.copy()
         self.qpos0 = np.array(m.qpos0, dtype=float).copy()
         self.home = self.qpos0.copy()
         key = mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_KEY, "home")
@@ -110,6 +175,22 @@ class Robot:
         self.lipschitz = self._lipschitz()
 
     # ------------------------------------------------------------------ basics
+    @property
+    def joint_limits(self) -> bool:
+        """True when some joint's limits are enforced (``enforced.any()``)."""
+        return bool(self.enforced.any())
+
+    @property
+    def bundled(self) -> bool:
+        """True for a bundled model (loaded by name from MODELS_DIR)."""
+        return self.name in ROBOTS and Path(self.path) == MODELS_DIR / ROBOTS[self.name]
+
+    @property
+    def robot_spec(self) -> RobotSpec:
+        """How to load this robot again identically (the bundled name, else the MJCF's absolute path)."""
+        ref = self.name if self.bundled else str(Path(self.path).resolve())
+        return RobotSpec(ref, self.tool_site, self._task_override, self.joint_limits_mode)
+
     @property
     def info(self) -> RobotInfo:
         return RobotInfo(self.name, self.path, self.dof, self.joint_names, self.task, self.task_dim)
@@ -274,8 +355,15 @@ class Robot:
         return f"Robot({self.name!r}, dof={self.dof}, task={self.task!r})"
 
 
-def load_robot(name_or_path: str | Path, joint_limits: bool = False) -> Robot:
-    """Load a bundled robot by name (``pa10``, ``planar3r``) or any arm MJCF by path."""
+def load_robot(name_or_path: str | Path, joint_limits: JointLimits = "model", tool_site: str = TOOL_SITE,
+               task: str | None = None) -> Robot:
+    """Load a bundled robot by name (``pa10``, ``panda``, ``planar3r``) or any arm MJCF by path.
+
+    ``joint_limits``: "model" (enforce what the MJCF declares), True (all) or False (none);
+    ``tool_site``: the site whose frame is the task point (Menagerie: ``attachment_site``);
+    ``task``: override of the model's fttestbed.task text. The bundled PA-10 and planar 3R
+    declare their ranges ``limited="false"``, so "model" leaves them unenforced as before.
+    """
     key = str(name_or_path)
     if key in ROBOTS:
         path = MODELS_DIR / ROBOTS[key]
@@ -291,7 +379,9 @@ def load_robot(name_or_path: str | Path, joint_limits: bool = False) -> Robot:
         spec = mujoco.MjSpec.from_file(str(path))
     except Exception as exc:
         raise RobotError(f"robot {key!r}: cannot parse MJCF: {str(exc).splitlines()[0]}") from None
-    return Robot(spec, name, str(path), joint_limits=joint_limits)
+    return Robot(spec, name, str(path), joint_limits=joint_limits, tool_site=tool_site, task=task)
 
 
-__all__ = ["Robot", "RobotInfo", "load_robot", "ROBOTS", "TASKS", "MODELS_DIR", "TOOL_SITE"]
+__all__ = ["Robot", "RobotInfo", "RobotSpec", "load_robot", "check_joint_limits", "JointLimits",
+           "JOINT_LIMIT_MODES", "MSG_JOINT_LIMITS", "MSG_NO_SITE", "MSG_TASK", "ROBOTS", "TASKS",
+           "MODELS_DIR", "TOOL_SITE"]
