@@ -38,7 +38,7 @@ path_samples = 30
 """
 
 #: The hint every unknown-robot message ends with.
-ROBOT_HINT = "valid: pa10, planar3r or a path to an MJCF .xml file"
+ROBOT_HINT = "valid: pa10, panda, planar3r or a path to an MJCF .xml file"
 
 
 @pytest.fixture(scope="session")

@@ -109,8 +109,6 @@ class Robot:
         self.name = name
         self.path = path
         mode = check_joint_limits(joint_limits, name)
-        self.joint_limits_mode: JointLimits = mode
-        """The joint-limit mode asked for: "model", True or False."""
         self.tool_site = str(tool_site)
         """Name of the tool site."""
         self._task_override = task
@@ -164,6 +162,10 @@ class Robot:
         self.limits = np.array(m.jnt_range, dtype=float).copy()
         #: (dof,) the same mask as ``enforced`` (older name).
         self.limited = self.enforced.copy()
+        #: The joint-limit mode, canonical: True if every joint's limits are enforced, False if
+        #: none, else "model" (loading with it gives this robot again; what scenarios and plans write).
+        self.joint_limits_mode: JointLimits = (
+            True if self.enforced.all() else False if not self.enforced.any() else "model")
         self.qpos0 = np.array(m.qpos0, dtype=float).copy()
         self.home = self.qpos0.copy()
         key = mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_KEY, "home")

@@ -20,7 +20,7 @@ import numpy as np
 from ..collision.scene import Scene, Sphere
 from ..errors import InputError
 from ..kinematics.pose import Pose
-from ..kinematics.robot import ROBOTS, Robot, load_robot
+from ..kinematics.robot import ROBOTS, Robot, RobotSpec, check_joint_limits, load_robot
 from .surface import LevelSetTracer
 
 #: The ``format`` field of plan.json.
@@ -96,6 +96,9 @@ class PlanRecord:
     manifold_goal: tuple[np.ndarray, ...] = ()
     """Obstacle-free arcs (N_k, dof) [rad] of the goal manifolds."""
     pairs_tried: int = 1
+    robot_spec: RobotSpec | None = None
+    """How to load the robot identically (ref, tool site, task, joint-limit mode); None in plans
+    written before it was recorded: then ``robot``/``robot_path`` and ``joint_limits`` are used."""
 
     def __post_init__(self) -> None:
         set_ = object.__setattr__
@@ -128,6 +131,7 @@ class PlanRecord:
             "robot": self.robot_name,
             "robot_path": self.robot_path,
             "joint_limits": self.joint_limits,
+            **({"robot_spec": _robot_spec_dict(self.robot_spec)} if self.robot_spec is not None else {}),
             "dof": self.dof,
             "start_pose": _pose_dict(self.start_pose),
             "goal_pose": _pose_dict(self.goal_pose),
@@ -206,6 +210,7 @@ class PlanRecord:
                 manifold_start=tuple(np.array(m) for m in d.get("manifold_start", [])),
                 manifold_goal=tuple(np.array(m) for m in d.get("manifold_goal", [])),
                 pairs_tried=int(d.get("pairs_tried", 1)),
+                robot_spec=_robot_spec_from(d["robot_spec"], where) if "robot_spec" in d else None,
             )
         except KeyError as exc:
             raise InputError(MSG_PLAN_MISSING.format(where=where, field=exc.args[0])) from None
@@ -250,6 +255,8 @@ class Plan(PlanRecord):
 
     def __post_init__(self) -> None:
         super().__post_init__()
+        if self.robot_spec is None:
+            object.__setattr__(self, "robot_spec", self.robot.robot_spec)
         if self.scene.robot is not self.robot or self.robot.name != self.robot_name or self.robot.dof != self.dof:
             raise InputError(f"plan: scene/robot do not match the record (robot {self.robot_name!r}, {self.dof} joints)")
 
@@ -257,7 +264,10 @@ class Plan(PlanRecord):
     def from_record(cls, record: PlanRecord, where: str = "plan") -> "Plan":
         """The live plan of a record: loads its robot and rebuilds its scene."""
         name = record.robot_name
-        robot = load_robot(name if name in ROBOTS else record.robot_path, joint_limits=record.joint_limits)
+        if record.robot_spec is not None:
+            robot = record.robot_spec.load()
+        else:
+            robot = load_robot(name if name in ROBOTS else record.robot_path, joint_limits=record.joint_limits)
         if robot.dof != record.dof:
             raise InputError(MSG_PLAN_DOF.format(where=where, robot=name, dof=robot.dof, plan_dof=record.dof))
         scene = Scene(robot, record.obstacles, margin=record.margin_m, self_collision=record.self_collision,
@@ -291,6 +301,23 @@ class Plan(PlanRecord):
         from .escape import escape_path
 
         return escape_path(self, joint, q_now)
+
+
+def _robot_spec_dict(spec: RobotSpec) -> dict:
+    """plan.json ``robot_spec``: {"ref", "tool_site", "task" (null = the model's), "joint_limits"}."""
+    return {"ref": spec.ref, "tool_site": spec.tool_site, "task": spec.task, "joint_limits": spec.joint_limits}
+
+
+def _robot_spec_from(d: Any, where: str) -> RobotSpec:
+    """Parse plan.json ``robot_spec``; InputError naming the field if malformed."""
+    if not isinstance(d, Mapping) or not isinstance(d.get("ref"), str):
+        raise InputError(MSG_PLAN_MISSING.format(where=where, field="robot_spec.ref"))
+    task = d.get("task")
+    try:
+        limits = check_joint_limits(d.get("joint_limits", "model"), d["ref"])
+    except Exception as exc:
+        raise InputError(f"{where}: robot_spec.joint_limits: {exc}") from None
+    return RobotSpec(d["ref"], str(d.get("tool_site", "tool")), None if task is None else str(task), limits)
 
 
 __all__ = ["PlanRecord", "Plan", "PLAN_FORMAT"]

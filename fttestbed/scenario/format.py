@@ -69,7 +69,7 @@ from ..collision.scene import Scene, Sphere
 from ..errors import FTError, RobotError, ScenarioError
 from ..kinematics.ik import require_reachable
 from ..kinematics.pose import Pose
-from ..kinematics.robot import ROBOTS, Robot, load_robot
+from ..kinematics.robot import ROBOTS, TOOL_SITE, JointLimits, Robot, load_robot
 from ..planning.options import PlannerOptions
 from .obstacles import RandomObstacles, generate_obstacles, reference_config
 from .toml import GIMBAL_EPS, euler_zxz_deg, pose_dict, robot_ref, scenario_toml  # noqa: F401
@@ -97,6 +97,14 @@ MSG_NOT_TABLE_LIST = "{where}: {key}: expected an array of tables ([[{key}]]), g
 MSG_MISSING = "{where}: {key}: missing; {hint}"
 #: Wraps a RobotError, whose text starts with "robot": "robot: unknown 'x'; valid: ...".
 MSG_ROBOT = "{where}: {error}"
+#: A [robot] table names neither or both of ``name`` and ``path``.
+MSG_ROBOT_NAME_OR_PATH = "{where}: robot: give exactly one of name ({names}) or path (an MJCF .xml), got keys {keys}"
+#: ``joint_limits`` is not "model", true or false.
+MSG_JOINT_LIMITS = "{where}: {key}: expected \"model\", true or false, got {value!r}"
+#: ``joint_limits`` is given both at the top level and in the [robot] table.
+MSG_JOINT_LIMITS_TWICE = "{where}: robot.joint_limits: also given at the top level (joint_limits); keep one"
+#: Keys of a [robot] table.
+ROBOT_KEYS = ("name", "path", "tool_site", "task", "joint_limits")
 MSG_START_EXCLUSIVE = (
     "{where}: {key}: give either configuration_deg or position + orientation, not both; got keys {keys}"
 )
@@ -202,9 +210,17 @@ class Scenario:
                 raise ScenarioError(MSG_UNREACHABLE.format(where=where, error=exc)) from None
 
     # ----------------------------------------------------------- serialisation
-    def robot_ref(self) -> str:
-        """The ``robot`` value to write: the bundled name, or the MJCF's absolute path."""
-        return robot_ref(self.robot)
+    def robot_ref(self) -> str | dict:
+        """The ``robot`` value to write: the bundled name, or the MJCF's absolute path; a table
+        ``{path or name, tool_site, task}`` when the tool site or task is not the default."""
+        ref = robot_ref(self.robot)
+        spec = self.robot.robot_spec
+        if spec.tool_site == TOOL_SITE and spec.task is None:
+            return ref
+        table: dict = {"name" if self.robot.bundled else "path": ref, "tool_site": spec.tool_site}
+        if spec.task is not None:
+            table["task"] = spec.task
+        return table
 
     def to_dict(self) -> dict:
         """The scenario in the file format (all obstacles explicit), as plain Python data.
@@ -214,7 +230,7 @@ class Scenario:
         return {
             "name": self.name,
             "robot": self.robot_ref(),
-            "joint_limits": bool(self.robot.joint_limits),
+            "joint_limits": self.robot.joint_limits_mode,
             "self_collision": bool(self.self_collision),
             "floor": bool(self.floor),
             "start": pose_dict(self.robot, self.start_pose, self.start_config),
@@ -291,19 +307,54 @@ def _fmt(a: np.ndarray, digits: int = 2) -> str:
 
 
 # ------------------------------------------------------------------ parsing
-def _parse_robot(d: Mapping, where: str, base_dir: Path | None, joint_limits: bool) -> Robot:
+def _parse_joint_limits(d: Mapping, key: str, where: str, label: str) -> JointLimits:
+    """``d[key]`` as a joint-limit mode ("model", true, false; default "model")."""
+    v = d.get(key, "model")
+    if isinstance(v, (bool, np.bool_)):
+        return bool(v)
+    if v == "model":
+        return "model"
+    raise fail(MSG_JOINT_LIMITS, where=where, key=label, value=v)
+
+
+def _parse_robot(d: Mapping, where: str, base_dir: Path | None) -> Robot:
+    """The robot of a scenario: ``robot = "name or path"`` (with top-level ``joint_limits``), or a
+    ``[robot]`` table with ``name`` or ``path`` (relative to the scenario file), ``tool_site``
+    (default "tool"), ``task`` (default: the model's fttestbed.task, else "pose") and
+    ``joint_limits`` ("model" (default), true, false)."""
     if "robot" not in d:
         raise fail(MSG_MISSING, where=where, key="robot", hint=_robot_hint())
     ref = d["robot"]
-    if not isinstance(ref, str) or not ref:
+    tool_site, task = TOOL_SITE, None
+    joint_limits = _parse_joint_limits(d, "joint_limits", where, "joint_limits")
+    if isinstance(ref, Mapping):
+        t = check_table(ref, "robot", where, ROBOT_KEYS)
+        if ("name" in t) == ("path" in t):
+            raise fail(MSG_ROBOT_NAME_OR_PATH, where=where, names=", ".join(ROBOTS), keys=sorted(t))
+        key = "name" if "name" in t else "path"
+        ref = t[key]
+        if not isinstance(ref, str) or not ref:
+            raise fail(MSG_NOT_STRING, where=where, key=f"robot.{key}", value=ref)
+        for k in ("tool_site", "task"):
+            if k in t and (not isinstance(t[k], str) or not t[k]):
+                raise fail(MSG_NOT_STRING, where=where, key=f"robot.{k}", value=t[k])
+        tool_site, task = t.get("tool_site", TOOL_SITE), t.get("task")
+        if "joint_limits" in t:
+            if "joint_limits" in d:
+                raise fail(MSG_JOINT_LIMITS_TWICE, where=where)
+            joint_limits = _parse_joint_limits(t, "joint_limits", where, "robot.joint_limits")
+        if key == "path" and ref not in ROBOTS:
+            p = Path(ref).expanduser()
+            ref = str(p if p.is_absolute() or base_dir is None else base_dir / p)
+    elif not isinstance(ref, str) or not ref:
         raise fail(MSG_NOT_STRING, where=where, key="robot", value=ref)
-    if ref not in ROBOTS and (ref.lower().endswith(".xml") or "/" in ref or "\\" in ref):
+    elif ref not in ROBOTS and (ref.lower().endswith(".xml") or "/" in ref or "\\" in ref):
         p = Path(ref).expanduser()
         if not p.is_absolute() and base_dir is not None:
             p = base_dir / p
         ref = str(p)
     try:
-        return load_robot(ref, joint_limits=joint_limits)
+        return load_robot(ref, joint_limits=joint_limits, tool_site=tool_site, task=task)
     except RobotError as exc:
         raise fail(MSG_ROBOT, where=where, error=str(exc).splitlines()[0]) from None
 
@@ -460,10 +511,9 @@ def scenario_from_dict(
             raise fail(MSG_NOT_STRING, where=where, key="name", value=name)
     else:
         name = Path(path).stem if path else "scenario"
-    joint_limits = check_bool(d, "joint_limits", where)
     self_collision = check_bool(d, "self_collision", where)
     floor = check_bool(d, "floor", where)
-    robot = _parse_robot(d, where, Path(base_dir) if base_dir is not None else None, joint_limits)
+    robot = _parse_robot(d, where, Path(base_dir) if base_dir is not None else None)
     planner = PlannerOptions.from_dict(d.get("planner"), where, "planner")
     start_pose, start_config = _parse_pose(d, "start", robot, where)
     goal_pose, goal_config = _parse_pose(d, "goal", robot, where)

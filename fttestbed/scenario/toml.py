@@ -78,7 +78,7 @@ def scenario_toml(scenario: "Scenario") -> str:
 
 
 def toml_value(v: Any) -> str:
-    """A TOML value for the data ``to_dict`` produces (bool, int, float, str, flat lists)."""
+    """A TOML value for the data ``to_dict`` produces (bool, int, float, str, flat lists, flat dicts)."""
     if isinstance(v, bool):
         return "true" if v else "false"
     if isinstance(v, numbers.Integral):
@@ -94,6 +94,8 @@ def toml_value(v: Any) -> str:
         return json.dumps(v)  # JSON escapes are valid TOML basic-string escapes
     if isinstance(v, (list, tuple)):
         return "[" + ", ".join(toml_value(x) for x in v) + "]"
+    if isinstance(v, dict):  # an inline table (the robot table: {path, tool_site, task})
+        return "{ " + ", ".join(f"{k} = {toml_value(x)}" for k, x in v.items()) + " }"
     raise TypeError(f"cannot write {type(v).__name__} to TOML")
 
 
