@@ -1,0 +1,142 @@
+"""Campaign trials on a Dask cluster (``dask.distributed``).
+
+What is sent where: the client plans every scenario once and scatters one
+:class:`~fttestbed.experiments.campaign.Payload` (the plans as JSON data and the scenario
+paths) to all workers with ``broadcast=True``; every task then carries only a chunk of
+:class:`~fttestbed.experiments.campaign.Trial` values (scenario index, trial index, joint,
+time) and returns their JSON records. Each worker thread builds the plans' MuJoCo models
+once and keeps them for the whole campaign. The client alone writes the campaign file.
+
+Backpressure: the campaign loop keeps at most ``WINDOW_PER_SLOT`` chunks per worker thread
+in flight and takes results from ``distributed.as_completed``, so neither the client nor
+the scheduler holds more than a window of tasks. A worker that dies has its tasks re-run
+elsewhere by the scheduler; a task whose worker died ``distributed.scheduler.allowed-failures``
+times (``KilledWorker``) becomes failed records carrying that error.
+"""
+
+from __future__ import annotations
+
+import importlib.util
+import secrets
+import sys
+from typing import Any
+
+from ..errors import InputError, SimulationError
+from .campaign import Executor, Payload, Trial, failed_record, run_chunk
+
+MSG_CONNECT = "scheduler: cannot connect to {address!r}: {error}"
+MSG_LOST = "campaign: lost the Dask scheduler ({error}); the finished trials are in the file; rerun with --resume"
+#: Seconds to wait for a scheduler address to answer.
+CONNECT_TIMEOUT_S = 10
+
+
+def dashboard_available() -> bool:
+    """The Dask dashboard needs bokeh; without it a cluster runs but serves no dashboard."""
+    return importlib.util.find_spec("bokeh") is not None
+
+
+def start_local_cluster(workers: int) -> tuple[Any, Any]:
+    """A ``LocalCluster`` of ``workers`` single-threaded worker processes and its Client."""
+    from distributed import Client, LocalCluster
+
+    cluster = LocalCluster(
+        n_workers=int(workers), threads_per_worker=1, processes=True,
+        dashboard_address=":0" if dashboard_available() else None,
+    )
+    client = Client(cluster)
+    board = cluster.dashboard_link if dashboard_available() else "unavailable (install bokeh to serve it)"
+    print(f"fttestbed: dask LocalCluster {cluster.scheduler_address} with {workers} worker processes; "
+          f"dashboard {board}", file=sys.stderr)
+    return cluster, client
+
+
+def connect(address: str) -> Any:
+    """A Client of the scheduler at ``address``; InputError naming it if it does not answer."""
+    from distributed import Client
+
+    try:
+        client = Client(address, timeout=CONNECT_TIMEOUT_S)
+    except (OSError, TimeoutError, ValueError) as exc:
+        raise InputError(MSG_CONNECT.format(address=address, error=str(exc).splitlines()[0] if str(exc) else
+                                            type(exc).__name__)) from None
+    info = client.scheduler_info()
+    board = client.dashboard_link if "dashboard" in info.get("services", {}) else "none"
+    print(f"fttestbed: dask scheduler {address}: {len(info.get('workers', {}))} workers, dashboard {board}",
+          file=sys.stderr)
+    return client
+
+
+class DaskExecutor(Executor):
+    """Runs trial chunks as Dask tasks; the payload is scattered to every worker once."""
+
+    def __init__(self, payload: Payload, client: Any = None, scheduler: str | None = None, workers: int = 2) -> None:
+        from distributed import as_completed
+
+        self._own_client = client is None
+        self._cluster = None
+        if client is None:
+            if scheduler == "local":
+                self._cluster, client = start_local_cluster(workers)
+            else:
+                client = connect(str(scheduler))
+        self.client = client
+        self.paths = payload.paths
+        try:
+            threads = sum(client.nthreads().values())
+            self.slots = max(1, int(threads))
+            [self._payload] = client.scatter([payload], broadcast=True, hash=False)
+        except BaseException:
+            self.close()
+            raise
+        self._run = secrets.token_hex(6)  # task keys unique to this run on a shared cluster
+        self._n = 0
+        self._ac = as_completed()
+
+    def submit(self, chunk: list[Trial]) -> Any:
+        first = chunk[0]
+        key = f"fttestbed-trials-{self._run}-{self._n}-s{first.scenario_index}-t{first.trial}"
+        self._n += 1
+        fut = self.client.submit(run_chunk, self._payload, chunk, key=key, pure=False)
+        self._ac.add(fut)
+        return fut
+
+    def next_done(self) -> Any:
+        return next(self._ac)
+
+    def result(self, fut: Any, chunk: list[Trial]) -> list[dict]:
+        from distributed.client import FutureCancelledError
+
+        try:
+            return fut.result()
+        except (FutureCancelledError, OSError) as exc:
+            raise SimulationError(MSG_LOST.format(error=f"{type(exc).__name__}: {exc}")) from None
+        except Exception as exc:  # noqa: BLE001 - e.g. KilledWorker: record the trials as failed
+            error = f"{type(exc).__name__}: {exc}"
+            return [failed_record(t, self.paths[t.scenario_index], error) for t in chunk]
+
+    def finished(self, fut: Any) -> bool:
+        return fut.status == "finished"
+
+    def close(self, cancel: bool = False) -> None:
+        try:
+            if cancel and not self._own_client:
+                futs = list(getattr(self, "_ac", None).futures) if getattr(self, "_ac", None) else []
+                if futs:
+                    self.client.cancel(futs)
+        finally:
+            self._payload = None
+            if self._own_client:
+                self.client.close()
+            if self._cluster is not None:
+                self._cluster.close()
+
+
+__all__ = [
+    "DaskExecutor",
+    "start_local_cluster",
+    "connect",
+    "dashboard_available",
+    "MSG_CONNECT",
+    "MSG_LOST",
+    "CONNECT_TIMEOUT_S",
+]
