@@ -17,7 +17,6 @@ from scipy.spatial.transform import Rotation, Slerp
 
 import fttestbed as ft
 from fttestbed.collision.certify import step_clearances
-from fttestbed.collision.scene import CLEARANCE_CAP
 from fttestbed.kinematics.ik import newton_project, solve_ik
 from fttestbed.sim.simulate import (
     MAX_DRIFT_RAD,
@@ -166,7 +165,8 @@ def test_no_failure_dynamic_reaches_goal(free_scene, plan):
     assert out.reached
     assert out.position_error_m < POSITION_TOL_M and out.orientation_error_rad < ORIENTATION_TOL_RAD
     assert 0.0 < out.max_tracking_error_rad < TRACKING_BOUND_NOMINAL
-    assert out.obstacle_contact_steps == 0 and out.min_clearance_m == CLEARANCE_CAP
+    assert out.obstacle_contact_steps == 0 and out.min_clearance_m is None  # no obstacles: no clearance
+    assert json.loads(json.dumps(out.to_dict()))["min_clearance_m"] is None
     assert out.saturated_steps == 0
     assert out.sim_time_s == pytest.approx(out.nominal_duration_s + SETTLE_TIME_S, abs=2 * out.timestep_s)
     # recorded at 100 Hz, starting at theta_s, ending at the final state
@@ -274,8 +274,10 @@ def test_same_seed_same_outcome(free_scene, plan):
     assert a.failure["joint"] in plan.tolerant_joints
     assert np.array_equal(a.qpos, b.qpos) and np.array_equal(a.time, b.time)
     da, db = a.to_dict(), b.to_dict()
-    da.pop("wall_time_s"), db.pop("wall_time_s")
-    assert da == db
+    assert "wall_time_s" not in da and da == db
+    # same inputs and seed: byte-identical outcome JSON (wall-clock time only on request)
+    assert json.dumps(da, indent=1).encode() == json.dumps(db, indent=1).encode()
+    assert a.to_dict(timing=True)["wall_time_s"] == a.wall_time_s > 0.0
     f1 = LockedJointFailure.random(plan, 11, nominal_duration(plan))
     assert (f1.joint, f1.time) == (a.failure["joint"], a.failure["requested_time_s"])
     draws = {LockedJointFailure.random(plan, s).joint for s in range(40)}
@@ -289,8 +291,10 @@ def test_outcome_json_and_trajectory_file(free_scene, plan, tmp_path):
     d = json.loads(json.dumps(out.to_dict()))
     assert d["failure"]["joint"] == 7 and d["mode"] == "kinematic"
     for key in ("reached", "position_error_m", "orientation_error_rad", "obstacle_contact_steps",
-                "min_clearance_m", "expected_tolerant", "max_tracking_error_rad", "sim_time_s", "wall_time_s"):
+                "min_clearance_m", "expected_tolerant", "max_tracking_error_rad", "sim_time_s",
+                "tracking_error_bound_rad", "tracking_margin_m", "certified_margin_m", "execution_certified"):
         assert key in d
+    assert "wall_time_s" not in d and "wall_time_s" in out.to_dict(timing=True)
     for key in ("joint", "time_s", "locked_value_rad", "max_drift_rad"):
         assert key in d["failure"]
     path = out.save_trajectory(tmp_path / "sub" / "traj.npz")
@@ -368,7 +372,6 @@ def test_simulator_reuse_equals_fresh_trials(free_scene, plan):
     fresh = [ft.simulate(free_scene, plan, failure=f) for f in failures]
     for a, b in zip(reused, fresh):
         da, db = a.to_dict(), b.to_dict()
-        da.pop("wall_time_s"), db.pop("wall_time_s")
         assert json.dumps(da) == json.dumps(db)
         assert np.array_equal(a.qpos, b.qpos)
     assert sim.closed

@@ -98,20 +98,35 @@ class Outcome:
     """Final tool orientation error [rad] (0 for tasks without orientation)."""
     obstacle_contact_steps: int
     """Steps with any robot-obstacle contact at dist < 0 (penetration)."""
-    min_clearance_m: float
-    """Smallest signed robot-obstacle distance over the run [m] (capped at CLEARANCE_CAP)."""
+    min_clearance_m: float | None
+    """Smallest signed robot-obstacle distance over the run [m]; None when the scene has no
+    obstacle (and no floor)."""
     failure: FailureRecord | None
     """What happened at the lock, or None without a failure."""
     expected_tolerant: bool
     """The failed joint is in plan.tolerant_joints (True when there is no failure)."""
     max_tracking_error_rad: float
     """Infinity norm of q - q_d over all steps [rad] (0 in kinematic mode)."""
+    tracking_error_bound_rad: float
+    """Bound on ``max_tracking_error_rad`` [rad] derived from the controller's error dynamics,
+    the time scaling's limits, the timestep and the lock transient
+    (:func:`~fttestbed.sim.controller.tracking_error_bound`; 0 in kinematic mode)."""
+    tracking_margin_m: float
+    """``sum_i R_i bound_i`` [m] (``Robot.lipschitz``): how far any robot point can be from where
+    the reference puts it; the clearance margin the execution needs."""
+    certified_margin_m: float
+    """The clearance margin the plan was certified with [m] (``plan.margin_m``)."""
+    execution_certified: bool
+    """The plan's certificate covers this execution: the recovery is the plan's escape (or no
+    failure), no torque saturated (the bound's assumption), and
+    ``tracking_margin_m <= certified_margin_m``."""
     mode: Mode
     """How the trial was simulated."""
     sim_time_s: float
     """Simulated time [s] (motion + escape + settle)."""
     wall_time_s: float
-    """Wall-clock time of the trial [s] (including the plan's escape_path call)."""
+    """Wall-clock time of the trial [s] (including the plan's escape_path call). Not in
+    :meth:`to_dict` (whose bytes are reproducible) unless asked for."""
     steps: int
     """Control steps simulated."""
     timestep_s: float
@@ -131,26 +146,33 @@ class Outcome:
     final_qpos: np.ndarray = field(default=None, repr=False)  # type: ignore[assignment]
     """(dof,) configuration at the end of the settle time [rad]."""
 
-    def to_dict(self) -> dict:
-        """JSON-ready summary (no trajectory arrays)."""
-        return {
+    def to_dict(self, timing: bool = False) -> dict:
+        """JSON-ready summary (no trajectory arrays). Same inputs and seed give the same dict
+        (and JSON bytes); ``timing=True`` adds the wall-clock ``wall_time_s``, which does not."""
+        out = {
             "reached": bool(self.reached),
             "position_error_m": float(self.position_error_m),
             "orientation_error_rad": float(self.orientation_error_rad),
             "obstacle_contact_steps": int(self.obstacle_contact_steps),
-            "min_clearance_m": float(self.min_clearance_m),
+            "min_clearance_m": None if self.min_clearance_m is None else float(self.min_clearance_m),
             "failure": None if self.failure is None else self.failure.to_dict(),
             "expected_tolerant": bool(self.expected_tolerant),
             "max_tracking_error_rad": float(self.max_tracking_error_rad),
+            "tracking_error_bound_rad": float(self.tracking_error_bound_rad),
+            "tracking_margin_m": float(self.tracking_margin_m),
+            "certified_margin_m": float(self.certified_margin_m),
+            "execution_certified": bool(self.execution_certified),
             "mode": str(self.mode),
             "sim_time_s": float(self.sim_time_s),
-            "wall_time_s": float(self.wall_time_s),
             "steps": int(self.steps),
             "timestep_s": float(self.timestep_s),
             "nominal_duration_s": float(self.nominal_duration_s),
             "saturated_steps": int(self.saturated_steps),
             "final_qpos": [float(x) for x in self.final_qpos],
         }
+        if timing:
+            out["wall_time_s"] = float(self.wall_time_s)
+        return out
 
     def save_trajectory(self, path: str | Path) -> Path:
         """Write ``time``, ``qpos``, ``fail_joint``, ``fail_time`` to ``path`` (.npz), atomically

@@ -55,6 +55,7 @@ from dataclasses import dataclass
 from enum import StrEnum
 from typing import Any, Mapping
 
+import mujoco
 import numpy as np
 
 from ..collision.certify import step_clearances
@@ -62,9 +63,15 @@ from ..collision.scene import Scene
 from ..errors import InputError, SimulationError
 from ..kinematics.pose import Pose
 from ..kinematics.robot import Robot
-from .controller import NATURAL_FREQUENCY, ComputedTorqueController
+from .controller import (
+    NATURAL_FREQUENCY,
+    ComputedTorqueController,
+    discretization_error_bound,
+    lock_velocity_jump,
+    tracking_error_bound,
+)
 from .failure import LockedJointFailure as LockedJointFailure  # re-exported (``import ... as`` idiom)
-from .outcome import FailureRecord, Mode
+from .outcome import FailureRecord, Mode, Recovery
 from .outcome import Outcome as Outcome  # re-exported
 from .recovery import recovery_path
 from .simulator import Simulator
@@ -240,6 +247,7 @@ class _Result:
     saturated: int
     lock_step: int | None
     failure: dict | None  # the FailureRecord fields measured by the run
+    bound: np.ndarray  # (dof,) per-joint tracking-error bound [rad] (controller.tracking_error_bound)
 
 
 class _Trial:
@@ -297,6 +305,8 @@ class _Trial:
         runs = [sim.track(controller, Qd1, Vd1, Ad1)]
         desired = [Qd1]
         finfo = None
+        disc = discretization_error_bound(self.nom.amax, self.dt, wn)
+        bound = tracking_error_bound(disc, None, wn)
         if self.fail is not None:
             j = self.fail.joint - 1
             q_now = d.qpos.copy()
@@ -308,11 +318,18 @@ class _Trial:
             Qd2[:, j] = q_now[j]  # the controller's reference of the locked joint: where it locked
             Vd2[:, j] = 0.0
             Ad2[:, j] = 0.0
+            # velocity error right after the lock: the escape's start velocity minus the arm's
+            # velocity once the brake has acted (mass matrix at q_now; step1 recomputes it)
+            M = self._mass_matrix(sim, q_now)
+            v_after, brake = lock_velocity_jump(M, j, qd_now)
+            dv = Vd2[0] - v_after
             runs.append(sim.track(controller, Qd2, Vd2, Ad2))
             desired.append(Qd2)
             finfo["locked_value_rad"] = float(q_now[j])
             Qpost = np.vstack([runs[-1].qpos, d.qpos[None]])
             finfo["max_drift_rad"] = float(np.abs(Qpost[:, j] - q_now[j]).max())
+            bound = tracking_error_bound(disc, dv, wn, brake)
+            bound[j] = max(float(disc[j]), finfo["max_drift_rad"])  # the lock's drift, not the controller's
         bad = sim.unstable()
         if bad or not np.all(np.isfinite(d.qpos)):
             raise SimulationError(f"simulation: unstable ({', '.join(bad) or 'non-finite qpos'}); "
@@ -323,7 +340,20 @@ class _Trial:
         min_sensor = min([np.inf] + [r.min_sensor for r in runs])
         clear0 = self.scene.clearance(self.nom.path[0])  # includes the static (base) geoms
         return _Result(Q, Qd, final, sum(r.contact_steps for r in runs), min(min_sensor, clear0),
-                       sum(r.saturated_steps for r in runs), self.lock_step, finfo)
+                       sum(r.saturated_steps for r in runs), self.lock_step, finfo, bound)
+
+    @staticmethod
+    def _mass_matrix(sim: Simulator, q: np.ndarray) -> np.ndarray:
+        """(dof, dof) joint-space mass matrix of the simulation model at ``q`` (the data's
+        position-dependent fields are overwritten; the next ``mj_step1`` recomputes them)."""
+        m, d = sim.model, sim.data
+        d.qpos[:] = q
+        mujoco.mj_kinematics(m, d)
+        mujoco.mj_comPos(m, d)
+        mujoco.mj_makeM(m, d)
+        M = np.empty((m.nv, m.nv))
+        mujoco.mj_fullM(m, d, M)
+        return M
 
     # ------------------------------------------------------------- kinematic
     def run_kinematic(self) -> _Result:
@@ -352,7 +382,7 @@ class _Trial:
         contact = n_contact - int(c_end < 0.0) + (held - 1) * int(c_end < 0.0)
         # the held rows (settle) are the final point; only `held - 1` of them are steps before the end
         Q = np.vstack([moving, np.broadcast_to(final, (held - 1, len(final)))])
-        return _Result(Q, Q, final, contact, c_min, 0, self.lock_step, finfo)
+        return _Result(Q, Q, final, contact, c_min, 0, self.lock_step, finfo, np.zeros(self.robot.dof))
 
     # ------------------------------------------------------------- summary
     def outcome(self, res: _Result, mode: Mode, record_hz: float, wall0: float) -> Outcome:
@@ -375,15 +405,26 @@ class _Trial:
             expected = self.fail.joint in self.tolerant
             record = FailureRecord(joint=self.fail.joint, time_s=float(fail_time),
                                    requested_time_s=self.fail.time, **res.failure)
+        bound = float(res.bound.max()) if len(res.bound) else 0.0
+        margin = float(res.bound @ robot.lipschitz)
+        cert_margin = float(getattr(plan, "margin_m", self.scene.margin))
+        escaped = record is None or record.recovery == Recovery.ESCAPE_PATH
+        certified = escaped and res.saturated == 0 and margin <= cert_margin
+        no_obstacles = len(self.scene.obstacle_geom_ids) == 0 and not self.scene.floor
+        min_clear = None if no_obstacles or not math.isfinite(res.min_clear) else float(res.min_clear)
         return Outcome(
             reached=bool(reached),
             position_error_m=float(pos_err),
             orientation_error_rad=float(ori_err),
             obstacle_contact_steps=int(res.contact_steps),
-            min_clearance_m=float(res.min_clear),
+            min_clearance_m=min_clear,
             failure=record,
             expected_tolerant=bool(expected),
             max_tracking_error_rad=track,
+            tracking_error_bound_rad=bound,
+            tracking_margin_m=margin,
+            certified_margin_m=cert_margin,
+            execution_certified=bool(certified),
             mode=mode,
             sim_time_s=float(n * dt),
             wall_time_s=float(_time.perf_counter() - wall0),

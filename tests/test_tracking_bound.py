@@ -1,0 +1,91 @@
+"""The controller's tracking-error bound (fttestbed.sim.controller.tracking_error_bound) holds.
+
+Every dynamic outcome states ``tracking_error_bound_rad`` next to the measured
+``max_tracking_error_rad``; over random tolerant-joint failures on the bundled scenarios the
+measured error must not exceed the bound in any trial whose torques did not saturate (the
+bound's stated assumption), and a saturated or uncovered trial must not claim
+``execution_certified``. The long campaign runs with ``-m campaign``.
+"""
+
+from __future__ import annotations
+
+import math
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from fttestbed.planning.planner import plan as make_plan
+from fttestbed.scenario.format import load_scenario
+from fttestbed.sim.controller import discretization_error_bound, tracking_error_bound
+from fttestbed.sim.failure import LockedJointFailure
+from fttestbed.sim.simulate import simulate
+from fttestbed.sim.simulator import Simulator
+
+SCENARIOS = Path(__file__).resolve().parent.parent / "scenarios"
+NAMES = ["paper_a", "paper_b", "paper_c", "planar3r_a"]
+SEED = 424242
+
+
+@pytest.fixture(scope="module")
+def plans():
+    return {n: (SCENARIOS / f"{n}.toml", make_plan(load_scenario(SCENARIOS / f"{n}.toml"))) for n in NAMES}
+
+
+def _check(path, plan, sim, f):
+    out = simulate(sim, plan, failure=f, mode="dynamic")
+    why = f"fttestbed simulate {path} --fail-joint {f.joint} --fail-time {f.time!r}"
+    b, e = out.tracking_error_bound_rad, out.max_tracking_error_rad
+    assert 0.0 < e and math.isfinite(b), why
+    assert out.tracking_margin_m >= b * plan.robot.lipschitz.min()  # sum_i R_i b_i >= R_min max_i b_i
+    if out.saturated_steps == 0:
+        assert e <= b, f"measured {e:.4g} rad > bound {b:.4g} rad; {why}"
+    else:
+        assert not out.execution_certified, why
+    assert out.execution_certified == (out.saturated_steps == 0 and out.tracking_margin_m <= out.certified_margin_m), why
+    return out
+
+
+def _campaign(plans, name, trials, seed):
+    path, plan = plans[name]
+    rng = np.random.default_rng([seed, NAMES.index(name)])
+    with Simulator(plan.scene) as sim:
+        return [_check(path, plan, sim, LockedJointFailure.random(plan, rng)) for _ in range(trials)]
+
+
+@pytest.mark.parametrize("name", NAMES)
+def test_measured_tracking_error_within_bound(plans, name):
+    outs = _campaign(plans, name, 12, SEED)
+    # the bound is not vacuous: within 3x of the worst measured error
+    worst = max(o.max_tracking_error_rad / o.tracking_error_bound_rad for o in outs if o.saturated_steps == 0)
+    assert worst > 1 / 3
+
+
+def test_bound_without_failure_and_kinematic(plans):
+    path, plan = plans["paper_a"]
+    out = simulate(plan.scene, plan, failure=None)
+    disc = discretization_error_bound(2.0, out.timestep_s, 50.0)
+    assert out.tracking_error_bound_rad == pytest.approx(float(disc))
+    assert 0.0 < out.max_tracking_error_rad <= out.tracking_error_bound_rad
+    assert out.tracking_margin_m == pytest.approx(float(disc) * plan.robot.lipschitz.sum())
+    assert out.execution_certified
+    k = simulate(plan.scene, plan, failure=LockedJointFailure(3, 0.5), mode="kinematic")
+    assert k.max_tracking_error_rad == k.tracking_error_bound_rad == k.tracking_margin_m == 0.0
+    assert k.execution_certified
+
+
+def test_bound_formula():
+    disc = np.full(3, 1e-4)
+    dv = np.array([1.0, -0.5, 0.0])
+    b = tracking_error_bound(disc, dv, 50.0)
+    assert np.allclose(b, 1e-4 + np.abs(dv) / (math.e * 50.0))
+    assert np.allclose(tracking_error_bound(disc, None, 50.0), disc)
+    # the critically damped response to an initial velocity error peaks at dv / (e wn)
+    t = np.linspace(0.0, 1.0, 100001)
+    assert np.abs(1.0 * t * np.exp(-50.0 * t)).max() == pytest.approx(1.0 / (math.e * 50.0), rel=1e-6)
+
+
+@pytest.mark.campaign
+@pytest.mark.parametrize("name", NAMES)
+def test_long_campaign_within_bound(plans, name):
+    _campaign(plans, name, 200, SEED + 1)
