@@ -29,8 +29,8 @@ def verify_escape(scene, goal: ft.Pose, q_k: np.ndarray, i: int, P: np.ndarray) 
     assert np.all(P[:, i] == q_k[i])
     assert np.abs(np.diff(P, axis=0)).max() <= STEP
     assert max(robot.pose_errors(P[-1], goal)) < 1e-6
-    if robot.joint_limits:
-        lim = robot.limited
+    if robot.enforced.any():
+        lim = robot.enforced
         assert np.all(P[:, lim] >= robot.limits[lim, 0] - 1e-12) and np.all(P[:, lim] <= robot.limits[lim, 1] + 1e-12)
     pts = [P[:1]]
     for a, b in zip(P[:-1], P[1:]):
@@ -148,7 +148,7 @@ def test_planar3r_plan_all_reachable(planar):
 
 def test_panda_plan_with_enforced_limits():
     scenario = ft.load_scenario(SCENARIOS_DIR / "panda_a.toml")
-    assert scenario.robot.joint_limits
+    assert scenario.robot.enforced.all()
     plan = ft.plan(scenario)
     r = au.audit(scenario, plan, instants=5, time_limit=1.0, rng=np.random.default_rng(2))
     tolerant = set(plan.tolerant_joints)

@@ -339,9 +339,9 @@ def check_path(scenario, Q: object, where: str = "path") -> np.ndarray:
     first row on the start pose and last row on the goal pose (within PATH_POSE_TOL)."""
     robot = scenario.robot
     Q = _check_array(Q, robot.dof, where)
-    if robot.joint_limits:
+    if robot.enforced.any():
         lo, hi = robot.limits[:, 0], robot.limits[:, 1]
-        out = robot.limited & ((Q < lo - 1e-9) | (Q > hi + 1e-9))
+        out = robot.enforced & ((Q < lo - 1e-9) | (Q > hi + 1e-9))
         if out.any():
             r, j = (int(x) for x in np.argwhere(out)[0])
             raise InputError(MSG_PATH_LIMITS.format(where=where, row=r, joint=j + 1, value=Q[r, j],
@@ -452,7 +452,7 @@ def goal_targets(robot, scene, arcs: Sequence[np.ndarray], joint0: int, value: f
         if not res < TARGET_TOL or np.abs(qr - q).max() > 0.5:
             continue
         qr[i] = c
-        if robot.joint_limits and np.any(robot.limited & ((qr < lo) | (qr > hi))):
+        if np.any(robot.enforced & ((qr < lo) | (qr > hi))):
             continue
         if any(np.abs(robot.wrap_delta(qr - o)).max() < 1e-9 for o in out):
             continue

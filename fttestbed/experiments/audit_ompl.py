@@ -29,8 +29,12 @@ import numpy as np
 from ..collision.certify import certified_polyline, segment_certified
 from ..kinematics.angles import TWO_PI
 
-#: Planners that work on the audit's state space (compound SO2/real, no projection needed).
-PLANNERS = ("RRTConnect", "RRT", "RRTstar", "PRM", "PRMstar", "BITstar", "AORRTC", "InformedRRTstar")
+#: OMPL geometric planners that work here. Left out: the informed ones (BITstar, AORRTC,
+#: InformedRRTstar, SORRTstar: their samplers need a pure RealVector space, not SO2), the
+#: KPIECE family (needs a projection), PRM/PRMstar (grow the roadmap in a second thread that
+#: deadlocks on the Python validity callbacks). RRTstar runs its whole budget (it reports
+#: its solution only at the end).
+PLANNERS = ("RRTConnect", "RRT", "RRTstar", "FMT", "BFMT")
 #: Largest bisection depth of one motion edge's certification.
 MAX_DEPTH = 12
 #: Extension range of the tree planners [m of the weighted joint distance w]: about the
@@ -66,8 +70,9 @@ def _ompl():
 
 
 def _bounds_of(robot, j: int, values: np.ndarray) -> tuple[float, float]:
-    """Bounds [rad or m] of a non-wrapping joint j: its limits if enforced, else the values ± pi."""
-    if robot.joint_limits and robot.limited[j]:
+    """Bounds [rad or m] of a non-wrapping joint j: its limits if enforced, else the values ± pi
+    (an unlimited slide joint)."""
+    if robot.enforced[j]:
         return float(robot.limits[j, 0]), float(robot.limits[j, 1])
     return float(values.min() - np.pi), float(values.max() + np.pi)
 
