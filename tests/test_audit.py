@@ -233,3 +233,41 @@ def test_errors(planar, tmp_path):
     (tmp_path / "n.csv").write_text("0.1,0.2,0.3\n0.1,nan,0.3\n")
     fails(au.MSG_PATH_NOT_FINITE.format(where=str(tmp_path / "n.csv"), row=1, values=[0.1, float("nan"), 0.3]),
           tmp_path / "n.csv")
+
+
+def _cli(monkeypatch, argv: list[str]) -> int:
+    """Run ``fttestbed ARGV`` with the audit command registered (until cli/main.py lists it)."""
+    import importlib
+
+    audit_cli = importlib.import_module("fttestbed.cli.audit")
+    cli_main = importlib.import_module("fttestbed.cli.main")  # fttestbed.cli.main is also the function
+
+    if audit_cli._setup_audit not in cli_main.COMMANDS:
+        monkeypatch.setattr(cli_main, "COMMANDS", [*cli_main.COMMANDS, *audit_cli.COMMANDS])
+    return cli_main.main(argv)
+
+
+def test_cli_audit_plan_and_path(planar, tmp_path, monkeypatch, capsys):
+    scenario, plan = planar
+    scen = str(SCENARIOS_DIR / "planar3r_a.toml")
+    plan.save(tmp_path / "plan.json")
+    out, png = tmp_path / "a.json", tmp_path / "map.png"
+    rc = _cli(monkeypatch, ["audit", scen, "--plan", str(tmp_path / "plan.json"), "--instants", "4",
+                            "--joints", "1,3", "--time-limit", "1", "-o", str(out), "--plot", str(png)])
+    text = capsys.readouterr().out
+    assert rc == 0 and "J1" in text and "J3" in text and "J2 " not in text
+    d = json.loads(out.read_text())
+    assert d["format"] == "fttestbed.audit/1" and d["joints"] == [1, 3] and len(d["instants"]) == 4
+    assert d["status"] == [["reachable"] * 4, ["reachable"] * 4]
+    assert png.read_bytes()[:4] == b"\x89PNG"
+    verify_all(au.AuditResult.from_dict(d), scenario)
+    # a path file that does not end at the goal: one line, exit 2, no output file
+    np.savez(tmp_path / "bad.npz", qpos=plan.nominal_path[:-5])
+    out2 = tmp_path / "b.json"
+    rc = _cli(monkeypatch, ["audit", scen, "--path", str(tmp_path / "bad.npz"), "-o", str(out2)])
+    err = capsys.readouterr().err
+    assert rc == 2 and err.startswith("fttestbed: error: ") and "does not end at the goal pose" in err
+    assert len(err.strip().splitlines()) == 1 and not out2.exists()
+    rc = _cli(monkeypatch, ["audit", scen, "--path", str(tmp_path / "bad.npz"), "--joints", "1,9", "-o", str(out2)])
+    err = capsys.readouterr().err
+    assert rc == 2 and au.MSG_JOINT.format(joint=9, robot="planar3r", dof=3) in err

@@ -516,13 +516,7 @@ def audit(
     if not isinstance(scenario, Scenario):
         scenario = load_scenario(scenario)
     robot = scenario.robot
-    if isinstance(path, (str, os.PathLike)):
-        where = str(path)
-        Q = check_path(scenario, load_path(path, robot.dof), where)
-    else:
-        Q = check_path(scenario, getattr(path, "nominal_path", path), "path")
     sel = parse_joints(joints, robot)
-    t = instants_of(instants, len(Q))
     if isinstance(time_limit, bool) or not isinstance(time_limit, (int, float, np.number)) \
             or not np.isfinite(time_limit) or time_limit <= 0:
         raise InputError(MSG_TIME_LIMIT.format(value=time_limit))
@@ -530,6 +524,11 @@ def audit(
         raise InputError(MSG_PLANNER.format(value=planner, valid=", ".join(PLANNERS)))
     if isinstance(workers, bool) or not isinstance(workers, (int, np.integer)) or workers < 1:
         raise InputError(MSG_WORKERS.format(value=workers))
+    if isinstance(path, (str, os.PathLike)):
+        Q = check_path(scenario, load_path(path, robot.dof), str(path))
+    else:
+        Q = check_path(scenario, getattr(path, "nominal_path", path), "path")
+    t = instants_of(instants, len(Q))
     opts = scenario.planner
     if rng is None:
         rng = np.random.default_rng(opts.seed)

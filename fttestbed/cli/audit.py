@@ -1,0 +1,91 @@
+"""``fttestbed audit``: the exhaustive per-instant failure-tolerance check of a path ([14]).
+
+Writes audit.json (format ``fttestbed.audit/1``), optionally the map picture, and prints the
+map as a text table. Exit 0 when the audit ran (whatever the statuses), 2 on bad input.
+"""
+
+from __future__ import annotations
+
+import argparse
+
+from .common import EXIT_OK, finite_float, nonneg_int
+
+
+def _pos_int(text: str) -> int:
+    try:
+        value = int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected an integer >= 1, got {text!r}") from None
+    if value < 1:
+        raise argparse.ArgumentTypeError(f"expected an integer >= 1, got {text!r}")
+    return value
+
+
+def _joint_list(text: str) -> list[int]:
+    try:
+        return [int(x) for x in text.split(",")]
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected 1-based joints like 1,2,5, got {text!r}") from None
+
+
+def _setup_audit(sub: argparse._SubParsersAction) -> None:
+    from ..experiments.audit import DEFAULT_PLANNER, DEFAULT_TIME_LIMIT, PATH_POSE_TOL, PLANNERS
+
+    p = sub.add_parser(
+        "audit", help="exhaustive per-instant check of a path: where would a locked joint strand the arm?",
+        description="For each selected joint and each of N instants along a path (evenly in the path "
+                    "parameter, both ends included), decide whether the goal pose is still reachable with "
+                    "that joint locked, without collision at the scenario's margin: goal targets on the "
+                    "free arcs of the goal's self-motion manifolds (none: no_goal), then an OMPL search with "
+                    "certified motion edges within --time-limit (reachable, or not_found: OMPL ran out of "
+                    "time, which is NOT a proof that no escape exists). Writes audit.json "
+                    "(fttestbed.audit/1) and prints the map.")
+    p.add_argument("scenario", metavar="SCENARIO", help="scenario TOML file")
+    src = p.add_mutually_exclusive_group(required=True)
+    src.add_argument("--plan", metavar="PLAN", help="audit this plan's nominal path (fttestbed plan -o)")
+    src.add_argument("--path", metavar="FILE",
+                     help="audit a path file: .npz with array 'qpos' or .csv rows, (T, dof) joint positions "
+                          f"[rad]; first row on the start pose, last on the goal pose (within {PATH_POSE_TOL:g})")
+    p.add_argument("--instants", type=_pos_int, default=None, metavar="N",
+                   help="instants along the path, >= 2 (default: one per path row)")
+    p.add_argument("--joints", type=_joint_list, default=None, metavar="J,J,...",
+                   help="1-based joints to audit (default: all)")
+    p.add_argument("--time-limit", type=finite_float, default=DEFAULT_TIME_LIMIT, metavar="S",
+                   help=f"OMPL budget per cell [s] (default: {DEFAULT_TIME_LIMIT:g})")
+    p.add_argument("--planner", default=DEFAULT_PLANNER,
+                   help=f"OMPL planner: {', '.join(PLANNERS)} (default: {DEFAULT_PLANNER})")
+    p.add_argument("--seed", type=nonneg_int, default=None,
+                   help="random seed, integer >= 0 (goal manifolds and OMPL; default: the scenario's planner.seed)")
+    p.add_argument("--workers", type=_pos_int, default=1, help="processes for the OMPL cells (default: 1)")
+    p.add_argument("-o", "--output", metavar="FILE", required=True, help="output audit JSON")
+    p.add_argument("--plot", metavar="FILE", default=None, help="also draw the map (.png, .pdf, .svg)")
+    p.set_defaults(func=_cmd_audit)
+
+
+def _cmd_audit(args: argparse.Namespace) -> int:
+    import json
+
+    import numpy as np
+
+    from ..experiments.audit import audit
+    from ..io import atomic_write, staged_outputs
+    from ..planning.plan import PlanRecord
+    from ..scenario.format import load_scenario
+
+    with staged_outputs() as stage:  # an unwritable -o / --plot fails before the audit
+        out_json = stage(args.output)
+        out_plot = stage(args.plot) if args.plot else None
+        scenario = load_scenario(args.scenario)
+        path = PlanRecord.load(args.plan) if args.plan else args.path
+        seed = scenario.planner.seed if args.seed is None else args.seed
+        result = audit(scenario, path, instants=args.instants, joints=args.joints, time_limit=args.time_limit,
+                       planner=args.planner, rng=np.random.default_rng(seed), workers=args.workers)
+        atomic_write(out_json, json.dumps(result.to_dict()))
+        if out_plot is not None:
+            result.plot(out_plot)
+    print(result.table())
+    print(f"wrote {args.output}" + (f" and {args.plot}" if args.plot else ""))
+    return EXIT_OK
+
+
+COMMANDS = [_setup_audit]
