@@ -224,7 +224,7 @@ class AuditResult:
         colours = ["#2ca02c", "#d62728", "#ff7f0e"]
         grid = np.array([[STATUSES.index(s) for s in row] for row in self.status], dtype=float)
         n = len(self.instants)
-        fig, ax = plt.subplots(figsize=(8.0, 0.45 * len(self.joints) + 1.6), dpi=120)
+        fig, ax = plt.subplots(figsize=(9.0, 0.4 * len(self.joints) + 1.4), dpi=120)
         edges = _cell_edges(self.instants)
         ax.pcolormesh(edges, np.arange(len(self.joints) + 1) + 0.5, grid,
                       cmap=ListedColormap(colours), norm=BoundaryNorm([-0.5, 0.5, 1.5, 2.5], 3),
@@ -237,8 +237,7 @@ class AuditResult:
                      f"{n} instants, OMPL {self.planner}, {self.time_limit_s:g} s per cell", fontsize=9)
         c = {s: sum(r.count(s) for r in self.status) for s in STATUSES}
         ax.legend(handles=[Patch(color=col, label=f"{s} ({c[s]})") for col, s in zip(colours, STATUSES)],
-                  loc="upper center", bbox_to_anchor=(0.5, -0.28 if len(self.joints) > 2 else -0.6),
-                  ncol=3, fontsize=8, frameon=False)
+                  loc="upper left", bbox_to_anchor=(1.01, 1.0), fontsize=8, frameon=False)
         fig.tight_layout()
         buf = io.BytesIO()
         fmt = path.suffix.lstrip(".").lower() or "png"
@@ -611,6 +610,4 @@ __all__ = [
     "PATH_POSE_TOL",
     "DEFAULT_TIME_LIMIT",
     "DEFAULT_PLANNER",
-    "PLANNERS",
-    "OUTPUT_STEP_RAD",
 ]
