@@ -59,7 +59,8 @@ def staged_outputs() -> Iterator[Callable[[str | os.PathLike], Path]]:
 
     ``with staged_outputs() as stage: tmp = stage(dest)`` returns a path in a temporary
     directory next to ``dest`` (``.fttestbed-stage.<random>``, created at once: an unwritable
-    or missing directory raises OSError naming ``dest`` before any work); write the output to
+    directory raises OSError naming ``dest`` before any work; missing parent directories are
+    created, and removed again if the command fails); write the output to
     ``tmp``. When the block ends without an exception every staged file that exists is moved
     onto its destination (``os.replace``, same filesystem); on any exception (including
     KeyboardInterrupt) nothing is moved and the temporary directories are removed, so a failed
@@ -69,6 +70,7 @@ def staged_outputs() -> Iterator[Callable[[str | os.PathLike], Path]]:
     """
     stages: dict[Path, Path] = {}  # destination directory -> its temporary directory
     wanted: dict[Path, Path] = {}  # destination -> staged path
+    made: list[Path] = []  # parent directories this block created (removed again on failure)
 
     def stage(dest: str | os.PathLike) -> Path:
         dest = Path(dest)
@@ -78,7 +80,11 @@ def staged_outputs() -> Iterator[Callable[[str | os.PathLike], Path]]:
         directory = dest.parent
         tmp_dir = stages.get(directory.resolve())
         if tmp_dir is None:
+            missing = [p for p in (directory, *directory.parents) if not p.exists()]
             try:
+                for p in reversed(missing):
+                    p.mkdir()
+                    made.append(p)
                 tmp_dir = Path(tempfile.mkdtemp(prefix=".fttestbed-stage.", dir=directory))
             except OSError as exc:
                 raise OSError(exc.errno, exc.strerror, str(dest)) from None
@@ -86,6 +92,7 @@ def staged_outputs() -> Iterator[Callable[[str | os.PathLike], Path]]:
         wanted[key] = tmp_dir / dest.name
         return tmp_dir / dest.name
 
+    ok = False
     try:
         yield stage
         mode = 0o666 & ~_umask()  # mkstemp-style writers create 0o600 files: give the usual mode
@@ -96,9 +103,16 @@ def staged_outputs() -> Iterator[Callable[[str | os.PathLike], Path]]:
         for directory, tmp_dir in stages.items():
             for f in sorted(tmp_dir.iterdir()):
                 os.replace(f, directory / f.name)
+        ok = True
     finally:
         for tmp_dir in stages.values():
             shutil.rmtree(tmp_dir, ignore_errors=True)
+        if not ok:
+            for p in reversed(made):
+                try:
+                    p.rmdir()  # only if still empty
+                except OSError:
+                    pass
 
 
 def _umask() -> int:

@@ -11,8 +11,12 @@ import numpy as np
 from ..io import atomic_write
 
 PROG = "fttestbed"
-#: Exit codes.
-EXIT_OK, EXIT_ERROR, EXIT_INTERRUPT = 0, 2, 130
+#: Exit codes, the same for every command (README "Exit codes"):
+#: 0 success (simulate/render/demo: the goal reached with zero obstacle contact);
+#: 1 the trial ran but the goal was missed or an obstacle touched (also for a critical-joint
+#: negative control, whose outcome line says the miss was expected);
+#: 2 bad input or usage (one line ``fttestbed: error: ...``, no output files); 130 interrupted.
+EXIT_OK, EXIT_FAILED, EXIT_ERROR, EXIT_INTERRUPT = 0, 1, 2, 130
 
 
 class UsageError(Exception):
@@ -76,10 +80,32 @@ def joint_pair(text: str) -> tuple[int, int]:
         raise argparse.ArgumentTypeError(f"expected a joint pair I,J (1-based), got {text!r}") from None
 
 
+def trial_exit(out) -> int:
+    """EXIT_OK if the Outcome ``out`` reached the goal with zero obstacle contact, else EXIT_FAILED."""
+    return EXIT_OK if out.reached and out.obstacle_contact_steps == 0 else EXIT_FAILED
+
+
+def seed_int(text: str) -> int:
+    """A random seed: an integer >= 0 (numpy.random.default_rng refuses negative seeds)."""
+    try:
+        value = int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected a seed (integer >= 0), got {text!r}") from None
+    if value < 0:
+        raise argparse.ArgumentTypeError(f"expected a seed (integer >= 0), got {text!r}")
+    return value
+
+
+def print_warning(text: str) -> None:
+    """Print ``fttestbed: warning: <text>`` on stderr (one line)."""
+    print(f"{PROG}: warning: {_one_line(text)}", file=sys.stderr)
+
+
 def print_error(exc: BaseException) -> None:
     """Print ``exc`` as the one line ``fttestbed: error: ...`` on stderr."""
     print(f"{PROG}: error: {error_message(exc)}", file=sys.stderr)
 
 
-__all__ = ["error_message", "EXIT_ERROR", "EXIT_INTERRUPT", "EXIT_OK", "finite_float", "joint_pair", "nonneg_int",
-           "Parser", "print_error", "PROG", "UsageError", "write_or_print"]
+__all__ = ["error_message", "EXIT_ERROR", "EXIT_FAILED", "EXIT_INTERRUPT", "EXIT_OK", "finite_float", "joint_pair",
+           "nonneg_int", "Parser", "print_error", "print_warning", "PROG", "seed_int", "trial_exit", "UsageError",
+           "write_or_print"]

@@ -7,22 +7,32 @@ from pathlib import Path
 import numpy as np
 
 from ..resources import DEFAULT_SCENARIO
-from .common import EXIT_OK
+from .common import EXIT_FAILED, seed_int, trial_exit
 from .sim import outcome_lines, render_outcome
 
-#: Exit code of a demo whose simulated arm did not reach the goal cleanly.
-EXIT_NOT_REACHED = 1
+#: Exit code of a demo whose simulated arm did not reach the goal cleanly (common.EXIT_FAILED).
+EXIT_NOT_REACHED = EXIT_FAILED
 
 
 def _setup_demo(sub) -> None:
-    p = sub.add_parser("demo", help="the main job: plan a paper scenario, simulate a random failure, render")
-    p.add_argument("--scenario", default=str(DEFAULT_SCENARIO), metavar="SCENARIO")
-    p.add_argument("--seed", type=int, default=0, help="seed of the random failure")
-    p.add_argument("--out", default="renders", metavar="DIR")
+    p = sub.add_parser("demo", help="the main job: plan a paper scenario, simulate a random failure, render",
+                       description="Plan SCENARIO, lock a random tolerant joint at a random time (from "
+                                   "--seed) in MuJoCo dynamics, and write to DIR: NAME_plan.json (+ "
+                                   ".timing.json), NAME_fig4.png (failure surface), NAME_trajectory.npz, "
+                                   "NAME.mp4 and a snapshot strip. Exit 0: goal reached with zero obstacle "
+                                   "contact; 1: missed or touched; 2: bad input; 130: interrupted. Outputs "
+                                   "are written only if the whole command succeeds.")
+    p.add_argument("--scenario", default=str(DEFAULT_SCENARIO), metavar="SCENARIO",
+                   help=f"scenario TOML file (default: the bundled {Path(DEFAULT_SCENARIO).name})")
+    p.add_argument("--seed", type=seed_int, default=0,
+                   help="seed (integer >= 0) of the random failure joint and time (default 0)")
+    p.add_argument("--out", default="renders", metavar="DIR", help="output directory, created if missing (default: renders)")
     p.set_defaults(func=_cmd_demo)
 
 
 def _cmd_demo(args) -> int:
+    from ..io import atomic_write, staged_outputs
+    from ..planning.plan import timing_path
     from ..planning.planner import plan as make_plan
     from ..viz.plot import plot_failure_surface
     from ..scenario.format import load_scenario
@@ -30,27 +40,32 @@ def _cmd_demo(args) -> int:
     from ..sim.simulate import simulate
 
     out_dir = Path(args.out)
-    out_dir.mkdir(parents=True, exist_ok=True)
-    scenario = load_scenario(args.scenario)
+    scenario = load_scenario(args.scenario)  # before creating anything
     name = scenario.name
-    print(f"1. plan {args.scenario} ({scenario.robot.name}, {len(scenario.obstacles)} obstacles)")
-    plan = make_plan(scenario)
-    plan.save(out_dir / f"{name}_plan.json")
-    print(plan.table())
-    print(f"   plan time {plan.timing_s.get('total', 0):.2f} s, {len(plan.surface_paths)} surface paths, "
-          f"critical joints: {', '.join(map(str, plan.critical_joints)) or 'none'}")
-    fig = plot_failure_surface(plan, out_dir / f"{name}_fig4.png")
-    print(f"   wrote {out_dir / (name + '_plan.json')} and {fig}")
-    rng = np.random.default_rng(args.seed)
-    failure = LockedJointFailure.random(plan, rng)
-    print(f"2. simulate in MuJoCo dynamics: joint {failure.joint} locks at t = {failure.time:.2f} s (seed {args.seed})")
-    out = simulate(plan.scene, plan, failure=failure, mode="dynamic")
-    print("   " + "\n   ".join(outcome_lines(out)))
-    out.save_trajectory(out_dir / f"{name}_trajectory.npz")
-    print("3. render (off-screen EGL)")
-    r = render_outcome(scenario, plan, out, str(out_dir / f"{name}.mp4"), snapshots=6)
-    print(f"   wrote {out_dir / (name + '.mp4')}" + (f" and {r.snapshot_path}" if getattr(r, "snapshot_path", None) else ""))
-    return EXIT_OK if out.reached and out.obstacle_contact_steps == 0 else EXIT_NOT_REACHED
+    with staged_outputs() as stage:
+        plan_json = stage(out_dir / f"{name}_plan.json")
+        timing_json = stage(timing_path(out_dir / f"{name}_plan.json"))
+        fig_png, npz, mp4 = (stage(out_dir / f"{name}{suffix}") for suffix in ("_fig4.png", "_trajectory.npz", ".mp4"))
+        print(f"1. plan {args.scenario} ({scenario.robot.name}, {len(scenario.obstacles)} obstacles)")
+        plan = make_plan(scenario).bound(scenario, scenario.planner.seed)
+        atomic_write(plan_json, plan.to_json())
+        atomic_write(timing_json, plan.timing_json())
+        print(plan.table())
+        print(f"   plan time {plan.timing_s.get('total', 0):.2f} s, {len(plan.surface_paths)} surface paths, "
+              f"critical joints: {', '.join(map(str, plan.critical_joints)) or 'none'}")
+        fig = Path(plot_failure_surface(plan, fig_png))
+        print(f"   wrote {out_dir / (name + '_plan.json')} and {out_dir / fig.name}")
+        rng = np.random.default_rng(args.seed)
+        failure = LockedJointFailure.random(plan, rng)
+        print(f"2. simulate in MuJoCo dynamics: joint {failure.joint} locks at t = {failure.time:.2f} s (seed {args.seed})")
+        out = simulate(plan.scene, plan, failure=failure, mode="dynamic")
+        print("   " + "\n   ".join(outcome_lines(out)))
+        out.save_trajectory(npz)
+        print("3. render (off-screen EGL)")
+        r = render_outcome(scenario, plan, out, str(mp4), snapshots=6)
+        snap = getattr(r, "snapshot_path", None)
+        print(f"   wrote {out_dir / (name + '.mp4')}" + (f" and {out_dir / Path(snap).name}" if snap else ""))
+    return trial_exit(out)
 
 
 COMMANDS = [_setup_demo]

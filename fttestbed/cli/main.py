@@ -16,10 +16,13 @@ Commands:
 * ``fttestbed plot plan.json -o fig.png [--pairs 1,3 2,7 5,6]``: the failure surface.
 * ``fttestbed simulate|render``, ``campaign``, ``demo``: plan execution with failures.
 
-Errors: any ``fttestbed.FTError``, ``OSError`` (unreadable/unwritable file) or ``ValueError``
-becomes one line ``fttestbed: error: <message>`` on stderr and exit code 2 (no traceback);
-bad command-line usage also exits 2 with one line; Ctrl-C exits 130. Output files are
-written atomically (``fttestbed.io.atomic_write``), so a failing command leaves none behind.
+Exit codes (every command; README "Exit codes"): 0 success (simulate/render/demo: the goal
+reached with zero obstacle contact); 1 the trial ran but missed the goal or touched an obstacle
+(also a critical-joint negative control, whose outcome line says the miss was expected); 2 bad
+input or usage: any ``fttestbed.FTError``, ``OSError`` (unreadable/unwritable file) or
+``ValueError`` becomes one line ``fttestbed: error: <message>`` on stderr (no traceback); 130
+interrupted (Ctrl-C). Outputs are staged (``fttestbed.io.staged_outputs``) and moved in only
+when the whole command succeeded, so a failed or interrupted command leaves no new file.
 
 One module per command group (info, scenario, manifolds, plan, sim, campaign, demo), each with
 ``COMMANDS = [setup_fn, ...]``; this module gathers them from :data:`COMMAND_MODULES`. Adding a
@@ -38,8 +41,9 @@ from typing import Callable, Sequence
 from .. import __version__
 from ..errors import FTError
 from . import campaign, demo, info, manifolds, plan, scenario, sim
-from .common import (
+from .common import (  # noqa: F401  (EXIT_FAILED re-exported)
     EXIT_ERROR,
+    EXIT_FAILED,
     EXIT_INTERRUPT,
     EXIT_OK,
     PROG,
@@ -84,7 +88,7 @@ def main(argv: Sequence[str] | None = None) -> int:
         return EXIT_ERROR
 
 
-__all__ = ["build_parser", "COMMAND_MODULES", "COMMANDS", "error_message", "EXIT_ERROR", "EXIT_INTERRUPT",
+__all__ = ["build_parser", "COMMAND_MODULES", "COMMANDS", "error_message", "EXIT_ERROR", "EXIT_FAILED", "EXIT_INTERRUPT",
            "EXIT_OK", "main"]
 
 

@@ -13,21 +13,31 @@ def _setup_plan(sub: argparse._SubParsersAction) -> None:
     p = sub.add_parser("plan", help="plan a failure-tolerant motion for a scenario",
                        description="Load SCENARIO, run the failure-tolerant planner and write the "
                                    "plan JSON; print the Table-I-style summary, timing and counts. "
-                                   "No plan (PlanningError): one-line error, exit 2, no file.")
+                                   "No plan (PlanningError): one-line error, exit 2, no file. The plan "
+                                   "records digests of its inputs (simulate/render --plan check them) and "
+                                   "no wall-clock time: the same scenario and seed give the same bytes; "
+                                   "timings go to <plan>.timing.json next to it.")
     p.add_argument("scenario", metavar="SCENARIO", help="scenario TOML file")
-    p.add_argument("-o", "--output", metavar="FILE", required=True, help="output plan JSON")
-    p.add_argument("--seed", type=nonneg_int, help="planner random seed (default: the scenario's)")
+    p.add_argument("-o", "--output", metavar="FILE", required=True,
+                   help="output plan JSON (plus FILE's .timing.json: wall time per planner step [s])")
+    p.add_argument("--seed", type=nonneg_int,
+                   help="planner random seed, integer >= 0 (default: the scenario's planner.seed, 0 if unset)")
     p.set_defaults(func=_cmd_plan)
 
 
 def _cmd_plan(args: argparse.Namespace) -> int:
+    from ..io import atomic_write, staged_outputs
+    from ..planning.plan import timing_path
     from ..planning.planner import plan
     from ..scenario.format import load_scenario
 
-    s = load_scenario(args.scenario)
-    rng = None if args.seed is None else np.random.default_rng(args.seed)
-    result = plan(s, rng)
-    result.save(args.output)
+    with staged_outputs() as stage:  # an unwritable -o fails before planning
+        out_plan, out_timing = stage(args.output), stage(timing_path(args.output))
+        s = load_scenario(args.scenario)
+        seed = s.planner.seed if args.seed is None else args.seed
+        result = plan(s, np.random.default_rng(seed)).bound(s, seed)
+        atomic_write(out_plan, result.to_json())
+        atomic_write(out_timing, result.timing_json())
     t = result.timing_s or {}
     timing = ", ".join(f"{k} {v:.2f}" for k, v in t.items())
     out = [
@@ -37,7 +47,7 @@ def _cmd_plan(args: argparse.Namespace) -> int:
         f"surface paths: {len(result.surface_paths)}, gamma_g samples: {len(result.gamma_g)}, "
         f"(theta_s, gamma_g) pairs tried: {result.pairs_tried}, collision checks: {result.collision_checks}",
         f"critical joints: {', '.join(map(str, result.critical_joints)) or 'none'}",
-        f"wrote {args.output}",
+        f"wrote {args.output} (timings: {timing_path(args.output)})",
     ]
     print("\n".join(out))
     return EXIT_OK

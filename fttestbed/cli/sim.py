@@ -9,33 +9,71 @@ import json
 import numpy as np
 
 from ..errors import InputError
-from .common import EXIT_OK
+from .common import print_warning, seed_int, trial_exit
 
 
 def failure_args(p: argparse.ArgumentParser) -> None:
     """The options that choose the plan and the failure (simulate, render)."""
-    p.add_argument("--plan", metavar="PLAN", help="plan JSON (default: plan the scenario now)")
+    p.add_argument("--plan", metavar="PLAN",
+                   help="plan JSON made for this scenario (fttestbed plan -o); refused with exit 2 if its "
+                        "inputs differ from SCENARIO or its content was altered (default: plan the scenario now)")
+    p.add_argument("--force", action="store_true",
+                   help="run a --plan whose inputs digest differs from SCENARIO (a warning instead of the "
+                        "refusal; a plan inconsistent with SCENARIO's start or goal is still refused)")
     p.add_argument("--fail-joint", default="random", metavar="J|random|none",
                    help="1-based joint to lock, 'random' (a tolerant joint) or 'none' (default: random)")
     p.add_argument("--fail-time", default="random", metavar="T|random",
                    help="lock time [s] from the start of the motion, or 'random' (default)")
-    p.add_argument("--seed", type=int, default=0, help="seed of the random failure (default 0)")
-    p.add_argument("--mode", choices=("dynamic", "kinematic"), default="dynamic")
+    p.add_argument("--seed", type=seed_int, default=0,
+                   help="seed (integer >= 0) of the random failure joint and time (default 0)")
+    p.add_argument("--mode", choices=("dynamic", "kinematic"), default="dynamic",
+                   help="dynamic: MuJoCo dynamics with computed-torque tracking; kinematic: the joint "
+                        "positions are set along the path (default dynamic)")
+
+
+def check_failure_args(args: argparse.Namespace) -> None:
+    """Validate --fail-joint / --fail-time before any work (their ranges need the plan: later)."""
+    fj, ft_ = str(args.fail_joint), str(args.fail_time)
+    if fj not in ("random", "none"):
+        try:
+            int(fj)
+        except ValueError:
+            raise InputError(f"--fail-joint: {fj!r} is not a joint; valid: a 1-based joint, random, none") from None
+    if ft_ != "random":
+        try:
+            t = float(ft_)
+        except ValueError:
+            raise InputError(f"--fail-time: {ft_!r} is not a time [s]; valid: a time >= 0 [s] or random") from None
+        if not np.isfinite(t) or t < 0:
+            raise InputError(f"--fail-time: {ft_} is outside the motion; valid: a time >= 0 [s] or random")
 
 
 def load_or_plan(args):
-    """(scenario, plan): the scenario of ``args.scenario`` and ``--plan`` loaded or planned now."""
-    from ..planning.planner import Plan, plan
+    """(scenario, plan): the scenario of ``args.scenario`` and ``--plan`` loaded or planned now.
+
+    A loaded plan is verified against the scenario first (planning.binding.verify_plan: inputs
+    digest, content digest, the record against the scenario, cheap consistency re-checks); it
+    then runs in the *scenario's* robot and scene, never in a world the plan file describes."""
+    from dataclasses import fields
+
+    from ..planning.binding import verify_plan
+    from ..planning.plan import Plan, PlanRecord
+    from ..planning.planner import plan
     from ..scenario.format import load_scenario
 
     scenario = load_scenario(args.scenario)
-    if args.plan:
-        p = Plan.load(args.plan)
-        if p.robot.name != scenario.robot.name:
-            raise InputError(f"--plan: plan is for robot {p.robot.name!r}, scenario for {scenario.robot.name!r}")
-    else:
-        p = plan(scenario)
-    return scenario, p
+    if not args.plan:
+        return scenario, plan(scenario)
+    d = PlanRecord.read_json(args.plan)
+    record = PlanRecord.from_dict(d, str(args.plan))
+    if record.robot_name != scenario.robot.name or record.dof != scenario.robot.dof:
+        raise InputError(f"{args.plan}: the plan is for robot {record.robot_name!r} ({record.dof} joints), "
+                         f"scenario {scenario.name!r} for {scenario.robot.name!r} ({scenario.robot.dof} joints)")
+    for warning in verify_plan(record, d, scenario, str(args.plan), force=getattr(args, "force", False)):
+        print_warning(f"{warning.split('; re-plan')[0]} (--force: running it anyway)")
+    data = {f.name: getattr(record, f.name) for f in fields(PlanRecord)}
+    data["robot_spec"] = None
+    return scenario, Plan(**data, robot=scenario.robot, scene=scenario.scene())
 
 
 def failure_from_args(args: argparse.Namespace, plan):
@@ -85,12 +123,19 @@ def outcome_lines(out) -> list[str]:
             f"failure: joint {f['joint']} locked at t = {f['time_s']:.3f} s at {f['locked_value_rad']:.4f} rad "
             f"({'tolerant' if d['expected_tolerant'] else 'CRITICAL'}), max drift {f['max_drift_rad']:.2e} rad"
         )
-    lines.append(
+    clearance = d.get("min_clearance_m")
+    wall = d.get("wall_time_s", getattr(out, "wall_time_s", None))
+    line = (
         f"outcome ({d['mode']}): {'REACHED' if d['reached'] else 'NOT reached'} the goal: position error "
         f"{d['position_error_m'] * 1e3:.3f} mm, orientation error {np.degrees(d['orientation_error_rad']):.3f} deg, "
-        f"obstacle contact steps {d['obstacle_contact_steps']}, min clearance {d['min_clearance_m'] * 1e3:.1f} mm, "
-        f"max tracking error {d['max_tracking_error_rad']:.2e} rad, sim {d['sim_time_s']:.2f} s, wall {d['wall_time_s']:.2f} s"
+        f"obstacle contact steps {d['obstacle_contact_steps']}, min clearance "
+        f"{'none' if clearance is None else format(clearance * 1e3, '.1f') + ' mm'}, "
+        f"max tracking error {d['max_tracking_error_rad']:.2e} rad, sim {d['sim_time_s']:.2f} s"
+        + ("" if wall is None else f", wall {wall:.2f} s")
     )
+    if f is not None and not d["expected_tolerant"] and not d["reached"]:
+        line += f" (expected: joint {f['joint']} is critical, a negative control)"
+    lines.append(line)
     return lines
 
 
@@ -117,36 +162,47 @@ def render_outcome(scenario, plan, out, path: str, gif: bool = False, snapshots:
 def _setup_simulate(sub) -> None:
     p = sub.add_parser("simulate", help="execute a plan in MuJoCo with a locked-joint failure",
                        description="Plan (or load --plan), lock a joint at a time, switch to the "
-                                   "on-surface escape path and report whether the goal is reached.")
-    p.add_argument("scenario", metavar="SCENARIO")
+                                   "on-surface escape path and report whether the goal is reached. "
+                                   "Exit 0: goal reached with zero obstacle contact; 1: missed or touched "
+                                   "(also a critical-joint negative control); 2: bad input; 130: interrupted. "
+                                   "Outputs are written only if the whole command succeeds.")
+    p.add_argument("scenario", metavar="SCENARIO", help="scenario TOML file")
     failure_args(p)
-    p.add_argument("--json", metavar="OUT", help="write the outcome as JSON")
+    p.add_argument("--json", metavar="OUT", help="write the outcome as JSON (lengths [m], angles [rad], times [s])")
     p.add_argument("--trajectory", metavar="NPZ", help="write time, qpos, fail_joint, fail_time")
-    p.add_argument("--video", metavar="MP4", help="render the trajectory to a video")
+    p.add_argument("--video", metavar="MP4", help="render the trajectory to a video (640x480, off-screen EGL)")
     p.set_defaults(func=_cmd_simulate)
 
 
 def _cmd_simulate(args) -> int:
-    from ..io import atomic_write
+    from ..io import atomic_write, staged_outputs
     from ..sim.simulate import simulate
 
-    scenario, plan = load_or_plan(args)
-    out = simulate(plan.scene, plan, failure=failure_from_args(args, plan), mode=args.mode)
-    print("\n".join(outcome_lines(out)))
-    if args.json:
-        atomic_write(args.json, json.dumps(out.to_dict(), indent=1))
-    if args.trajectory:
-        out.save_trajectory(args.trajectory)
+    check_failure_args(args)
+    with staged_outputs() as stage:  # unwritable destinations fail here, before any work
+        dest = {k: stage(v) for k, v in (("json", args.json), ("trajectory", args.trajectory),
+                                          ("video", args.video)) if v}
+        scenario, plan = load_or_plan(args)
+        out = simulate(plan.scene, plan, failure=failure_from_args(args, plan), mode=args.mode)
+        print("\n".join(outcome_lines(out)))
+        if "json" in dest:
+            atomic_write(dest["json"], json.dumps(out.to_dict(), indent=1))
+        if "trajectory" in dest:
+            out.save_trajectory(dest["trajectory"])
+        if "video" in dest:
+            render_outcome(scenario, plan, out, str(dest["video"]))
     if args.video:
-        r = render_outcome(scenario, plan, out, args.video)
-        print(f"wrote {r.video_path if hasattr(r, 'video_path') else args.video}")
-    return EXIT_OK
+        print(f"wrote {args.video}")
+    return trial_exit(out)
 
 
 # ----------------------------------------------------------------------- render
 def _setup_render(sub) -> None:
-    p = sub.add_parser("render", help="simulate and render a failure trial to mp4 (off-screen EGL)")
-    p.add_argument("scenario", metavar="SCENARIO")
+    p = sub.add_parser("render", help="simulate and render a failure trial to mp4 (off-screen EGL)",
+                       description="Simulate a locked-joint failure trial as 'simulate' does and render it "
+                                   "off-screen (MUJOCO_GL=egl) to a video; exit codes as for simulate. "
+                                   "Outputs are written only if the whole command succeeds.")
+    p.add_argument("scenario", metavar="SCENARIO", help="scenario TOML file")
     failure_args(p)
     p.add_argument("-o", "--output", required=True, metavar="MP4", help="output video (.mp4 or .gif)")
     p.add_argument("--gif", action="store_true", help="also write a GIF next to the mp4")
@@ -160,19 +216,26 @@ def _setup_render(sub) -> None:
 
 
 def _cmd_render(args) -> int:
-    from ..sim.simulate import simulate
+    from pathlib import Path
 
+    from ..io import staged_outputs
+    from ..sim.simulate import simulate
     from ..viz.render import parse_size
 
     size = parse_size(args.size)
-    scenario, plan = load_or_plan(args)
-    out = simulate(plan.scene, plan, failure=failure_from_args(args, plan), mode=args.mode)
-    print("\n".join(outcome_lines(out)))
-    healthy = simulate(plan.scene, plan, failure=None, mode=args.mode) if args.compare else None
-    r = render_outcome(scenario, plan, out, args.output, gif=args.gif, snapshots=args.snapshots,
-                       camera=args.camera, size=size, compare=healthy)
-    print(f"wrote {args.output}" + (f" and {r.snapshot_path}" if getattr(r, "snapshot_path", None) else ""))
-    return EXIT_OK
+    check_failure_args(args)
+    with staged_outputs() as stage:  # an unwritable -o fails here: one line, exit 2, no ffmpeg
+        video = stage(args.output)
+        scenario, plan = load_or_plan(args)
+        out = simulate(plan.scene, plan, failure=failure_from_args(args, plan), mode=args.mode)
+        print("\n".join(outcome_lines(out)))
+        healthy = simulate(plan.scene, plan, failure=None, mode=args.mode) if args.compare else None
+        r = render_outcome(scenario, plan, out, str(video), gif=args.gif, snapshots=args.snapshots,
+                           camera=args.camera, size=size, compare=healthy)
+    snap = getattr(r, "snapshot_path", None)
+    snap = None if snap is None else Path(args.output).parent / Path(snap).name
+    print(f"wrote {args.output}" + (f" and {snap}" if snap else ""))
+    return trial_exit(out)
 
 
 COMMANDS = [_setup_simulate, _setup_render]

@@ -10,7 +10,8 @@ q_now)`` at runtime (see escape.py).
 from __future__ import annotations
 
 import json
-from dataclasses import dataclass, fields
+import math
+from dataclasses import dataclass, fields, replace
 from functools import cached_property
 from pathlib import Path
 from typing import Any, Mapping
@@ -31,12 +32,50 @@ MSG_PLAN_FORMAT = "{where}: not a fttestbed plan (format field missing or wrong)
 MSG_PLAN_MISSING = "{where}: missing field {field!r}"
 MSG_PLAN_PATHS = "{where}: surface_paths: expected shape (K, T, {dof}), got {shape}"
 MSG_PLAN_DOF = "{where}: robot {robot!r} has {dof} joints, the plan has {plan_dof}"
+#: A field of the right name but a wrong value or shape.
+MSG_PLAN_FIELD = "{where}: {field}: {why}"
+#: Suffix of the wall-clock timing file written next to a plan (``plan.json`` -> ``plan.timing.json``).
+TIMING_SUFFIX = ".timing.json"
+
+
+def timing_path(plan_path: str | Path) -> Path:
+    """Where the wall-clock timings of ``plan_path`` go: ``x.json`` -> ``x.timing.json``
+    (plan.json itself holds no wall-clock time, so identical inputs give identical bytes)."""
+    p = Path(plan_path)
+    return p.with_name((p.name[:-5] if p.name.endswith(".json") else p.name) + TIMING_SUFFIX)
 
 
 def _frozen(x: Any) -> np.ndarray:
     a = np.array(x, dtype=float)
     a.flags.writeable = False
     return a
+
+
+def _finite(x: Any, shape: tuple[int | None, ...], desc: str | None = None) -> np.ndarray:
+    """A finite float array of ``shape`` (None = any length); ValueError naming the shape."""
+    try:
+        a = np.array(x, dtype=float)
+    except (TypeError, ValueError):
+        raise ValueError(f"expected numbers of shape {desc or shape}, got {type(x).__name__}") from None
+    if a.ndim != len(shape) or any(n is not None and a.shape[i] != n for i, n in enumerate(shape)):
+        want = desc or "(" + ", ".join("N" if n is None else str(n) for n in shape) + ")"
+        raise ValueError(f"expected shape {want}, got {a.shape}")
+    if not np.all(np.isfinite(a)):
+        raise ValueError("must be finite (NaN or inf found)")
+    return a
+
+
+def _count(a: np.ndarray, n: int, what: str) -> np.ndarray:
+    if len(a) != n:
+        raise ValueError(f"expected {n} values (one per {what}), got {len(a)}")
+    return a
+
+
+def _nonneg_float(v: Any) -> float:
+    f = float(v)
+    if not math.isfinite(f) or f < 0:
+        raise ValueError(f"must be a finite number >= 0, got {v!r}")
+    return f
 
 
 def _pose_dict(p: Pose) -> dict:
@@ -99,6 +138,10 @@ class PlanRecord:
     robot_spec: RobotSpec | None = None
     """How to load the robot identically (ref, tool site, task, joint-limit mode); None in plans
     written before it was recorded: then ``robot``/``robot_path`` and ``joint_limits`` are used."""
+    inputs: Mapping[str, str] | None = None
+    """Per-field sha256 digests of the inputs the plan was made from (binding.INPUT_FIELDS), or None."""
+    planner_seed: int | None = None
+    """Seed of the planner's Generator when known (recorded, not part of the binding)."""
 
     def __post_init__(self) -> None:
         set_ = object.__setattr__
@@ -112,6 +155,8 @@ class PlanRecord:
             set_(self, name, tuple(int(j) for j in getattr(self, name)))
         set_(self, "path_kinds", tuple(str(k) for k in self.path_kinds))
         set_(self, "obstacles", tuple(self.obstacles))
+        if self.inputs is not None:
+            set_(self, "inputs", {str(k): str(v) for k, v in self.inputs.items()})
 
     @property
     def dof(self) -> int:
@@ -124,8 +169,8 @@ class PlanRecord:
 
     # ------------------------------------------------------------------ codec
     def to_dict(self) -> dict:
-        """The plan.json dict (format ``fttestbed.plan/1``)."""
-        return {
+        """The plan.json dict (format ``fttestbed.plan/1``), ending in ``content_digest``."""
+        d = {
             "format": PLAN_FORMAT,
             "scenario": self.scenario_name,
             "robot": self.robot_name,
@@ -155,65 +200,148 @@ class PlanRecord:
             "margin_m": self.margin_m,
             "resolution_rad": self.resolution_rad,
             "collision_checks": self.collision_checks,
-            "timing_s": dict(self.timing_s),
             "measures": dict(self.measures),
             "manifold_start": [m.tolist() for m in self.manifold_start],
             "manifold_goal": [m.tolist() for m in self.manifold_goal],
             "pairs_tried": self.pairs_tried,
+            "planner_seed": self.planner_seed,
         }
+        if self.inputs is not None:
+            from .binding import inputs_digest
 
-    def save(self, path: str | Path) -> None:
-        """Write plan.json atomically."""
+            d["inputs_digest"] = inputs_digest(self.inputs)
+            d["inputs"] = dict(self.inputs)
+        from .binding import content_digest
+
+        d = json.loads(json.dumps(d))  # exactly what a reader gets back
+        d["content_digest"] = content_digest(d)
+        return d
+
+    def to_json(self) -> str:
+        """The plan.json text: no wall-clock time in it, so the same inputs and seed give the
+        same bytes (timings: :meth:`timing_json`)."""
+        return json.dumps(self.to_dict())
+
+    def timing_json(self) -> str:
+        """The ``*.timing.json`` text: wall time per planner step [s]."""
+        return json.dumps({"format": "fttestbed.plan-timing/1", "timing_s": dict(self.timing_s)}, indent=1)
+
+    def save(self, path: str | Path, timing: bool = False) -> None:
+        """Write plan.json atomically (with ``timing`` also :func:`timing_path` of it)."""
         from ..io import atomic_write
 
-        atomic_write(path, json.dumps(self.to_dict()))
+        atomic_write(path, self.to_json())
+        if timing:
+            atomic_write(timing_path(path), self.timing_json())
+
+    def bound(self, scenario: Any, planner_seed: int | None = None):
+        """This plan (same type) recording the input digests of ``scenario`` (see binding.py)."""
+        from .binding import field_digests
+
+        return replace(self, inputs=field_digests(scenario), planner_seed=planner_seed)
 
     @classmethod
     def from_dict(cls, d: Mapping[str, Any], where: str = "plan") -> "PlanRecord":
         """Parse a plan.json dict; InputError naming ``where`` and the field if malformed."""
         if not isinstance(d, Mapping):
             raise InputError(MSG_PLAN_FORMAT.format(where=where))
-        try:
-            theta_s = np.array(d["theta_s"], dtype=float)
-            paths = np.array(d["surface_paths"], dtype=float)
-            dof = len(theta_s)
-            if paths.ndim != 3 or paths.shape[2] != dof:
-                raise InputError(MSG_PLAN_PATHS.format(where=where, dof=dof, shape=paths.shape))
-            pose = lambda p: Pose(np.array(p["position"]), np.array(p["rotation"]))  # noqa: E731
-            return PlanRecord(
-                scenario_name=str(d.get("scenario", "")),
-                robot_name=str(d["robot"]),
-                robot_path=str(d.get("robot_path", d["robot"])),
-                joint_limits=bool(d.get("joint_limits", False)),
-                start_pose=pose(d["start_pose"]),
-                goal_pose=pose(d["goal_pose"]),
-                obstacles=tuple(Sphere(tuple(o["center"]), o["radius"]) for o in d["obstacles"]),
-                self_collision=bool(d.get("self_collision")),
-                floor=bool(d.get("floor")),
-                theta_s=theta_s,
-                gamma_g=np.array(d["gamma_g"], dtype=float),
-                gamma_u=np.array(d["gamma_u"], dtype=float),
-                hyperplane_hits=tuple(d["hyperplane_hits"]),
-                hits_all=tuple(d.get("hyperplane_hits_all", [])),
-                critical_joints=tuple(d["critical_joints"]),
-                tolerant_joints=tuple(d["tolerant_joints"]),
-                coincident_joints=tuple(d.get("coincident_joints", ())),
-                surface_u=np.array(d["surface_u"], dtype=float),
-                surface_paths=paths,
-                path_kinds=tuple(d.get("path_kinds", [])),
-                nominal_index=int(d["nominal_index"]),
-                margin_m=float(d["margin_m"]),
-                resolution_rad=float(d["resolution_rad"]),
-                collision_checks=int(d["collision_checks"]),
-                timing_s=dict(d["timing_s"]),
-                measures=dict(d["measures"]),
-                manifold_start=tuple(np.array(m) for m in d.get("manifold_start", [])),
-                manifold_goal=tuple(np.array(m) for m in d.get("manifold_goal", [])),
-                pairs_tried=int(d.get("pairs_tried", 1)),
-                robot_spec=_robot_spec_from(d["robot_spec"], where) if "robot_spec" in d else None,
-            )
-        except KeyError as exc:
-            raise InputError(MSG_PLAN_MISSING.format(where=where, field=exc.args[0])) from None
+
+        def get(name: str, conv, default: Any = KeyError) -> Any:
+            """``conv(d[name])`` with one-line InputErrors naming the field."""
+            if name not in d:
+                if default is KeyError:
+                    raise InputError(MSG_PLAN_MISSING.format(where=where, field=name))
+                return default
+            try:
+                return conv(d[name])
+            except InputError:
+                raise
+            except (TypeError, ValueError, KeyError, IndexError, AttributeError) as exc:
+                why = f"missing key {exc.args[0]!r}" if isinstance(exc, KeyError) else str(exc).splitlines()[0]
+                raise InputError(MSG_PLAN_FIELD.format(where=where, field=name, why=why or type(exc).__name__)) from None
+
+        def pose(p: Any) -> Pose:
+            pos, rot = _finite(p["position"], (3,)), _finite(p["rotation"], (3, 3))
+            return Pose(pos, rot)
+
+        theta_s = get("theta_s", lambda v: _finite(v, (None,)))
+        dof = len(theta_s)
+        paths = get("surface_paths", lambda v: _finite(v, (None, None, dof), "(K, T, dof)"))
+        if paths.shape[0] < 1 or paths.shape[1] < 2:
+            raise InputError(MSG_PLAN_PATHS.format(where=where, dof=dof, shape=paths.shape))
+        k_paths = paths.shape[0]
+
+        def index(v: Any) -> int:
+            if isinstance(v, bool) or not isinstance(v, int):
+                raise ValueError(f"expected an integer, got {v!r}")
+            if not 0 <= v < k_paths:
+                raise ValueError(f"must be in 0..{k_paths - 1} (the surface paths), got {v!r}")
+            return v
+
+        def joints(v: Any) -> tuple[int, ...]:
+            out = tuple(v)
+            for j in out:
+                if isinstance(j, bool) or not isinstance(j, int) or not 1 <= j <= dof:
+                    raise ValueError(f"expected 1-based joints in 1..{dof}, got {j!r}")
+            if len(set(out)) != len(out):
+                raise ValueError(f"joint listed twice in {list(out)}")
+            return out
+
+        def sphere(o: Any) -> Sphere:
+            c, r = _finite(o["center"], (3,)), o["radius"]
+            if isinstance(r, bool) or not isinstance(r, (int, float)) or not math.isfinite(r) or r <= 0:
+                raise ValueError(f"radius must be a number > 0 [m], got {r!r}")
+            return Sphere(tuple(float(x) for x in c), float(r))
+
+        def hits(v: Any) -> tuple:
+            out = tuple(None if h is None else float(h) for h in v)
+            if len(out) != dof:
+                raise ValueError(f"expected {dof} entries, got {len(out)}")
+            return out
+
+        critical = get("critical_joints", joints)
+        tolerant = get("tolerant_joints", joints)
+        if set(critical) & set(tolerant):
+            raise InputError(MSG_PLAN_FIELD.format(where=where, field="tolerant_joints",
+                                                   why=f"joint {min(set(critical) & set(tolerant))} is also critical"))
+        gamma_g = get("gamma_g", lambda v: _finite(v, (None, None), "(M, dof)"))  # dof: checked by users
+        if len(gamma_g) < 1:
+            raise InputError(MSG_PLAN_FIELD.format(where=where, field="gamma_g", why="empty"))
+        record = PlanRecord(
+            scenario_name=get("scenario", str, ""),
+            robot_name=get("robot", str),
+            robot_path=get("robot_path", str, str(d.get("robot", ""))),
+            joint_limits=get("joint_limits", bool, False),
+            start_pose=get("start_pose", pose),
+            goal_pose=get("goal_pose", pose),
+            obstacles=get("obstacles", lambda v: tuple(sphere(o) for o in v)),
+            self_collision=get("self_collision", bool, False),
+            floor=get("floor", bool, False),
+            theta_s=theta_s,
+            gamma_g=gamma_g,
+            gamma_u=get("gamma_u", lambda v: _finite(v, (None,), "(M,)")),
+            hyperplane_hits=get("hyperplane_hits", hits),
+            hits_all=get("hyperplane_hits_all", lambda v: tuple(tuple(float(u) for u in h) for h in v), ()),
+            critical_joints=critical,
+            tolerant_joints=tolerant,
+            coincident_joints=get("coincident_joints", joints, ()),
+            surface_u=get("surface_u", lambda v: _count(_finite(v, (None,)), k_paths, "surface path")),
+            surface_paths=paths,
+            path_kinds=get("path_kinds", lambda v: tuple(str(k) for k in v), ()),
+            nominal_index=get("nominal_index", index),
+            margin_m=get("margin_m", _nonneg_float),
+            resolution_rad=get("resolution_rad", float),
+            collision_checks=get("collision_checks", int),
+            timing_s=get("timing_s", dict, {}),
+            measures=get("measures", dict),
+            manifold_start=get("manifold_start", lambda v: tuple(_finite(m, (None, dof)) for m in v), ()),
+            manifold_goal=get("manifold_goal", lambda v: tuple(_finite(m, (None, dof)) for m in v), ()),
+            pairs_tried=get("pairs_tried", int, 1),
+            robot_spec=_robot_spec_from(d["robot_spec"], where) if "robot_spec" in d else None,
+            inputs=get("inputs", lambda v: {str(k): str(x) for k, x in dict(v).items()}, None),
+            planner_seed=get("planner_seed", lambda v: None if v is None else int(v), None),
+        )
+        return record
 
     @staticmethod
     def read_json(path: str | Path) -> dict:
@@ -320,4 +448,4 @@ def _robot_spec_from(d: Any, where: str) -> RobotSpec:
     return RobotSpec(d["ref"], str(d.get("tool_site", "tool")), None if task is None else str(task), limits)
 
 
-__all__ = ["PlanRecord", "Plan", "PLAN_FORMAT"]
+__all__ = ["PlanRecord", "Plan", "PLAN_FORMAT", "timing_path", "TIMING_SUFFIX"]

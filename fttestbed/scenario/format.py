@@ -520,14 +520,16 @@ def scenario_from_dict(
     if goal_config is not None:
         goal_pose = robot.forward(goal_config)
     obstacles = _parse_obstacles(d, where)
+    start_tool = start_pose if start_pose is not None else robot.forward(start_config)
+    points = (("start", start_tool.position), ("goal", goal_pose.position))
+    _check_inside(robot, points, obstacles, where)  # explicit spheres: before any random draw
     rand = _parse_random(d, where)
     if rand is not None and rand.count > 0:
         rng = np.random.default_rng(rand.seed)
         q0 = reference_config(robot, start_pose, start_config, rng, where)
         obstacles += generate_obstacles(robot, rand, q0, rng, planner.margin_m, existing=obstacles,
                                         goal_position=goal_pose.position, where=where)
-    start_tool = start_pose if start_pose is not None else robot.forward(start_config)
-    _check_inside(robot, (("start", start_tool.position), ("goal", goal_pose.position)), obstacles, where)
+    _check_inside(robot, points, obstacles, where)  # the generated ones too
     if start_config is not None:
         _check_start(robot, start_config, obstacles, planner.margin_m, self_collision, floor, where)
     return Scenario(
