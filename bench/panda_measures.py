@@ -16,9 +16,10 @@ The Panda's link offsets (a4 = 0.0825 m, a5 = -0.0825 m, a7 = 0.088 m) give join
 but non-zero excursion, unlike the PA-10 whose joint 4 is exactly 0 on every manifold.
 
 Last, a termination check of the case of issue 9 item 2: the MJCF as published (ranges
-declared ``limited``) loaded with ``joint_limits=False``. No joint wraps and no limit stops
-the tracer, so it can only end by a singularity or its sample budget; the check traces one
-pose with a bounded budget and prints how it ended and the time per sample.
+declared ``limited``) loaded with ``joint_limits=False``. That used to leave the joints
+neither wrapping nor limited (the tracer ran to its sample budget); now False clears
+``limited`` on every joint, so every hinge wraps and the trace ends by closing its loop. The
+check traces one pose with a bounded budget and prints how it ended and the time taken.
 """
 
 from __future__ import annotations
@@ -71,14 +72,14 @@ def report(label: str, robot: Robot, samples: int, seed: int) -> None:
 
 
 def termination_check(seed: int) -> None:
-    robot = ft.load_robot(str(PANDA_XML))  # as published: ranges limited, joint_limits=False
+    robot = ft.load_robot(str(PANDA_XML), joint_limits=False)  # ranges declared limited, not enforced
     q = random_configuration(robot, np.random.default_rng(seed))
     t0 = time.perf_counter()
     m = trace_manifold(robot, robot.forward(q), q, max_samples=CHECK_SAMPLES)
     dt = time.perf_counter() - t0
     per = dt / max(len(m.configs), 1)
     print(f"\n== termination check: load_robot(panda.xml) (joint_limits={robot.joint_limits}, "
-          f"limited={robot.limited.all()}, wraps={robot.wraps.any()}), budget {CHECK_SAMPLES}")
+          f"enforced={robot.enforced.any()}, wraps={robot.wraps.all()}), budget {CHECK_SAMPLES}")
     print(f"  end reasons {m.end_reasons}, {len(m.configs)} samples in {dt:.2f} s; "
           f"joint range swept {np.round(np.degrees(m.configs.max(0) - m.configs.min(0)), 0).tolist()} deg; "
           f"at MAX_SAMPLES = {MAX_SAMPLES} per direction: ~{2 * MAX_SAMPLES * per:.0f} s per pose")

@@ -8,7 +8,7 @@ import os
 import mujoco
 import numpy as np
 
-from ..kinematics.robot import ROBOTS, load_robot
+from ..kinematics.robot import ROBOTS, TOOL_SITE, load_robot
 from .common import EXIT_OK
 
 
@@ -18,13 +18,15 @@ def _setup_info(sub: argparse._SubParsersAction) -> None:
                                    "[deg], masses and Lipschitz bound, and the MUJOCO_GL value.")
     p.add_argument("--robot", default="pa10",
                    help=f"bundled robot ({', '.join(ROBOTS)}) or path to an MJCF .xml (default: pa10)")
+    p.add_argument("--tool-site", default=TOOL_SITE, metavar="SITE",
+                   help="the MJCF site that is the tool point (default: tool; Menagerie arms: attachment_site)")
     p.set_defaults(func=_cmd_info)
 
 
 def _cmd_info(args: argparse.Namespace) -> int:
     from ..scenario.workspace import workspace
 
-    robot = load_robot(args.robot)
+    robot = load_robot(args.robot, tool_site=args.tool_site)
     m = robot.model
     ws = workspace(robot)
     tool = robot.forward(robot.home)

@@ -12,7 +12,7 @@ import numpy as np
 from ..errors import InputError
 from ..io import atomic_write
 from ..kinematics.pose import Pose
-from ..kinematics.robot import load_robot
+from ..kinematics.robot import TOOL_SITE, load_robot
 from .common import EXIT_OK, finite_float, nonneg_int
 
 
@@ -54,6 +54,8 @@ def _setup_manifolds(sub: argparse._SubParsersAction) -> None:
                                    "eq. 1), print each one's sample count, closed flag and joint "
                                    "excursions [deg], and the measures of eqs. 10-13.")
     p.add_argument("--robot", default="pa10", help="bundled robot or MJCF path (default: pa10)")
+    p.add_argument("--tool-site", default=TOOL_SITE, metavar="SITE",
+                   help="the MJCF site that is the tool point (default: tool; Menagerie arms: attachment_site)")
     p.add_argument("--position", type=finite_float, nargs="+", required=True, metavar="X",
                    help="tool position [m]: X Y Z (X Y for planar3r)")
     p.add_argument("--euler-zxz", type=finite_float, nargs=3, metavar=("A", "B", "C"),
@@ -68,7 +70,7 @@ def _cmd_manifolds(args: argparse.Namespace) -> int:
     from ..planning.manifolds import self_motion_manifolds
     from ..planning.measures import tolerance_measures
 
-    robot = load_robot(args.robot)
+    robot = load_robot(args.robot, tool_site=args.tool_site)
     pose = _pose_from_args(robot, args.position, args.euler_zxz)
     if args.plot is not None:  # bad image extension: fail before the work
         from ..viz import plot as _plot
@@ -110,6 +112,8 @@ def _setup_measure(sub: argparse._SubParsersAction) -> None:
                        description="Trace the self-motion manifold through N random configurations "
                                    "and aggregate the joint excursions and the measures (eqs. 10-13).")
     p.add_argument("--robot", default="pa10", help="bundled robot or MJCF path (default: pa10)")
+    p.add_argument("--tool-site", default=TOOL_SITE, metavar="SITE",
+                   help="the MJCF site that is the tool point (default: tool; Menagerie arms: attachment_site)")
     p.add_argument("--samples", type=nonneg_int, default=20, metavar="N", help="random poses (default: 20)")
     p.add_argument("--seed", type=nonneg_int, default=0, help="random seed (default: 0)")
     p.add_argument("-o", "--output", metavar="FILE", help="write the estimate as JSON")
@@ -119,7 +123,7 @@ def _setup_measure(sub: argparse._SubParsersAction) -> None:
 def _cmd_measure(args: argparse.Namespace) -> int:
     from ..planning.measures import estimate_robot_measures
 
-    robot = load_robot(args.robot)
+    robot = load_robot(args.robot, tool_site=args.tool_site)
     r = estimate_robot_measures(robot, args.samples, np.random.default_rng(args.seed), progress=True)
     out = [f"robot: {robot.name}, samples: {r.samples}, seed: {args.seed}",
            f"  {'joint':>5} {'min [deg]':>10} {'mean [deg]':>10} {'max [deg]':>10}"]

@@ -13,6 +13,23 @@ polycoef 0) with ``solref = (2 dt, 1)`` and ``solimp = (0.99, 0.999, 0.001)``. :
 sets ``eq_data[i, 0] = q_i - qpos0_i`` and activates it: the joint is braked where it is. With
 these constants the brake stops a joint moving at 1 rad/s within one step; the measured drift
 of a locked joint stays below 1e-4 rad.
+
+Actuators
+---------
+Dynamic mode sends computed torques (:mod:`.controller`) as ``ctrl``, which means torque only
+for a direct torque motor per joint (``motor``: joint transmission, fixed gain 1, no bias,
+gear 1), as in the bundled models. Any other actuation (MuJoCo Menagerie arms ship position
+servos, ``general`` with ``biastype="affine"``, whose ``ctrl`` is a joint angle) is replaced in
+the simulation model by :func:`motorize`: the arm's actuators are deleted and one torque motor
+per joint is added, bounded by :func:`torque_limits` -- the model's own torque bounds where it
+has them (a motor's ``ctrlrange`` x gear x gain, else the actuator's ``forcerange``, else the
+joint's ``actuatorfrcrange``), else the published limits of :data:`TORQUE_LIMITS_NM`, else an
+error naming the arm. A position servo's ``ctrlrange`` is a position range [rad], never a
+torque bound. A geared drive also has rotor inertia reflected to its joint: a replaced joint
+whose MJCF declares no ``armature`` gets :data:`MOTOR_ARMATURE` (the bundled PA-10's and
+Panda's value; without it the light distal joints of Menagerie's iiwa 14 take the reaction of
+a lock on joint 1 as a 2e-2 rad tracking transient, with it < 5e-3 rad). The robot's own
+model (kinematics, planning) is not changed.
 """
 
 from __future__ import annotations
@@ -23,7 +40,7 @@ import mujoco
 import numpy as np
 
 from ..collision.scene import Scene
-from ..errors import SimulationError
+from ..errors import RobotError, SimulationError
 from .controller import ComputedTorqueController
 from .timing import DEFAULT_AMAX, DEFAULT_VMAX, Trajectory, check_path, nominal_trajectory, plan_attr
 
@@ -31,6 +48,102 @@ from .timing import DEFAULT_AMAX, DEFAULT_VMAX, Trajectory, check_path, nominal_
 LOCK_TIMECONST_STEPS = 2.0
 #: solimp of the lock equality (dmin, dmax, width [rad]).
 LOCK_SOLIMP = (0.99, 0.999, 0.001)
+#: Published joint torque limits [N m] of arms whose MJCF declares none, by MJCF model name.
+#: iiwa14: KUKA LBR iiwa 14 R820 (KUKA "LBR iiwa 7 R800, LBR iiwa 14 R820" specification,
+#: maximum torques A1..A7), the values Menagerie's iiwa 14 omits. iiwa7: same document.
+TORQUE_LIMITS_NM: dict[str, tuple[float, ...]] = {
+    "iiwa14": (320.0, 320.0, 176.0, 176.0, 110.0, 40.0, 40.0),
+    "iiwa7": (176.0, 176.0, 110.0, 110.0, 110.0, 40.0, 40.0),
+}
+#: Rotor inertia [kg m^2] given to a replaced joint whose MJCF declares armature 0 (module docstring).
+MOTOR_ARMATURE = 0.1
+MSG_NO_TORQUE_LIMITS = (
+    "robot {name!r}: dynamic mode needs joint torque limits and the model has none for joint {joint} "
+    "(no motor ctrlrange, actuator forcerange or joint actuatorfrcrange); known arms: {known}"
+)
+
+
+def _joint_actuators(m: mujoco.MjModel, joint0: int) -> list[int]:
+    return [a for a in range(m.nu) if m.actuator_trntype[a] == mujoco.mjtTrn.mjTRN_JOINT
+            and m.actuator_trnid[a, 0] == joint0]
+
+
+def _is_torque_motor(m: mujoco.MjModel, a: int) -> bool:
+    """A direct torque actuator: fixed gain, no bias (force = gain * gear * ctrl)."""
+    return (m.actuator_gaintype[a] == mujoco.mjtGain.mjGAIN_FIXED
+            and m.actuator_biastype[a] == mujoco.mjtBias.mjBIAS_NONE
+            and m.actuator_dyntype[a] == mujoco.mjtDyn.mjDYN_NONE)
+
+
+def is_direct_torque(m: mujoco.MjModel, dof: int) -> bool:
+    """True if actuator ``i`` is a torque motor on joint ``i`` with gain 1 and gear 1, for all i."""
+    return (m.nu == dof and all(_joint_actuators(m, i) == [i] for i in range(dof))
+            and all(_is_torque_motor(m, a) for a in range(dof))
+            and np.all(m.actuator_gear[:, 0] == 1.0) and np.all(m.actuator_gainprm[:, 0] == 1.0))
+
+
+def torque_limits(model: mujoco.MjModel, name: str | None = None) -> np.ndarray:
+    """(dof, 2) joint torque limits [N m] of an arm model (module docstring: the sources, in order).
+
+    ``name`` looks up :data:`TORQUE_LIMITS_NM` (default: the MJCF model name); RobotError naming
+    the arm and joint when no source has a bound.
+    """
+    m = model
+    dof = m.njnt
+    key = name if name is not None else m.names.split(b"\0", 1)[0].decode()
+    table = TORQUE_LIMITS_NM.get(key)
+    out = np.empty((dof, 2))
+    for i in range(dof):
+        lim = None
+        for a in _joint_actuators(m, i):
+            scale = float(m.actuator_gear[a, 0] * m.actuator_gainprm[a, 0])
+            if _is_torque_motor(m, a) and m.actuator_ctrllimited[a] and scale != 0.0:
+                lim = np.sort(m.actuator_ctrlrange[a] * scale)
+            elif m.actuator_forcelimited[a]:
+                lim = np.array(m.actuator_forcerange[a], dtype=float)
+            if lim is not None:
+                break
+        if lim is None and m.jnt_actfrclimited[i]:
+            lim = np.array(m.jnt_actfrcrange[i], dtype=float)
+        if lim is None and table is not None and len(table) == dof:
+            lim = np.array([-table[i], table[i]])
+        if lim is None:
+            raise RobotError(MSG_NO_TORQUE_LIMITS.format(name=key, joint=i + 1,
+                                                         known=", ".join(sorted(TORQUE_LIMITS_NM))))
+        out[i] = lim
+    return out
+
+
+def motorize(spec: mujoco.MjSpec, limits: np.ndarray, armature: float = MOTOR_ARMATURE) -> None:
+    """Replace the actuators of ``spec`` by one torque motor per joint (in joint order), gain 1,
+    gear 1, ``ctrlrange = limits[i]`` [N m] ((dof, 2)); keyframe ``ctrl`` becomes zeros (dof,);
+    joints with armature 0 get ``armature`` [kg m^2]."""
+    for act in list(spec.actuators):
+        spec.delete(act)
+    joints = list(spec.joints)
+    for i, j in enumerate(joints):
+        a = spec.add_actuator()
+        a.name = f"fttestbed_motor{i + 1}"
+        a.target = j.name
+        a.trntype = mujoco.mjtTrn.mjTRN_JOINT
+        a.gaintype = mujoco.mjtGain.mjGAIN_FIXED
+        a.biastype = mujoco.mjtBias.mjBIAS_NONE
+        a.dyntype = mujoco.mjtDyn.mjDYN_NONE
+        gain = np.zeros(len(a.gainprm))
+        gain[0] = 1.0
+        a.gainprm = gain
+        a.biasprm = np.zeros(len(a.biasprm))
+        gear = np.zeros(len(a.gear))
+        gear[0] = 1.0
+        a.gear = gear
+        a.ctrllimited = mujoco.mjtLimited.mjLIMITED_TRUE
+        a.ctrlrange = np.asarray(limits[i], dtype=float)
+        a.forcelimited = mujoco.mjtLimited.mjLIMITED_FALSE
+        if j.armature == 0.0:
+            j.armature = float(armature)
+    for key in spec.keys:
+        if len(key.ctrl):
+            key.ctrl = np.zeros(len(joints))
 
 
 class TrackResult(NamedTuple):
@@ -58,6 +171,13 @@ class Simulator:
         spec = scene.simulation_spec()  # compiles to a copy of scene.model
         dt = float(spec.option.timestep)
         dof = robot.dof
+        self.motorized = not is_direct_torque(robot.model, dof)
+        """True when the arm's actuators were replaced by torque motors (:func:`motorize`)."""
+        if self.motorized:
+            try:
+                motorize(spec, torque_limits(robot.model, spec.modelname or robot.name))
+            except RobotError as exc:
+                raise SimulationError(str(exc)) from None
         for i, name in enumerate(robot.joint_names[:dof]):
             eq = spec.add_equality()
             eq.name = f"fttestbed_lock{i + 1}"
@@ -204,4 +324,5 @@ def _limit_key(v: object) -> tuple:
     return tuple(np.atleast_1d(np.asarray(v, dtype=float)).tolist())
 
 
-__all__ = ["LOCK_SOLIMP", "LOCK_TIMECONST_STEPS", "Simulator", "TrackResult"]
+__all__ = ["LOCK_SOLIMP", "LOCK_TIMECONST_STEPS", "MOTOR_ARMATURE", "MSG_NO_TORQUE_LIMITS", "Simulator", "TORQUE_LIMITS_NM",
+           "TrackResult", "is_direct_torque", "motorize", "torque_limits"]

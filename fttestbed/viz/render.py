@@ -46,7 +46,6 @@ import numpy as np
 from ..collision.scene import Scene
 from ..errors import InputError
 from ..io import atomic_write
-from ..kinematics.robot import TOOL_SITE
 from .camera import (
     CAMERAS,
     VISIBLE_GROUPS,
@@ -354,11 +353,11 @@ class _Frames:
         self.caption = caption
         self.ghost, self.trace = bool(ghost), bool(trace)
         self.goal = _check_goal(goal)
-        model = copy.copy(scene.model)
+        model = drawn_model(scene)
         model.vis.global_.offwidth = max(int(model.vis.global_.offwidth), width)
         model.vis.global_.offheight = max(int(model.vis.global_.offheight), height)
         self.model = model
-        self.tool_site = int(mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_SITE, TOOL_SITE))
+        self.tool_site = int(mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_SITE, scene.robot.tool_site))
         starts, ends = [], []
         for tr in tracks:
             t, _ = _check_trajectory(scene, tr.time, tr.qpos)
@@ -368,7 +367,8 @@ class _Frames:
         self.fps = fps
         self.panels = [_Panel(scene, model, tr, self.frame_t, self.tool_site) for tr in tracks]
         qs = np.concatenate([p.q for p in self.panels] + [p.final_q[None] for p in self.panels])
-        framing = framing_spheres(scene, qs, None if self.goal is None else self.goal[0], self.tool_site)
+        framing = framing_spheres(_DrawnScene(scene, model), qs, None if self.goal is None else self.goal[0],
+                                  self.tool_site)
         fovy = float(model.vis.global_.fovy)
         view = view_of(camera, framing, scene.robot.task == "xy", fovy, width / height)
         self.camera = fit_camera(framing.centers, framing.radii, view, fovy, width / height)
@@ -772,13 +772,38 @@ def scene_camera(scene: Scene, qpos: np.ndarray, width: int = 640, height: int =
     ``view`` (azimuth, elevation) [deg] overrides the ``camera`` preset's direction.
     """
     g = _check_goal(goal)
-    model = scene.model
-    site = int(mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_SITE, TOOL_SITE))
-    framing = framing_spheres(scene, np.atleast_2d(np.asarray(qpos, dtype=float)), None if g is None else g[0], site)
+    model = drawn_model(scene)
+    site = int(mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_SITE, scene.robot.tool_site))
+    framing = framing_spheres(_DrawnScene(scene, model), np.atleast_2d(np.asarray(qpos, dtype=float)), None if g is None else g[0], site)
     fovy = float(model.vis.global_.fovy)
     if view is None:
         view = view_of(camera, framing, scene.robot.task == "xy", fovy, width / height)
     return fit_camera(framing.centers, framing.radii, view, fovy, width / height)
+
+
+def drawn_model(scene: Scene) -> mujoco.MjModel:
+    """A copy of ``scene.model`` to draw. When no robot geom is in a visible group (an arm
+    without visual geoms, e.g. a MuJoCo Menagerie file stripped of its visual meshes), the
+    robot's collision geoms (every non-obstacle, non-plane geom of a body other than the world) go to
+    group 2 in the copy, so the arm is drawn as its collision shapes."""
+    model = copy.copy(scene.model)
+    obstacles = {int(i) for i in scene.obstacle_geom_ids}
+    if len(robot_visual_geoms(model, obstacles)) == 0:
+        for g in range(model.ngeom):
+            if g not in obstacles and model.geom_type[g] != mujoco.mjtGeom.mjGEOM_PLANE \
+                    and int(model.geom_bodyid[g]) != 0:
+                model.geom_group[g] = 2
+    return model
+
+
+class _DrawnScene:
+    """``scene`` seen with its drawn model (:func:`drawn_model`), for camera framing."""
+
+    def __init__(self, scene: Scene, model: mujoco.MjModel):
+        self._scene, self.model = scene, model
+
+    def __getattr__(self, name: str) -> Any:
+        return getattr(self._scene, name)
 
 
 def pixel_coords(scene: Scene, cam: mujoco.MjvCamera, points: np.ndarray, width: int, height: int) -> np.ndarray:
@@ -796,7 +821,7 @@ def frame_time(scene: Scene, q: Sequence[float] | None = None, width: int = 640,
                shadows: bool = False, repeats: int = 10) -> float:
     """Mean time to pose and render one frame of ``scene`` at ``q`` (default: home) [s]."""
     q = scene.robot.home if q is None else scene.robot.check_q(q)
-    model = copy.copy(scene.model)
+    model = drawn_model(scene)
     model.vis.global_.offwidth = max(int(model.vis.global_.offwidth), width)
     model.vis.global_.offheight = max(int(model.vis.global_.offheight), height)
     data = mujoco.MjData(model)
@@ -820,5 +845,5 @@ def frame_time(scene: Scene, q: Sequence[float] | None = None, width: int = 640,
 
 __all__ = [
     "render_trajectory", "render_compare", "Track", "Verdict", "RenderResult", "RenderError", "frame_time",
-    "scene_camera", "pixel_coords", "parse_size", "CAMERAS",
+    "scene_camera", "pixel_coords", "parse_size", "CAMERAS", "drawn_model",
 ]
