@@ -357,3 +357,18 @@ def test_every_command_and_option_has_help():
     walk(cli.build_parser(), "fttestbed")
     assert missing == []
     assert sys.executable
+
+
+def test_interrupted_simulate_exit_130_no_outputs(plans, tmp_path, capsys, monkeypatch):
+    import importlib
+
+    sim_mod = importlib.import_module("fttestbed.sim.simulate")  # the module (the package exports the function)
+
+    def interrupted(*args, **kwargs):
+        raise KeyboardInterrupt
+
+    monkeypatch.setattr(sim_mod, "simulate", interrupted)
+    code, out, err = run(["simulate", PAPER_A, "--plan", plans["a"], *SIM, "--json", tmp_path / "o.json",
+                          "--trajectory", tmp_path / "o.npz"], capsys)
+    assert code == 130 and err.strip() == "fttestbed: interrupted"
+    assert list(tmp_path.iterdir()) == []
