@@ -107,13 +107,15 @@ def test_plot_from_plan(plan_file, tmp_path, capsys):
 
 
 def test_plan_failure_no_file(tmp_path, capsys):
-    # an obstacle on the goal tool point: no obstacle-free goal configuration
+    # an obstacle on the goal tool point: since issue 10 refused when the scenario is loaded
+    # (naming the obstacle), before planning; still one line, exit 2, no file
     scen = tmp_path / "blocked.toml"
     scen.write_text(SCENARIO.replace("center = [0.6, -0.5, 0.1]", "center = [-0.3, 0.5, 0.1]"))
     out = tmp_path / "plan.json"
     code, text, err = run(["plan", str(scen), "-o", str(out)], capsys)
     assert_one_line_error(code, text, err)
-    assert not out.exists()
+    assert "goal: the tool point" in err and "inside obstacle 0" in err
+    assert not out.exists() and not out.with_name("plan.timing.json").exists()
 
 
 @pytest.mark.parametrize(
