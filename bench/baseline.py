@@ -11,7 +11,7 @@ single process (``--workers`` > 1 parallelises the audit only and is reported as
 Cases: the bundled paper scenarios (scenarios/paper_*.toml) and random PA-10 tasks that
 plan. ``random_scenario(seed)`` rarely plans (its start and goal are far apart), so the
 random tasks are close-goal ones built like paper_a: θ_s uniform, goal = tool pose of
-θ_s + U(-0.6, 0.6) rad per joint, ten random spheres of 0.254 m (seed = the task's seed),
+θ_s + U(-0.3, 0.3) rad per joint (about one in four plans), ten random spheres of 0.254 m (seed = the task's seed),
 ``max_pairs = 8`` to keep failed plans short; seeds 0, 1, ... are tried until ``--random``
 tasks planned (at most ``--max-tries``).
 
@@ -36,7 +36,7 @@ from fttestbed.resources import SCENARIOS_DIR  # noqa: E402
 from fttestbed.scenario.format import scenario_from_dict  # noqa: E402
 
 #: Per-joint perturbation [rad] of the close-goal random tasks.
-PERTURB_RAD = 0.6
+PERTURB_RAD = 0.3
 
 
 def close_goal_scenario(seed: int) -> ft.Scenario:
@@ -74,7 +74,7 @@ def main(argv=None) -> int:
     ap.add_argument("--full", action="store_true", help="all paper scenarios and --random tasks (default: "
                     "paper_a and 3 random tasks)")
     ap.add_argument("--random", type=int, default=10, help="random tasks that plan with --full (default 10)")
-    ap.add_argument("--max-tries", type=int, default=60, help="random seeds tried at most (default 60)")
+    ap.add_argument("--max-tries", type=int, default=80, help="random seeds tried at most (default 80)")
     ap.add_argument("--time-limit", type=float, default=1.0, help="OMPL budget per cell [s] (default 1)")
     ap.add_argument("--workers", type=int, default=1, help="audit processes (default 1)")
     args = ap.parse_args(argv)
