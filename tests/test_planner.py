@@ -341,7 +341,8 @@ euler_zxz_deg = [0, 180, 0]
 
 
 def test_obstacle_blocks_all_of_goal_manifold(tmp_path):
-    # a sphere around the goal tool point: every configuration on M_g has its tool inside it
+    # a sphere 5 mm below the goal tool point (a sphere containing it is refused at load):
+    # every configuration on M_g has its last link closer than the 0.02 m margin
     f = _write(tmp_path, """robot = "pa10"
 [start]
 configuration_deg = [-11.5, 75.1, 43.8, -49.2, 46.8, -117.9, 27.4]
@@ -349,8 +350,10 @@ configuration_deg = [-11.5, 75.1, 43.8, -49.2, 46.8, -117.9, 27.4]
 position = [-0.3, 0.4, 0.5]
 euler_zxz_deg = [0, 180, 0]
 [[obstacles]]
-center = [-0.3, 0.4, 0.5]
+center = [-0.3, 0.4, 0.415]
 radius = 0.08
+[planner]
+margin_m = 0.02
 """)
     with pytest.raises(ft.PlanningError) as ei:
         plan(load_scenario(f))
