@@ -11,8 +11,8 @@ single process (``--workers`` > 1 parallelises the audit only and is reported as
 Cases: the bundled paper scenarios (scenarios/paper_*.toml) and random PA-10 tasks that
 plan. ``random_scenario(seed)`` rarely plans (its start and goal are far apart), so the
 random tasks are close-goal ones built like paper_a: θ_s uniform, goal = tool pose of
-θ_s + U(-0.3, 0.3) rad per joint (about one in four plans), ten random spheres of 0.254 m (seed = the task's seed),
-``max_pairs = 8`` to keep failed plans short; seeds 0, 1, ... are tried until ``--random``
+θ_s + U(-0.3, 0.3) rad per joint (about one in four plans), ten random spheres of 0.254 m
+(seed = the task's seed), ``max_pairs = 8`` to keep failed plans short; seeds 0, 1, ... are tried until ``--random``
 tasks planned (at most ``--max-tries``).
 
     .venv/bin/python bench/baseline.py           # quick: paper_a + 3 random tasks (under a minute)
