@@ -69,6 +69,7 @@ def _manifolds_named(
 def plan(scenario: "Scenario", rng: np.random.Generator | None = None) -> Plan:
     """Plan a failure-tolerant motion for a scenario (see module docstring); PlanningError if none."""
     opts = scenario.planner
+    seeded = rng is None  # the plan's rng comes from its options: the seed is recorded
     rng = np.random.default_rng(opts.seed) if rng is None else rng
     if not isinstance(rng, np.random.Generator):
         raise InputError(f"rng: expected numpy.random.Generator, got {type(rng).__name__}")
@@ -145,7 +146,7 @@ def plan(scenario: "Scenario", rng: np.random.Generator | None = None) -> Plan:
                 hits.append(0.0)
             else:
                 hits.append(float(min(pair.hits[i])) if pair.hits[i] else None)
-        return Plan(
+        result = Plan(
             robot=robot,
             scene=scene,
             robot_name=robot.name,
@@ -178,8 +179,16 @@ def plan(scenario: "Scenario", rng: np.random.Generator | None = None) -> Plan:
             manifold_goal=goal_free,
             pairs_tried=n_try,
         )
+        # bound to its inputs (planning/binding.py), so `--plan` accepts what ft.plan() saved
+        return result.bound(scenario, opts.seed if seeded else None) if _is_scenario(scenario) else result
     detail = reasons[0] if reasons else "no pair"
     raise PlanningError(MSG_SUFFICIENT.format(pairs=min(len(pairs), opts.max_pairs), detail=detail))
+
+
+def _is_scenario(obj: object) -> bool:
+    from ..scenario import Scenario
+
+    return isinstance(obj, Scenario)
 
 
 __all__ = ["Plan", "plan"]
