@@ -40,7 +40,7 @@ from typing import Callable, Sequence
 
 from .. import __version__
 from ..errors import FTError
-from . import campaign, demo, info, manifolds, plan, scenario, sim
+from . import audit, campaign, demo, info, manifolds, plan, scenario, sim
 from .common import (  # noqa: F401  (EXIT_FAILED re-exported)
     EXIT_ERROR,
     EXIT_FAILED,
@@ -54,7 +54,7 @@ from .common import (  # noqa: F401  (EXIT_FAILED re-exported)
 )
 
 #: The command modules, in help order; each exposes ``COMMANDS`` (parser set-up functions).
-COMMAND_MODULES = (info, scenario, manifolds, plan, sim, campaign, demo)
+COMMAND_MODULES = (info, scenario, manifolds, plan, sim, campaign, audit, demo)
 
 #: Parser set-up functions, one per top-level command, in help order.
 COMMANDS: list[Callable[[argparse._SubParsersAction], None]] = [
