@@ -1,9 +1,15 @@
-"""Campaign throughput: trials/s in dynamic and kinematic mode on 2 workers, next to raw mj_step.
+"""Campaign throughput: trials/s in dynamic and kinematic mode on 2 workers, next to raw mj_step;
+and the local process pool next to a 2-worker Dask LocalCluster (issue 13).
 
 Prints trials per second for each mode (2 worker processes), the fraction of a dynamic
 trial's wall time spent inside mj_step1/mj_step2-equivalent physics (estimated from raw
 mj_step throughput measured in the same run), and the raw mj_step rate.
 Floors (issue): >= 5 dynamic trials/s and >= 50 kinematic trials/s on this machine.
+
+Pool vs Dask: each executor runs the same campaign at two sizes; the marginal rate
+(n2 - n1) / (t2 - t1) excludes the fixed costs (planning, starting processes or the cluster),
+which are printed separately; the distributed path's overhead per trial is
+1 / rate(dask) - 1 / rate(pool).
 """
 
 from __future__ import annotations
@@ -70,7 +76,37 @@ def main() -> int:
     print(f"{'mode':<10} {'trials':>6} {'wall [s]':>9} {'trials/s':>9} {'floor':>6}")
     for mode, trials, wall, rate, floor in rows:
         print(f"{mode:<10} {trials:>6} {wall:>9.2f} {rate:>9.1f} {floor:>6.0f} {'ok' if rate >= floor else 'BELOW FLOOR'}")
+    pool_vs_dask(scen)
     return 0 if ok else 1
+
+
+def _timed(scen: Path, trials: int, mode: str, **kw) -> float:
+    with tempfile.TemporaryDirectory() as tmp:
+        t0 = time.perf_counter()
+        run_campaign([str(scen)], trials, 0, Path(tmp) / "r.jsonl", mode=mode, workers=2, progress=False, **kw)
+        return time.perf_counter() - t0
+
+
+def pool_vs_dask(scen: Path) -> None:
+    """Marginal trials/s of the local pool and a 2-worker LocalCluster, measured in this run."""
+    import importlib.util
+
+    if importlib.util.find_spec("distributed") is None:
+        print("pool vs dask: dask.distributed is not installed")
+        return
+    execs = [("pool (2 processes)", {}), ("dask LocalCluster(2), batch 8", {"scheduler": "local"}),
+             ("dask LocalCluster(2), batch 1", {"scheduler": "local", "batch": 1})]
+    print(f"\n{'mode':<10} {'executor':<30} {'fixed [s]':>9} {'trials/s':>9} {'vs pool':>8} {'overhead/trial':>15}")
+    for mode, (n1, n2) in (("dynamic", (20, 200)), ("kinematic", (40, 600))):
+        base = None
+        for name, kw in execs:
+            t1, t2 = _timed(scen, n1, mode, **kw), _timed(scen, n2, mode, **kw)
+            rate = (n2 - n1) / max(t2 - t1, 1e-9)
+            fixed = t1 - n1 / rate
+            if base is None:
+                base = rate
+            over = 1.0 / rate - 1.0 / base
+            print(f"{mode:<10} {name:<30} {fixed:>9.2f} {rate:>9.1f} {rate / base:>7.2f}x {over * 1e3:>12.2f} ms")
 
 
 if __name__ == "__main__":

@@ -87,7 +87,8 @@ def cluster(tmp_path):
         return p
 
     try:
-        start("scheduler", "scheduler", "--host", "127.0.0.1", "--port", str(port), "--no-dashboard")
+        start("scheduler", "scheduler", "--host", "127.0.0.1", "--port", str(port), "--no-dashboard",
+              "--dashboard-address", "127.0.0.1:0")
         workers = [start(f"worker{i}", "worker", address, "--nthreads", "1", "--nworkers", "1", "--no-dashboard",
                          "--host", "127.0.0.1", "--death-timeout", "30") for i in range(2)]
         with distributed.Client(address, timeout=60) as c:
@@ -126,10 +127,10 @@ def test_worker_killed_mid_campaign_loses_nothing(tmp_path, reference, cluster):
     th.join(timeout=180)
     assert not th.is_alive()
     assert "error" not in box, repr(box.get("error"))
-    assert 20 <= lines_at_kill < TRIALS, "the worker must die while the campaign runs"
+    assert 20 <= lines_at_kill < TRIALS, f"the worker must die while the campaign runs ({lines_at_kill} lines)"
     assert workers[1].wait(timeout=10) == -signal.SIGKILL
     r = box["result"]
-    assert r.written == TRIALS and r.n_errors == 0
+    assert r.written == TRIALS and r.n_errors == 0, [x["error"] for x in r if x["error"]][:3]
     data = p.read_bytes()
     _check_file(data)
     assert data == reference  # same numbers, same order, whichever worker ran a trial
@@ -150,3 +151,32 @@ def test_unreachable_scheduler_is_a_one_line_error(tmp_path):
     finally:
         dask_backend.CONNECT_TIMEOUT_S = old
     assert not p.exists()
+
+
+def test_ctrl_c_on_a_local_cluster_exits_130_with_a_valid_file(tmp_path):
+    """SIGINT to the process group (a terminal's Ctrl-C): finished trials kept, workers quiet."""
+    p = tmp_path / "int.jsonl"
+    cmd = [sys.executable, "-m", "fttestbed.cli.main", "campaign", SCEN, "--trials", "100000000", "--mode",
+           "kinematic", "--scheduler", "local", "--workers", "2", "--no-progress", "-o", str(p)]
+    proc = subprocess.Popen(cmd, cwd=tmp_path, stdout=subprocess.PIPE, stderr=subprocess.PIPE, start_new_session=True)
+    try:
+        deadline = time.monotonic() + 90
+        while time.monotonic() < deadline and proc.poll() is None and (
+                not p.exists() or p.read_bytes().count(b"\n") < 11):
+            time.sleep(0.05)
+        os.killpg(proc.pid, signal.SIGINT)
+        _, err = proc.communicate(timeout=60)
+    finally:
+        if proc.poll() is None:
+            os.killpg(proc.pid, signal.SIGKILL)
+            proc.wait()
+    text = err.decode()
+    assert proc.returncode == 130, text[-600:]
+    assert "Traceback" not in text and text.rstrip().endswith("fttestbed: interrupted")
+    data = p.read_bytes()
+    assert data.endswith(b"\n")
+    trials = [json.loads(x)["trial"] for x in data.splitlines()[1:]]
+    # each once, nothing torn; the contiguous prefix first, then the chunks that had finished
+    # out of order when Ctrl-C came (a resume runs exactly the missing ones)
+    assert len(trials) >= 10 and len(set(trials)) == len(trials)
+    assert trials[:10] == list(range(10))

@@ -17,8 +17,11 @@ times (``KilledWorker``) becomes failed records carrying that error.
 from __future__ import annotations
 
 import importlib.util
+import logging
 import secrets
+import signal
 import sys
+import threading
 from typing import Any
 
 from ..errors import InputError, SimulationError
@@ -39,10 +42,18 @@ def start_local_cluster(workers: int) -> tuple[Any, Any]:
     """A ``LocalCluster`` of ``workers`` single-threaded worker processes and its Client."""
     from distributed import Client, LocalCluster
 
-    cluster = LocalCluster(
-        n_workers=int(workers), threads_per_worker=1, processes=True,
-        dashboard_address=":0" if dashboard_available() else None,
-    )
+    # the worker processes inherit an ignored SIGINT: Ctrl-C is the client's to handle
+    # (it stops submitting and writes what finished), not a traceback in every worker
+    main = threading.current_thread() is threading.main_thread()
+    old = signal.signal(signal.SIGINT, signal.SIG_IGN) if main else None
+    try:
+        cluster = LocalCluster(
+            n_workers=int(workers), threads_per_worker=1, processes=True, silence_logs=logging.ERROR,
+            dashboard_address=":0" if dashboard_available() else None,
+        )
+    finally:
+        if main:
+            signal.signal(signal.SIGINT, old)
     client = Client(cluster)
     board = cluster.dashboard_link if dashboard_available() else "unavailable (install bokeh to serve it)"
     print(f"fttestbed: dask LocalCluster {cluster.scheduler_address} with {workers} worker processes; "
@@ -60,7 +71,8 @@ def connect(address: str) -> Any:
         raise InputError(MSG_CONNECT.format(address=address, error=str(exc).splitlines()[0] if str(exc) else
                                             type(exc).__name__)) from None
     info = client.scheduler_info()
-    board = client.dashboard_link if "dashboard" in info.get("services", {}) else "none"
+    board = (f"{client.dashboard_link} (served if bokeh is installed on the scheduler)"
+             if "dashboard" in info.get("services", {}) else "none")
     print(f"fttestbed: dask scheduler {address}: {len(info.get('workers', {}))} workers, dashboard {board}",
           file=sys.stderr)
     return client
@@ -119,10 +131,10 @@ class DaskExecutor(Executor):
 
     def close(self, cancel: bool = False) -> None:
         try:
-            if cancel and not self._own_client:
-                futs = list(getattr(self, "_ac", None).futures) if getattr(self, "_ac", None) else []
-                if futs:
-                    self.client.cancel(futs)
+            ac = getattr(self, "_ac", None)
+            futs = list(ac.futures) if cancel and ac is not None else []
+            if futs:
+                self.client.cancel(futs)
         finally:
             self._payload = None
             if self._own_client:
