@@ -88,25 +88,39 @@ def _timed(scen: Path, trials: int, mode: str, **kw) -> float:
 
 
 def pool_vs_dask(scen: Path) -> None:
-    """Marginal trials/s of the local pool and a 2-worker LocalCluster, measured in this run."""
+    """Marginal trials/s of the local pool and of a 2-worker LocalCluster, measured in this run.
+
+    The cluster is started once (its start-up time is printed) and both campaign sizes run on
+    it through ``client=``; the pool is started by each campaign, as ``--workers 2`` does.
+    """
     import importlib.util
 
     if importlib.util.find_spec("distributed") is None:
         print("pool vs dask: dask.distributed is not installed")
         return
-    execs = [("pool (2 processes)", {}), ("dask LocalCluster(2), batch 8", {"scheduler": "local"}),
-             ("dask LocalCluster(2), batch 1", {"scheduler": "local", "batch": 1})]
-    print(f"\n{'mode':<10} {'executor':<30} {'fixed [s]':>9} {'trials/s':>9} {'vs pool':>8} {'overhead/trial':>15}")
-    for mode, (n1, n2) in (("dynamic", (20, 200)), ("kinematic", (40, 600))):
-        base = None
-        for name, kw in execs:
-            t1, t2 = _timed(scen, n1, mode, **kw), _timed(scen, n2, mode, **kw)
-            rate = (n2 - n1) / max(t2 - t1, 1e-9)
-            fixed = t1 - n1 / rate
-            if base is None:
-                base = rate
-            over = 1.0 / rate - 1.0 / base
-            print(f"{mode:<10} {name:<30} {fixed:>9.2f} {rate:>9.1f} {rate / base:>7.2f}x {over * 1e3:>12.2f} ms")
+    from fttestbed.experiments.dask_backend import start_local_cluster
+
+    t0 = time.perf_counter()
+    cluster, client = start_local_cluster(2)
+    start = time.perf_counter() - t0
+    try:
+        execs = [("pool (2 processes)", {}), ("dask LocalCluster(2), batch 8", {"client": client}),
+                 ("dask LocalCluster(2), batch 1", {"client": client, "batch": 1})]
+        print(f"\nLocalCluster(2) start-up: {start:.2f} s (once per campaign with --scheduler local)")
+        print(f"{'mode':<10} {'executor':<30} {'fixed [s]':>9} {'trials/s':>9} {'vs pool':>8} {'overhead/trial':>15}")
+        for mode, (n1, n2) in (("dynamic", (20, 300)), ("kinematic", (50, 1000))):
+            base = None
+            for name, kw in execs:
+                t1, t2 = _timed(scen, n1, mode, **kw), _timed(scen, n2, mode, **kw)
+                rate = (n2 - n1) / max(t2 - t1, 1e-9)
+                fixed = t1 - n1 / rate
+                if base is None:
+                    base = rate
+                over = 1.0 / rate - 1.0 / base
+                print(f"{mode:<10} {name:<30} {fixed:>9.2f} {rate:>9.1f} {rate / base:>7.2f}x {over * 1e3:>12.2f} ms")
+    finally:
+        client.close()
+        cluster.close()
 
 
 if __name__ == "__main__":
