@@ -45,7 +45,7 @@ from .planning import (  # noqa: E402
 from .scenario import Scenario, load_scenario, random_scenario  # noqa: E402
 from .sim import LockedJointFailure, Outcome, Trajectory, simulate, time_parameterize  # noqa: E402
 from .viz import plot_failure_surface, render_trajectory  # noqa: E402
-from .experiments import run_campaign  # noqa: E402
+from .experiments import AuditResult, audit, run_campaign  # noqa: E402
 
 __all__ = [
     "__version__",
@@ -86,4 +86,6 @@ __all__ = [
     "render_trajectory",
     "plot_failure_surface",
     "run_campaign",
+    "audit",
+    "AuditResult",
 ]
