@@ -18,7 +18,7 @@ from ..collision.certify import certified_polyline, segment_certified
 from ..collision.scene import Scene
 from .monotonic import evaluate, random_cubic
 from .necessary import CandidatePair
-from .options import PlannerOptions
+from .options import Deadline, PlannerOptions
 from .surface import certify_triangles, grid_triangles
 
 
@@ -81,14 +81,25 @@ class BuiltSurface(NamedTuple):
 
 
 class SurfaceBuilder:
-    """Builds certified failure surfaces with the scene's margin, drawing shapes from ``rng``."""
+    """Builds certified failure surfaces with the scene's margin, drawing shapes from ``rng``.
 
-    def __init__(self, scene: Scene, opts: PlannerOptions, rng: np.random.Generator):
+    With a ``deadline``, every shape tried first checks it (PlanningError, stage "surface",
+    naming ``tried``: what the caller has tried so far)."""
+
+    def __init__(self, scene: Scene, opts: PlannerOptions, rng: np.random.Generator,
+                 deadline: Deadline | None = None):
         self.scene = scene
         self.robot = scene.robot
         self.opts = opts
         self.rng = rng
         self.t = np.linspace(0.0, 1.0, opts.path_samples)
+        self.deadline = deadline
+        #: what has been tried so far, for the time-budget error
+        self.tried = "the first (θ_s, γ_g) pair"
+
+    def _tick(self, what: str) -> None:
+        if self.deadline is not None:
+            self.deadline.check("surface", f"{self.tried}; in the current pair: {what}")
 
     def path(
         self, ts: np.ndarray, tg: np.ndarray, prev_shape: np.ndarray | None
@@ -102,7 +113,8 @@ class SurfaceBuilder:
         cands.append(("linear", shape_linear(dof)))
         cands += [("quadratic", shape_quadratic(self.rng, dof)) for _ in range(self.opts.quadratic_tries)]
         cands += [("cubic", shape_cubic(self.rng, dof)) for _ in range(self.opts.cubic_tries)]
-        for kind, S in cands:
+        for n, (kind, S) in enumerate(cands):
+            self._tick(f"path shape {n + 1} of {len(cands)} to a γ_g point")
             P = path_from_shape(ts, tg, S, self.t)
             cl = self.scene.clearance_many(P)
             if np.any(cl < m):
@@ -147,7 +159,8 @@ class SurfaceBuilder:
         cands = [("linear", shape_linear(dof))]
         cands += [("quadratic", shape_quadratic(self.rng, dof)) for _ in range(self.opts.quadratic_tries)]
         cands += [("cubic", shape_cubic(self.rng, dof)) for _ in range(self.opts.cubic_tries)]
-        for kind, S in cands:
+        for n, (kind, S) in enumerate(cands):
+            self._tick(f"shared shape {n + 1} of {len(cands)}")
             P = np.array([path_from_shape(pair.theta_s, tg, S, self.t) for tg in targets])
             ok, cl = self._paths_free(P)
             if not ok:

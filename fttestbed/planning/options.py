@@ -11,12 +11,13 @@ from __future__ import annotations
 
 import math
 import numbers
+import time
 from dataclasses import asdict, dataclass, field, fields
 from typing import Any, Mapping
 
 import numpy as np
 
-from ..errors import InputError, ScenarioError
+from ..errors import InputError, PlanningError, ScenarioError
 
 #: ``{where}: {label}: unknown key; valid: {valid}`` (``label`` is ``section.key``)
 MSG_OPT_UNKNOWN = "{where}: {label}: unknown key; valid: {valid}"
@@ -30,6 +31,11 @@ MSG_OPT_NOT_FINITE = "{where}: {label}: must be finite [{unit}], got {value!r}"
 MSG_OPT_NOT_INT = "{where}: {label}: expected an integer, got {value!r}"
 #: out of range: ``{bound}`` reads e.g. ``>= 0 [m]`` or ``>= 2``
 MSG_OPT_RANGE = "{where}: {label}: must be {bound}, got {value!r}"
+#: a bool option given something else
+MSG_OPT_NOT_BOOL = "{where}: {label}: expected true or false, got {value!r}"
+#: ``tolerate`` neither "all" nor a non-empty list of distinct 1-based joints
+MSG_OPT_TOLERATE = ('{where}: {label}: expected "all" or a non-empty list of distinct 1-based joints '
+                    '(e.g. [1, 2, 3]), got {value!r}')
 
 
 #: Newton tolerance of exact points on M_g: hyperplane hits and escape end points (task error max-norm).
@@ -41,6 +47,11 @@ COINCIDENT_TOL = 1e-9
 def _opt(default: Any, unit: str, low: float, strict: bool = False) -> Any:
     """Field with validation metadata: value >= low (> low if strict), ``unit`` for messages."""
     return field(default=default, metadata={"unit": unit, "low": low, "strict": strict})
+
+
+def _special(default: Any, kind: str) -> Any:
+    """Field validated by ``kind`` ("bool" or "tolerate") instead of a numeric range."""
+    return field(default=default, metadata={"kind": kind})
 
 
 @dataclass(frozen=True)
@@ -85,6 +96,18 @@ class PlannerOptions:
     seed: int = _opt(0, "", 0)
     """Seed of the planner's ``numpy.random.Generator`` (>= 0)."""
 
+    time_budget_s: float = _opt(60.0, "s", 0.0, strict=True)
+    """Wall-time budget [s] of one plan: the search stops with a PlanningError naming the
+    stage and what was tried once it is spent (checked between units of work, each well
+    under a second)."""
+
+    tolerate: str | tuple[int, ...] = _special("all", "tolerate")
+    """Joints the plan must tolerate: "all" (every non-critical joint) or 1-based joints."""
+
+    fallback: bool = _special(True, "bool")
+    """When the necessary condition (eq. 6) fails only for some of the requested joints,
+    plan for the others and record which were dropped and why (``Plan.dropped_joints``)."""
+
     def __post_init__(self) -> None:
         for f in fields(self):
             err = _check(f, getattr(self, f.name))
@@ -92,6 +115,20 @@ class PlannerOptions:
                 template, extra = err
                 raise InputError(template.format(where="PlannerOptions", label=f.name,
                                                  value=getattr(self, f.name), **extra))
+        if self.tolerate != "all":
+            object.__setattr__(self, "tolerate", tuple(int(j) for j in self.tolerate))
+        object.__setattr__(self, "fallback", bool(self.fallback))
+
+    def tolerated(self, dof: int) -> tuple[int, ...]:
+        """0-based joints requested by ``tolerate`` on a ``dof``-joint arm; InputError
+        (naming ``planner.tolerate``) for a joint outside 1..dof."""
+        if self.tolerate == "all":
+            return tuple(range(dof))
+        bad = [j for j in self.tolerate if j > dof]
+        if bad:
+            raise InputError(MSG_OPT_RANGE.format(where="planner", label="planner.tolerate",
+                                                  bound=f"joints in 1..{dof}", value=list(self.tolerate)))
+        return tuple(sorted(j - 1 for j in self.tolerate))
 
     @classmethod
     def keys(cls) -> tuple[str, ...]:
@@ -124,16 +161,38 @@ class PlannerOptions:
             if err is not None:
                 template, extra = err
                 raise ScenarioError(template.format(where=where, label=f"{section}.{name}", value=v, **extra))
-            values[name] = float(v) if f.type in ("float", float) else int(v)
+            kind = f.metadata.get("kind")
+            if kind == "tolerate":
+                values[name] = v if v == "all" else tuple(int(j) for j in v)
+            elif kind == "bool":
+                values[name] = bool(v)
+            else:
+                values[name] = float(v) if f.type in ("float", float) else int(v)
         return cls(**values)
 
     def to_dict(self) -> dict[str, Any]:
-        """Plain dict of all options (the inverse of ``from_dict``)."""
-        return asdict(self)
+        """Plain dict of all options (the inverse of ``from_dict``); ``tolerate`` is "all" or a list."""
+        d = asdict(self)
+        if d["tolerate"] != "all":
+            d["tolerate"] = list(d["tolerate"])
+        return d
 
 
 def _check(f, v: Any) -> tuple[str, dict] | None:
     """None if ``v`` is valid for field ``f``, else (message template, extra format args)."""
+    kind = f.metadata.get("kind")
+    if kind == "bool":
+        return None if isinstance(v, (bool, np.bool_)) else (MSG_OPT_NOT_BOOL, {})
+    if kind == "tolerate":
+        if isinstance(v, str):
+            return None if v == "all" else (MSG_OPT_TOLERATE, {})
+        if not isinstance(v, (list, tuple)) or not v:
+            return MSG_OPT_TOLERATE, {}
+        if any(isinstance(j, (bool, np.bool_)) or not isinstance(j, numbers.Integral) or j < 1 for j in v):
+            return MSG_OPT_TOLERATE, {}
+        if len(set(int(j) for j in v)) != len(v):
+            return MSG_OPT_TOLERATE, {}
+        return None
     unit = f.metadata["unit"]
     low = f.metadata["low"]
     strict = f.metadata["strict"]
@@ -153,4 +212,32 @@ def _check(f, v: Any) -> tuple[str, dict] | None:
     return None
 
 
-__all__ = ["PlannerOptions", "EXACT_TOL", "COINCIDENT_TOL"]
+class Deadline:
+    """The wall-time budget of one plan (``PlannerOptions.time_budget_s``), from ``time.perf_counter``."""
+
+    def __init__(self, budget_s: float, t0: float | None = None):
+        self.budget_s = float(budget_s)
+        """The budget [s]."""
+        self.t0 = time.perf_counter() if t0 is None else float(t0)
+        """Start time [s] (perf_counter)."""
+
+    def elapsed(self) -> float:
+        """Seconds since the start [s]."""
+        return time.perf_counter() - self.t0
+
+    def expired(self) -> bool:
+        """True once the budget is spent."""
+        return self.elapsed() > self.budget_s
+
+    def check(self, stage: str, tried: str) -> None:
+        """PlanningError (MSG_BUDGET) naming ``stage`` and ``tried`` if the budget is spent."""
+        if self.expired():
+            raise PlanningError(MSG_BUDGET.format(budget=self.budget_s, stage=stage,
+                                                  elapsed=self.elapsed(), tried=tried))
+
+
+#: The time budget ran out: ``{stage}`` is the planner step, ``{tried}`` what it had tried.
+MSG_BUDGET = ("time budget {budget:g} s spent in stage '{stage}' after {elapsed:.1f} s ({tried}); "
+              "raise planner.time_budget_s (CLI --time-budget)")
+
+__all__ = ["PlannerOptions", "Deadline", "EXACT_TOL", "COINCIDENT_TOL", "MSG_BUDGET"]

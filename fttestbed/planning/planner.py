@@ -1,15 +1,25 @@
 """Failure-tolerant planner (paper Sections III-IV, algorithm steps 1-4).
 
 1. M_s, M_g: self-motion manifolds of the start and goal poses (or a pinned θ_s).
-2. Candidates: obstacle-free θ_s on M_s and obstacle-free arcs of M_g. Joint space wraps,
-   so each arc is shifted per joint by the 2 pi multiple that puts θ_si inside its range.
-3. Necessary condition (eq. 6): every non-critical H_i(θ_s) crosses the arc. γ_g is the
-   shortest stretch of the arc holding one hit of every such joint; it runs from the first
-   (H^0, u = 0) to the last (H^1, u = 1) bounding hyperplane, u by joint-space arc length.
+2. Candidates: the obstacle-free arcs of M_s and M_g.
+3. Necessary condition (eq. 6), solved exactly for θ_s: H_i(θ_s) meets a continuous goal arc
+   iff θ_si lies in the arc's θ_i range (mod 2 pi on wrapping joints), so for each goal arc
+   the feasible θ_s form intervals along the free arcs of M_s (necessary.feasible_intervals;
+   the intersection over the tolerated joints). Candidates from them (largest slack first,
+   then spread over the set, at most ``start_candidates`` per arc) are paired with their
+   windows: γ_g is a shortest stretch of the arc holding one hit of every tolerated joint,
+   from the first (H^0, u = 0) to the last (H^1, u = 1) bounding hyperplane, u by
+   joint-space arc length. Pairs are tried in order of their estimated score (window length
+   plus distance from θ_s); each is made exact (Newton hits) only when its turn comes. An
+   empty feasible set is reported with the joint whose hyperplane has no room and by how much
+   (degrees); with ``planner.fallback`` the joints that cannot be met are dropped instead.
 4. Sufficient condition: monotonic paths (linear, then quadratic eq. 7, then cubic eqs. 8-9)
    from θ_s to points of γ_g (every exact hyperplane hit among them), each certified
    collision free, joined by straight-line connections into a triangulated surface whose
    every triangle is certified (see surface.py). The next pair is tried when one fails.
+
+The whole search is bounded by ``planner.time_budget_s`` (a PlanningError naming the stage
+and what was tried); progress goes to stderr (tqdm) when a plan runs over a second in a terminal.
 
 Each step lives in its own module: manifolds.py (1), necessary.py (2-3: arc shifts,
 crossings, windows, exact hits), builder.py and surface.py (4), and the certification bound
@@ -19,6 +29,8 @@ is a Plan (plan.py), whose escapes are in escape.py.
 
 from __future__ import annotations
 
+import heapq
+import sys
 import time
 from typing import TYPE_CHECKING
 
@@ -26,13 +38,24 @@ import numpy as np
 
 from ..collision.scene import Scene
 from ..errors import InputError, PlanningError, UnreachableError
+from ..kinematics.ik import newton_project
 from ..kinematics.pose import Pose
 from ..kinematics.robot import Robot
 from .builder import SurfaceBuilder
 from .manifolds import SelfMotionManifold, self_motion_manifolds, trace_manifold
 from .measures import tolerance_measures
-from .necessary import candidate_pairs
-from .options import COINCIDENT_TOL, EXACT_TOL  # noqa: F401  (re-exported)
+from .necessary import (
+    Shortfall,
+    coincident_joints,
+    crossings,
+    shift_arc,
+    start_candidates,
+    window_pair,
+    window_score,
+    windows,
+    WINDOWS_PER_ARC,
+)
+from .options import COINCIDENT_TOL, EXACT_TOL, Deadline  # noqa: F401  (re-exported)
 from .plan import Plan
 
 if TYPE_CHECKING:
@@ -41,18 +64,20 @@ if TYPE_CHECKING:
 MSG_START_COLLIDES = "start: θ_s touches an obstacle (clearance {c:.4f} m < margin {m} m)"
 MSG_NO_FREE_GOAL = "goal: no obstacle-free arc on any goal self-motion manifold (obstacles block all of M_g)"
 MSG_NO_FREE_START = "start: no obstacle-free configuration on any start self-motion manifold"
-MSG_NECESSARY = "necessary condition (eq. 6) fails: H_{joint}(θ_s) crosses no obstacle-free arc of M_g for any θ_s candidate"
+#: ``{detail}``: each joint violated at the closest θ_s, e.g. "θ_s2 is 3.10° outside the arc's θ_2 range".
+MSG_NECESSARY = ("necessary condition (eq. 6) fails: H_{joint}(θ_s) crosses no obstacle-free arc of M_g "
+                 "for any θ_s on M_s (closest: {detail})")
 MSG_SUFFICIENT = "sufficient condition fails: no collision-free failure surface after {pairs} (θ_s, γ_g) pairs ({detail})"
-
-
-def _start_candidates(ms_free: list[np.ndarray], n: int) -> list[np.ndarray]:
-    """About ``n`` start candidates spread evenly over the obstacle-free start arcs."""
-    pts = [a[j] for a in ms_free for j in range(0, len(a), max(1, len(a) // max(1, n // max(1, len(ms_free)))))]
-    if len(pts) <= n:
-        return pts
-    sel = np.linspace(0, len(pts) - 1, n).round().astype(int)
-    return [pts[k] for k in sel]
-
+#: planner.tolerate names a critical joint and planner.fallback is false.
+MSG_TOLERATE_CRITICAL = ("planner.tolerate: joint {joint} is critical (its self-motion excursion is too small "
+                         "to cross any H_{joint}); remove it or set planner.fallback = true")
+#: Reason recorded for a requested critical joint that was dropped.
+WHY_CRITICAL = "critical: its self-motion excursion on M_g/M_s is below the critical threshold"
+#: Reason recorded for a joint dropped by the fallback (eq. 6 has no room for its hyperplane).
+WHY_NECESSARY = ("necessary condition (eq. 6): no θ_s on M_s has H_{joint}(θ_s) cross an obstacle-free goal arc "
+                 "together with the other tolerated joints (closest: {deg:.2f}° outside the arc's θ_{joint} range)")
+#: A plan runs this long [s] before a progress bar appears on stderr (terminals only).
+PROGRESS_DELAY_S = 1.0
 
 
 def _manifolds_named(
@@ -66,22 +91,52 @@ def _manifolds_named(
         raise UnreachableError(f"{what}: {msg.removeprefix('pose: ')}") from None
 
 
+def _best_shortfall(shorts: list[Shortfall]) -> Shortfall:
+    """The goal arc closest to meeting eq. 6: fewest violated joints, then smallest deficit."""
+    return min(shorts, key=lambda sf: (len(sf.violated), sf.deficit))
+
+
+class _Progress:
+    """A tqdm bar on stderr that appears only after PROGRESS_DELAY_S, and only in a terminal."""
+
+    def __init__(self, total: int, desc: str):
+        self.bar = None
+        try:
+            if sys.stderr.isatty():
+                from tqdm import tqdm
+
+                self.bar = tqdm(total=total, desc=desc, unit="pair", file=sys.stderr, delay=PROGRESS_DELAY_S,
+                                leave=False)
+        except Exception:  # pragma: no cover - progress is cosmetic
+            self.bar = None
+
+    def update(self) -> None:
+        if self.bar is not None:
+            self.bar.update(1)
+
+    def close(self) -> None:
+        if self.bar is not None:
+            self.bar.close()
+
+
 def plan(scenario: "Scenario", rng: np.random.Generator | None = None) -> Plan:
     """Plan a failure-tolerant motion for a scenario (see module docstring); PlanningError if none."""
     opts = scenario.planner
-    seeded = rng is None  # the plan's rng comes from its options: the seed is recorded
+    t0 = time.perf_counter()
+    deadline = Deadline(opts.time_budget_s, t0)
     rng = np.random.default_rng(opts.seed) if rng is None else rng
     if not isinstance(rng, np.random.Generator):
         raise InputError(f"rng: expected numpy.random.Generator, got {type(rng).__name__}")
     robot: Robot = scenario.robot
+    requested = set(opts.tolerated(robot.dof))
     scene: Scene = scenario.scene()
     checks0 = scene.checks
     timing = {}
-    t0 = time.perf_counter()
     gap = opts.manifold_gap_rad
     goal = scenario.goal_pose
     # step 1: manifolds
     mg = _manifolds_named(robot, goal, rng, opts.ik_seeds, gap, "goal")
+    deadline.check("manifolds", f"{len(mg)} goal manifolds traced")
     if scenario.start_config is not None:
         ts = robot.check_q(scenario.start_config, "start.configuration")
         start_pose = robot.forward(ts)
@@ -90,23 +145,33 @@ def plan(scenario: "Scenario", rng: np.random.Generator | None = None) -> Plan:
         start_pose = scenario.start_pose
         ms = _manifolds_named(robot, start_pose, rng, opts.ik_seeds, gap, "start")
     timing["manifolds"] = time.perf_counter() - t0
+    deadline.check("manifolds", f"{len(mg)} goal and {len(ms)} start manifolds traced")
     meas_g = tolerance_measures(mg)
     meas_s = tolerance_measures(ms)
     critical_all = set(i - 1 for i in meas_g.critical_joints) | set(i - 1 for i in meas_s.critical_joints)
+    dropped: dict[int, str] = {}
+    if opts.tolerate != "all":
+        for i in sorted(requested & critical_all):
+            if not opts.fallback:
+                raise PlanningError(MSG_TOLERATE_CRITICAL.format(joint=i + 1))
+            dropped[i] = WHY_CRITICAL
+    tolerant = sorted(requested - critical_all)
     # step 2: candidates
     t1 = time.perf_counter()
     goal_free = [a for m in mg for a in m.free_arcs(scene)]
+    deadline.check("candidates", f"obstacle-free arcs of {len(mg)} goal manifolds")
     if scenario.start_config is not None:
         c = scene.clearance(ts)
         if c < scene.margin:
             raise PlanningError(MSG_START_COLLIDES.format(c=c, m=scene.margin))
-        starts = [ts]
         start_free = [m.configs for m in ms]
+        start_arcs = [ts[None]]
     else:
         start_free = [a for m in ms for a in m.free_arcs(scene)]
         if not start_free:
             raise PlanningError(MSG_NO_FREE_START)
-        starts = _start_candidates(start_free, opts.start_candidates)
+        start_arcs = start_free
+    deadline.check("candidates", f"obstacle-free arcs of {len(mg)} goal and {len(ms)} start manifolds")
     if not goal_free:
         raise PlanningError(MSG_NO_FREE_GOAL)
     # a closed loop free all around: allow windows across its seam
@@ -115,80 +180,139 @@ def plan(scenario: "Scenario", rng: np.random.Generator | None = None) -> Plan:
         closes = len(a) > 2 and np.abs(robot.wrap_delta(a[-1] - a[0])).max() < 1e-9
         arcs.append(np.vstack([a, a[1:] + (a[-1] - a[0])]) if closes else a)
     timing["candidates"] = time.perf_counter() - t1
-    # step 3: necessary condition
+    # step 3: necessary condition, exact θ_s search per goal arc
     t2 = time.perf_counter()
-    pairs, miss_count = candidate_pairs(robot, goal, starts, arcs, critical_all)
+
+    def project(q: np.ndarray) -> np.ndarray | None:
+        qp, res, _ = newton_project(robot, q, start_pose, tol=EXACT_TOL, max_iter=30)
+        return qp if res <= 1e-10 else None
+
+    def clear_ok(q: np.ndarray) -> bool:
+        return bool(scene.clearance(q) >= scene.margin)
+
+    while True:
+        per_arc = []
+        shorts = []
+        for a in arcs:
+            cands, sf = start_candidates(robot, project, start_arcs, a, tolerant, opts.start_candidates,
+                                         opts.path_spacing_rad, clear_ok)
+            per_arc.append(cands)
+            if sf is not None:
+                shorts.append(sf)
+        deadline.check("necessary", f"θ_s feasible sets of {len(arcs)} goal arcs")
+        if any(per_arc):
+            break
+        best = _best_shortfall(shorts)
+        viol = sorted(best.violated, key=lambda i: -best.deficits[i])
+        detail = ", ".join(f"θ_s{i + 1} is {np.degrees(best.deficits[i]):.2f}° outside the arc's θ_{i + 1} range"
+                           for i in viol)
+        if not opts.fallback or len(viol) >= len(tolerant):
+            raise PlanningError(MSG_NECESSARY.format(joint=viol[0] + 1, detail=detail))
+        for i in viol:
+            dropped[i] = WHY_NECESSARY.format(joint=i + 1, deg=float(np.degrees(best.deficits[i])))
+        tolerant = [i for i in tolerant if i not in viol]
+    # windows of every (candidate, arc), ranked by their estimated score; made exact lazily
+    queue: list = []
+    n_starts = 0
+    for a, cands in zip(arcs, per_arc):
+        n_starts += len(cands)
+        for cand in cands:
+            th = cand.theta_s
+            coinc = coincident_joints(robot, th, a, critical_all) & frozenset(requested)
+            shifted = shift_arc(robot, a, th, critical_all - coinc)
+            hits = {i: crossings(shifted, th, i) for i in tolerant}
+            if any(not h for h in hits.values()):
+                continue
+            for win in windows(hits, WINDOWS_PER_ARC):
+                queue.append((window_score(robot, th, shifted, win), len(queue), th, shifted, hits, win, coinc))
+    heapq.heapify(queue)
     timing["necessary"] = time.perf_counter() - t2
-    if not pairs:
-        worst = int(np.argmax(miss_count)) + 1
-        raise PlanningError(MSG_NECESSARY.format(joint=worst))
+    if not queue:
+        raise PlanningError(MSG_NECESSARY.format(
+            joint=tolerant[0] + 1 if tolerant else 1,
+            detail=f"{n_starts} feasible θ_s gave no usable window"))
     # step 4: failure surface
     t3 = time.perf_counter()
-    builder = SurfaceBuilder(scene, opts, rng)
+    builder = SurfaceBuilder(scene, opts, rng, deadline=deadline)
     reasons = []
-    for n_try, pair in enumerate(pairs[: opts.max_pairs], start=1):
-        built, why = builder.build(pair)
-        if built is None:
-            reasons.append(why)
-            continue
-        paths, kinds, us = built
-        timing["surface"] = time.perf_counter() - t3
-        timing["total"] = time.perf_counter() - t0
-        lengths = [robot.path_length(P) for P in paths]
-        coinc = pair.coincident
-        critical = tuple(sorted(i + 1 for i in critical_all - coinc))
-        tolerant = tuple(i + 1 for i in range(robot.dof) if i + 1 not in critical)
-        hits = []
-        for i in range(robot.dof):
-            if i + 1 in critical:
-                hits.append(None)
-            elif i in coinc:
-                hits.append(0.0)
-            else:
-                hits.append(float(min(pair.hits[i])) if pair.hits[i] else None)
-        result = Plan(
-            robot=robot,
-            scene=scene,
-            robot_name=robot.name,
-            robot_path=robot.path,
-            joint_limits=robot.joint_limits,
-            obstacles=scene.obstacles,
-            self_collision=scene.self_collision,
-            floor=scene.floor,
-            scenario_name=getattr(scenario, "name", ""),
-            start_pose=start_pose,
-            goal_pose=goal,
-            theta_s=pair.theta_s.copy(),
-            gamma_g=pair.window,
-            gamma_u=pair.u,
-            hyperplane_hits=hits,
-            hits_all=[list(h) for h in pair.hits],
-            critical_joints=critical,
-            tolerant_joints=tolerant,
-            coincident_joints=tuple(sorted(i + 1 for i in coinc)),
-            surface_u=us,
-            surface_paths=paths,
-            path_kinds=kinds,
-            nominal_index=int(np.argmin(lengths)),
-            margin_m=scene.margin,
-            resolution_rad=float(np.abs(np.diff(paths, axis=1)).max()),
-            collision_checks=int(scene.checks - checks0),
-            timing_s=timing,
-            measures={"goal": meas_g.to_dict(), "start": meas_s.to_dict()},
-            manifold_start=start_free,
-            manifold_goal=goal_free,
-            pairs_tried=n_try,
-        )
-        # bound to its inputs (planning/binding.py), so `--plan` accepts what ft.plan() saved
-        return result.bound(scenario, opts.seed if seeded else None) if _is_scenario(scenario) else result
-    detail = reasons[0] if reasons else "no pair"
-    raise PlanningError(MSG_SUFFICIENT.format(pairs=min(len(pairs), opts.max_pairs), detail=detail))
-
-
-def _is_scenario(obj: object) -> bool:
-    from ..scenario import Scenario
-
-    return isinstance(obj, Scenario)
+    n_pairs = min(len(queue), opts.max_pairs)
+    bar = _Progress(n_pairs, "surface")
+    n_try = 0
+    try:
+        while queue and n_try < opts.max_pairs:
+            _, _, th, shifted, hits, win, coinc = heapq.heappop(queue)
+            pair = window_pair(robot, goal, th, shifted, hits, win, coinc)
+            if pair is None:
+                continue
+            n_try += 1
+            builder.tried = (f"{n_try - 1} of up to {n_pairs} (θ_s, γ_g) pairs tried"
+                             + (f", last: {reasons[-1]}" if reasons else ""))
+            deadline.check("surface", builder.tried)
+            built, why = builder.build(pair)
+            bar.update()
+            if built is None:
+                reasons.append(why)
+                continue
+            break
+        else:
+            built = None
+    finally:
+        bar.close()
+    if built is None:
+        detail = reasons[0] if reasons else "no pair"
+        raise PlanningError(MSG_SUFFICIENT.format(pairs=n_try, detail=detail))
+    paths, kinds, us = built
+    timing["surface"] = time.perf_counter() - t3
+    timing["total"] = time.perf_counter() - t0
+    lengths = [robot.path_length(P) for P in paths]
+    coinc = pair.coincident
+    for i in coinc:
+        dropped.pop(i, None)
+    critical = tuple(sorted(i + 1 for i in critical_all - coinc))
+    tolerant_set = set(tolerant) | set(coinc)
+    tolerant_1 = tuple(i + 1 for i in range(robot.dof) if i in tolerant_set)
+    hits_out = []
+    for i in range(robot.dof):
+        if i not in tolerant_set:
+            hits_out.append(None)
+        elif i in coinc:
+            hits_out.append(0.0)
+        else:
+            hits_out.append(float(min(pair.hits[i])) if pair.hits[i] else None)
+    return Plan(
+        robot=robot,
+        scene=scene,
+        robot_name=robot.name,
+        robot_path=robot.path,
+        joint_limits=robot.joint_limits,
+        obstacles=scene.obstacles,
+        self_collision=scene.self_collision,
+        floor=scene.floor,
+        scenario_name=getattr(scenario, "name", ""),
+        start_pose=start_pose,
+        goal_pose=goal,
+        theta_s=pair.theta_s.copy(),
+        gamma_g=pair.window,
+        gamma_u=pair.u,
+        hyperplane_hits=hits_out,
+        hits_all=[list(h) for h in pair.hits],
+        critical_joints=critical,
+        tolerant_joints=tolerant_1,
+        coincident_joints=tuple(sorted(i + 1 for i in coinc)),
+        dropped_joints=tuple((i + 1, dropped[i]) for i in sorted(dropped)),
+        surface_u=us,
+        surface_paths=paths,
+        path_kinds=kinds,
+        nominal_index=int(np.argmin(lengths)),
+        margin_m=scene.margin,
+        resolution_rad=float(np.abs(np.diff(paths, axis=1)).max()),
+        collision_checks=int(scene.checks - checks0),
+        timing_s=timing,
+        measures={"goal": meas_g.to_dict(), "start": meas_s.to_dict()},
+        manifold_start=start_free,
+        manifold_goal=goal_free,
+        pairs_tried=n_try,
+    )
 
 
 __all__ = ["Plan", "plan"]
