@@ -142,6 +142,9 @@ class PlanRecord:
     """Per-field sha256 digests of the inputs the plan was made from (binding.INPUT_FIELDS), or None."""
     planner_seed: int | None = None
     """Seed of the planner's Generator when known (recorded, not part of the binding)."""
+    dropped_joints: tuple[tuple[int, str], ...] = ()
+    """(1-based joint, reason) for each joint ``planner.tolerate`` asked for that the plan does
+    not tolerate (critical, or dropped by ``planner.fallback``); simulated like critical joints."""
 
     def __post_init__(self) -> None:
         set_ = object.__setattr__
@@ -154,6 +157,7 @@ class PlanRecord:
         for name in ("critical_joints", "tolerant_joints", "coincident_joints"):
             set_(self, name, tuple(int(j) for j in getattr(self, name)))
         set_(self, "path_kinds", tuple(str(k) for k in self.path_kinds))
+        set_(self, "dropped_joints", tuple((int(j), str(r)) for j, r in self.dropped_joints))
         set_(self, "obstacles", tuple(self.obstacles))
         if self.inputs is not None:
             set_(self, "inputs", {str(k): str(v) for k, v in self.inputs.items()})
@@ -192,6 +196,7 @@ class PlanRecord:
             "critical_joints": list(self.critical_joints),
             "tolerant_joints": list(self.tolerant_joints),
             "coincident_joints": list(self.coincident_joints),
+            "dropped_joints": [{"joint": j, "reason": r} for j, r in self.dropped_joints],
             "surface_u": self.surface_u.tolist(),
             "surface_paths": self.surface_paths.tolist(),
             "path_kinds": list(self.path_kinds),
@@ -340,7 +345,12 @@ class PlanRecord:
             robot_spec=_robot_spec_from(d["robot_spec"], where) if "robot_spec" in d else None,
             inputs=get("inputs", lambda v: {str(k): str(x) for k, x in dict(v).items()}, None),
             planner_seed=get("planner_seed", lambda v: None if v is None else int(v), None),
+            dropped_joints=get("dropped_joints", lambda v: tuple(
+                (joints([o["joint"]])[0], str(o["reason"])) for o in v), ()),
         )
+        if set(j for j, _ in record.dropped_joints) & set(tolerant):
+            raise InputError(MSG_PLAN_FIELD.format(where=where, field="dropped_joints",
+                                                   why="a dropped joint is also listed as tolerant"))
         return record
 
     @staticmethod
@@ -370,7 +380,10 @@ class PlanRecord:
         head = " ".join(f"{'θs' + str(i + 1):>7}" for i in range(n)) + " |" + " ".join(f"{'H' + str(i + 1):>5}" for i in range(n))
         vals = " ".join(f"{v:7.1f}" for v in np.degrees(self.theta_s))
         hits = " ".join(f"{'n.a.':>5}" if h is None else f"{h:5.2f}" for h in self.hyperplane_hits)
-        return f"{head}\n{vals} |{hits}"
+        lines = [head, f"{vals} |{hits}",
+                 "tolerated joints: " + (", ".join(map(str, self.tolerant_joints)) or "none")]
+        lines += [f"dropped joint {j}: {r}" for j, r in self.dropped_joints]
+        return "\n".join(lines)
 
 
 @dataclass(frozen=True, kw_only=True, eq=False)
