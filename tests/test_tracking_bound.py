@@ -2,9 +2,9 @@
 
 Every dynamic outcome states ``tracking_error_bound_rad`` next to the measured
 ``max_tracking_error_rad``; over random tolerant-joint failures on the bundled scenarios the
-measured error must not exceed the bound in any trial whose torques did not saturate (the
-bound's stated assumption), and a saturated or uncovered trial must not claim
-``execution_certified``. The long campaign runs with ``-m campaign``.
+measured error must not exceed the bound in any trial (saturated or not: the bound carries a
+saturation term), a saturated or uncovered trial must not claim ``execution_certified``, and
+an uncertified trial says why (``execution_note``). The long campaign runs with ``-m campaign``.
 """
 
 from __future__ import annotations
@@ -38,11 +38,13 @@ def _check(path, plan, sim, f):
     b, e = out.tracking_error_bound_rad, out.max_tracking_error_rad
     assert 0.0 < e and math.isfinite(b), why
     assert out.tracking_margin_m >= b * plan.robot.lipschitz.min()  # sum_i R_i b_i >= R_min max_i b_i
-    if out.saturated_steps == 0:
-        assert e <= b, f"measured {e:.4g} rad > bound {b:.4g} rad; {why}"
-    else:
+    assert e <= b, f"measured {e:.4g} rad > bound {b:.4g} rad; {why}"  # saturated or not
+    if out.saturated_steps or out.tracking_margin_m > out.certified_margin_m:
         assert not out.execution_certified, why
-    assert out.execution_certified == (out.saturated_steps == 0 and out.tracking_margin_m <= out.certified_margin_m), why
+    assert out.execution_certified == (out.execution_note is None), why
+    f = out.failure
+    if f is not None and f.recovery == "escape_path":
+        assert f.blend_duration_s >= 0.0 and (f.blend_duration_s == 0.0 or f.blend_accel_rad_s2 > 0.0), why
     return out
 
 
@@ -57,8 +59,11 @@ def _campaign(plans, name, trials, seed):
 def test_measured_tracking_error_within_bound(plans, name):
     outs = _campaign(plans, name, 12, SEED)
     # the bound is not vacuous: within 3x of the worst measured error
-    worst = max(o.max_tracking_error_rad / o.tracking_error_bound_rad for o in outs if o.saturated_steps == 0)
+    worst = max(o.max_tracking_error_rad / o.tracking_error_bound_rad for o in outs)
     assert worst > 1 / 3
+    # the blended escape start keeps the torques within the motors' limits and the margin covered
+    assert sum(o.saturated_steps for o in outs) == 0
+    assert all(o.execution_certified for o in outs), [o.execution_note for o in outs]
 
 
 def test_bound_without_failure_and_kinematic(plans):
@@ -72,6 +77,26 @@ def test_bound_without_failure_and_kinematic(plans):
     k = simulate(plan.scene, plan, failure=LockedJointFailure(3, 0.5), mode="kinematic")
     assert k.max_tracking_error_rad == k.tracking_error_bound_rad == k.tracking_margin_m == 0.0
     assert k.execution_certified
+
+
+def test_blend_profile_and_discrete_reference():
+    from fttestbed.sim.controller import blend_profile, discrete_reference
+
+    tau, dt = 0.2, 1e-4
+    t = np.arange(0.0, 0.3, dt)
+    phi, dphi, ddphi = blend_profile(t, tau)
+    assert phi[0] == 0.0 and dphi[0] == 1.0 and abs(ddphi[0] + 6.0 / tau) < 1e-12
+    assert np.abs(np.gradient(phi, dt) - dphi)[2:-2].max() < 1e-3
+    assert np.abs(ddphi).max() <= 6.0 / tau + 1e-12 and phi.max() <= 27 * tau / 256 + 1e-12
+    assert np.all(phi[t >= tau] == 0.0) and np.all(dphi[t >= tau] == 0.0)
+    # semi-implicit Euler driven by the discrete reference reproduces the samples exactly
+    Q = np.stack([np.sin(3 * t), t * t], axis=1)
+    V, A = discrete_reference(Q, np.array([3.0, 0.0]), dt)
+    q, v = Q[0].copy(), V[0].copy()
+    for k in range(len(t) - 1):
+        v += dt * A[k]
+        q += dt * v
+        assert np.abs(q - Q[k + 1]).max() < 1e-9
 
 
 def test_bound_formula():
@@ -88,4 +113,5 @@ def test_bound_formula():
 @pytest.mark.campaign
 @pytest.mark.parametrize("name", NAMES)
 def test_long_campaign_within_bound(plans, name):
-    _campaign(plans, name, 200, SEED + 1)
+    outs = _campaign(plans, name, 500, SEED + 1)
+    assert sum(o.execution_certified for o in outs) >= 0.99 * len(outs)

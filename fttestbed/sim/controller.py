@@ -50,12 +50,42 @@ cannot see. :func:`tracking_error_bound` adds up three terms per joint ``i`` [ra
    initial velocity error ``dv`` is ``dv t exp(-wn t)``, largest at ``t = 1/wn``:
    ``|dv_i| / (e wn)``.
 
-So ``|e_i| <= E_d + (|dv_i| + 2 k |M_rr^-1 M_rj v_j|_i) / (e wn)`` on every driven joint; the locked joint's error is its
-drift (the lock's, measured). Assumptions: no torque saturation (``saturated_steps == 0``) and
-the mass matrix constant over the ~3-step brake. Through the Lipschitz radii ``R``
-(``Robot.lipschitz``), no robot point leaves its reference position by more than
-``sum_i R_i bound_i`` [m] (the tracking margin), so a path certified with a clearance margin
-at least that large stays collision free when tracked.
+Phase 1 (nominal motion) bound: ``E_d`` above (and the saturation term below if a torque
+clipped). Terms 2 and 3 above describe the old escape start (kept as
+:func:`tracking_error_bound` / :func:`lock_velocity_jump` for callers); dynamic trials now
+start the escape as follows, which removes both.
+
+Escape start (blend) and phase-2 bound
+--------------------------------------
+At the lock the reference restarts at the actual state: position ``q_now`` and the predicted
+post-brake velocity ``v+ = v + M_rr^-1 M_rj v_j`` (:func:`lock_velocity_jump`, M at q_now;
+measured within ~1e-3 rad/s after one step). The escape is time-scaled from ``v+`` projected on
+its tangent; the off-tangent rest ``dv`` is decayed by the blend
+``q_d(t) = q_esc(t) + dv phi(t)``, ``phi = t (1 - t/tau)^3`` (:func:`blend_profile`:
+``phi'(0) = 1``, C2 at ``tau``, ``|dv phi''| <= a_b``), ``tau = 6 |dv|_inf / a_b`` with
+``a_b <= BLEND_ACCEL`` lowered by :func:`blend_accel` until the start torque
+``(M + dt D)(qdd_esc(0) - a_b dv/|dv|) + bias`` is within ``BLEND_TORQUE_FRACTION`` of every
+motor's limit. The reference is fed discretely (:func:`discrete_reference`: velocities and
+accelerations that the semi-implicit Euler step reproduces exactly) and the implicit
+integrators' damping is compensated (``(M + dt D) acc``, :meth:`compensate_implicit_damping`),
+so with the simulated model equal to the controller's, the phase-2 error has one source, the
+lock: the driven joints get ``-G q_j''`` with ``G = M_rr^-1 M_rj``, of which the ideal stop
+(``-G v_j delta``) is in the reference. With ``w(t) = q_j(t) - q_now_j`` (the drift, ``w(0) =
+w'(0-) = 0``) the rest of the error is ``G (w + int h''(t-s) w(s) ds)`` (two integrations by
+parts), so ``|e_r| <= (2 + 2 e^-2) |G_r| max|w|`` (:func:`brake_error_bound`, times
+:data:`BRAKE_SAFETY` = 2 for M varying along the escape and the discrete-time response; the
+drift is measured, the lock requires it < 1e-3 rad). Torque saturation adds the clipped
+torque as a disturbance, ``|e| <= |M^-1| max|clipped| / wn^2`` (``int h = 1/wn^2``; times
+:data:`SATURATION_SAFETY`). The bound reported is ``max(phase 1, phase 2)`` per driven joint
+(the restart resets the error) and the drift on the locked joint.
+
+Through the Lipschitz radii ``R`` (``Robot.lipschitz``), no robot point leaves its reference
+position by more than ``sum_i R_i bound_i`` [m] (the tracking margin). An execution is
+certified when the recovery is the plan's escape, no torque saturated, the tracking margin is
+within the plan's certified margin, and the phase-2 reference rows (blend, runtime escape
+pieces and all) keep the tracking margin by ``certify.step_clearances`` (smallest row
+clearance minus half the largest row step); otherwise the outcome's ``execution_note`` says
+which failed.
 """
 
 from __future__ import annotations
@@ -67,9 +97,23 @@ import numpy as np
 
 #: Natural frequency of the computed-torque error dynamics [rad/s] (Kp = wn^2, Kd = 2 wn).
 NATURAL_FREQUENCY = 50.0
-#: Allowance k for the lock brake's velocity overshoot (fraction of the braked velocity; module
-#: docstring, term 2).
+#: Allowance k for the lock brake's velocity overshoot (fraction of the braked velocity) of the
+#: velocity-jump form of the brake term (:func:`tracking_error_bound`; kept for callers).
 BRAKE_OVERSHOOT = 0.25
+#: Largest acceleration [rad/s^2] (infinity norm) of the escape-start blend (module docstring).
+BLEND_ACCEL = 20.0
+#: Smallest blend acceleration [rad/s^2] when the torque check allows less.
+BLEND_ACCEL_MIN = 2.0
+#: Fraction of each motor's torque limit the blend may ask for at its start.
+BLEND_TORQUE_FRACTION = 0.8
+#: Safety factor on the brake term (M taken at the lock; continuous-time impulse response).
+BRAKE_SAFETY = 2.0
+#: Safety factor on the saturation term (M taken at the phase's start).
+SATURATION_SAFETY = 2.0
+#: Allowance [rad] for rounding in the discrete reference (differences of samples divided by dt).
+REFERENCE_ROUNDING_RAD = 1e-9
+#: ``int |h| + max|h|`` of the brake's drift response (module docstring): 2 + 2 e^-2.
+BRAKE_GAIN = 2.0 + 2.0 * math.exp(-2.0)
 
 
 class ComputedTorqueController:
@@ -89,6 +133,9 @@ class ComputedTorqueController:
         """(dof,) velocity gains [1/s] (0 on a locked joint)."""
         self.mask = np.ones(dof)
         """(dof,) 1 for a driven joint, 0 for a locked one (its torque is 0)."""
+        self.implicit_damping: np.ndarray | None = None
+        """(dof,) ``dt * damping`` [kg m^2/s... per step] added as ``dt D acc`` to the torque (the
+        implicit integrators' damping term, :meth:`compensate_implicit_damping`), or None."""
         self._acc = np.empty(dof)
         self._tmp = np.empty(dof)
 
@@ -97,6 +144,15 @@ class ComputedTorqueController:
         self.mask[joint0] = 0.0
         self.kp[joint0] = 0.0
         self.kd[joint0] = 0.0
+
+    def compensate_implicit_damping(self, model: mujoco.MjModel) -> None:
+        """From now on command ``(M + dt D) acc`` instead of ``M acc``: MuJoCo's implicit and
+        implicitfast integrators advance the velocity with ``(M + dt D)^-1`` (joint damping
+        ``D``), so the commanded acceleration is then realized exactly (module docstring)."""
+        if model.opt.integrator in (mujoco.mjtIntegrator.mjINT_EULER, mujoco.mjtIntegrator.mjINT_IMPLICIT,
+                                    mujoco.mjtIntegrator.mjINT_IMPLICITFAST):
+            hd = float(model.opt.timestep) * np.asarray(model.dof_damping, dtype=float)
+            self.implicit_damping = hd if np.any(hd) else None
 
     def feedforward(self, Qd: np.ndarray, Vd: np.ndarray, Ad: np.ndarray) -> np.ndarray:
         """(n, dof) ``qdd_d + Kp q_d + Kd qd_d`` [rad/s^2] of desired positions ``Qd`` [rad],
@@ -114,6 +170,9 @@ class ComputedTorqueController:
         acc += tmp
         np.subtract(ff, acc, out=acc)  # qdd_d + Kp (q_d - q) + Kd (qd_d - qd)
         mujoco.mj_mulM(model, data, out, acc)
+        if self.implicit_damping is not None:
+            np.multiply(acc, self.implicit_damping, out=tmp)
+            out += tmp
         out += data.qfrc_bias
         out -= data.qfrc_passive
         out *= self.mask
@@ -154,7 +213,84 @@ def tracking_error_bound(disc: np.ndarray, dv: np.ndarray | None, natural_freque
     return b
 
 
+def blend_profile(t: np.ndarray, duration: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """``phi(t) = t (1 - t/tau)^3`` on ``[0, tau]`` (0 after) and its first two derivatives,
+    each (n,), for times ``t`` (n,) [s] and ``tau = duration`` [s]: ``phi(0) = 0``,
+    ``phi'(0) = 1``, and ``phi``, ``phi'``, ``phi''`` vanish at ``tau``; ``|phi''| <= 6/tau``
+    (at t = 0), ``max phi = 27 tau / 256``."""
+    t = np.asarray(t, dtype=float)
+    if duration <= 0.0:
+        z = np.zeros_like(t)
+        return z, z.copy(), z.copy()
+    s = np.clip(t / duration, 0.0, 1.0)
+    r = 1.0 - s
+    phi = t * r ** 3
+    dphi = r * r * (1.0 - 4.0 * s)
+    ddphi = r * (12.0 * s - 6.0) / duration
+    on = t < duration
+    return np.where(on, phi, 0.0), np.where(on, dphi, 0.0), np.where(on, ddphi, 0.0)
+
+
+def blend_accel(c: np.ndarray, g: np.ndarray, limit: np.ndarray, driven: np.ndarray,
+                accel: float = BLEND_ACCEL) -> float:
+    """Largest blend acceleration ``a`` in ``[BLEND_ACCEL_MIN, accel]`` [rad/s^2] whose start
+    torque ``c - a g`` [N m] (dof,) keeps ``|tau_i| <= BLEND_TORQUE_FRACTION limit_i`` on the
+    ``driven`` joints (bool (dof,)); ``BLEND_ACCEL_MIN`` when even that does not fit (the run
+    then reports any saturation)."""
+    hi = float(accel)
+    L = BLEND_TORQUE_FRACTION * np.asarray(limit, dtype=float)
+    for i in np.flatnonzero(driven):
+        if g[i] == 0.0:
+            continue
+        # -L <= c - a g <= L  <=>  (c - L)/g <= a <= (c + L)/g  for g > 0 (reversed for g < 0)
+        a1, a2 = (c[i] - L[i]) / g[i], (c[i] + L[i]) / g[i]
+        hi = min(hi, max(a1, a2))
+    return float(max(hi, BLEND_ACCEL_MIN))
+
+
+def brake_error_bound(coupling: np.ndarray, drift: float) -> np.ndarray:
+    """(dof,) bound [rad] on the driven joints' error from the lock (module docstring, term 2):
+    ``BRAKE_SAFETY BRAKE_GAIN |coupling| drift`` for the coupling ``M_rr^-1 M_rj`` (dof,) and
+    the locked joint's largest drift ``drift`` [rad] from its locked value."""
+    return BRAKE_SAFETY * BRAKE_GAIN * np.abs(np.asarray(coupling, dtype=float)) * float(drift)
+
+
+def saturation_error_bound(Minv: np.ndarray, clipped: np.ndarray, natural_frequency: float) -> np.ndarray:
+    """(dof,) bound [rad] on the error caused by torque saturation (module docstring, term 3):
+    ``|M^-1| max_k |clipped_k| / wn^2`` for the clipped-off torques ``clipped`` (n, dof) [N m]
+    (commanded minus applied) and the inverse mass matrix ``Minv`` (dof, dof)."""
+    if len(clipped) == 0:
+        return np.zeros(len(Minv))
+    return np.abs(Minv) @ np.abs(clipped).max(axis=0) / float(natural_frequency) ** 2
+
+
+def discrete_reference(Qd: np.ndarray, v0: np.ndarray, dt: float) -> tuple[np.ndarray, np.ndarray]:
+    """Velocities and accelerations (each (n, dof)) that make the semi-implicit Euler step
+    ``v += dt a; q += dt v`` reproduce the samples ``Qd`` (n, dof) [rad] exactly from velocity
+    ``v0`` (dof,) [rad/s] at row 0: ``V[k] = (Qd[k] - Qd[k-1]) / dt`` (``V[0] = v0``),
+    ``A[k] = (V[k+1] - V[k]) / dt`` (``A[-1] = 0``). Fed to the controller, the reference leaves
+    no discretization error (module docstring, term 1)."""
+    V = np.empty_like(Qd)
+    V[0] = v0
+    V[1:] = np.diff(Qd, axis=0) / dt
+    A = np.zeros_like(Qd)
+    A[:-1] = np.diff(V, axis=0) / dt
+    return V, A
+
+
 __all__ = [
+    "BLEND_ACCEL",
+    "BLEND_ACCEL_MIN",
+    "BLEND_TORQUE_FRACTION",
+    "BRAKE_GAIN",
+    "BRAKE_SAFETY",
+    "REFERENCE_ROUNDING_RAD",
+    "SATURATION_SAFETY",
+    "blend_accel",
+    "blend_profile",
+    "brake_error_bound",
+    "discrete_reference",
+    "saturation_error_bound",
     "ComputedTorqueController",
     "NATURAL_FREQUENCY",
     "BRAKE_OVERSHOOT",

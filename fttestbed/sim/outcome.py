@@ -60,6 +60,11 @@ class FailureRecord:
     """Value of the locked joint at the lock [rad]."""
     max_drift_rad: float
     """Largest ``|q_j - locked_value|`` after the lock [rad] (0 in kinematic mode)."""
+    blend_duration_s: float | None = None
+    """Dynamic mode: duration of the escape-start blend [s] (0: the escape starts at the arm's
+    velocity already; :mod:`~fttestbed.sim.controller`, Escape start)."""
+    blend_accel_rad_s2: float | None = None
+    """Dynamic mode: the blend's largest acceleration [rad/s^2] (infinity norm)."""
 
     def to_dict(self) -> dict[str, Any]:
         """JSON-ready dict (recovery as its string value; None fields omitted)."""
@@ -122,6 +127,8 @@ class Outcome:
     ``tracking_margin_m <= certified_margin_m``."""
     mode: Mode
     """How the trial was simulated."""
+    execution_note: str | None = field(default=None, kw_only=True)
+    """Why ``execution_certified`` is false (None when it is true)."""
     sim_time_s: float
     """Simulated time [s] (motion + escape + settle)."""
     wall_time_s: float
@@ -162,6 +169,7 @@ class Outcome:
             "tracking_margin_m": float(self.tracking_margin_m),
             "certified_margin_m": float(self.certified_margin_m),
             "execution_certified": bool(self.execution_certified),
+            "execution_note": self.execution_note,
             "mode": str(self.mode),
             "sim_time_s": float(self.sim_time_s),
             "steps": int(self.steps),

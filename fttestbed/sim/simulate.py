@@ -65,9 +65,16 @@ from ..kinematics.pose import Pose
 from ..kinematics.robot import Robot
 from .controller import (
     NATURAL_FREQUENCY,
+    REFERENCE_ROUNDING_RAD,
+    SATURATION_SAFETY,
     ComputedTorqueController,
+    blend_accel,
+    blend_profile,
+    brake_error_bound,
+    discrete_reference,
     discretization_error_bound,
     lock_velocity_jump,
+    saturation_error_bound,
     tracking_error_bound,
 )
 from .failure import LockedJointFailure as LockedJointFailure  # re-exported (``import ... as`` idiom)
@@ -186,7 +193,7 @@ def simulate(
     elif given is not None:
         res = trial.run_dynamic(given, float(natural_frequency))
     else:
-        with Simulator(scene) as sim:
+        with Simulator(scene, sensors=False) as sim:
             res = trial.run_dynamic(sim, float(natural_frequency))
     return trial.outcome(res, Mode(mode), float(record_hz), wall0)
 
@@ -248,6 +255,7 @@ class _Result:
     lock_step: int | None
     failure: dict | None  # the FailureRecord fields measured by the run
     bound: np.ndarray  # (dof,) per-joint tracking-error bound [rad] (controller.tracking_error_bound)
+    escape_rows: np.ndarray | None = None  # (n2, dof) reference after the lock (dynamic mode)
 
 
 class _Trial:
@@ -298,6 +306,7 @@ class _Trial:
     # ------------------------------------------------------------- dynamic
     def run_dynamic(self, sim: Simulator, wn: float) -> _Result:
         d = sim.reset()
+        dt = self.dt
         d.qpos[:] = self.nom.path[0]
         d.qvel[:] = 0.0
         controller = ComputedTorqueController(self.robot.dof, wn)
@@ -305,42 +314,80 @@ class _Trial:
         runs = [sim.track(controller, Qd1, Vd1, Ad1)]
         desired = [Qd1]
         finfo = None
-        disc = discretization_error_bound(self.nom.amax, self.dt, wn)
+        disc = discretization_error_bound(self.nom.amax, dt, wn)
         bound = tracking_error_bound(disc, None, wn)
+        escape_rows = None
         if self.fail is not None:
             j = self.fail.joint - 1
             q_now = d.qpos.copy()
             qd_now = d.qvel.copy()
+            bias = d.qfrc_bias - d.qfrc_passive  # at the last step (the torque check's estimate)
             sim.lock(j, q_now[j])
             controller.lock(j)
-            traj, finfo = self.escape(self.fail.joint, q_now, qd_now)
-            Qd2, Vd2, Ad2 = self._phase2(traj)
+            controller.compensate_implicit_damping(sim.model)
+            # the arm's velocity once the brake has acted (mass matrix at q_now; step1 recomputes it)
+            M = self._mass_matrix(sim, q_now)
+            v_after, _ = lock_velocity_jump(M, j, qd_now)
+            driven = np.arange(self.robot.dof) != j
+            coupling = np.zeros(self.robot.dof)
+            coupling[driven] = np.linalg.solve(M[np.ix_(driven, driven)], M[driven, j])
+            traj, finfo = self.escape(self.fail.joint, q_now, v_after)
+            # blend (module docstring): the reference starts at the actual state and decays the
+            # velocity off the escape tangent within tau_b with acceleration <= a_b
+            _, v_esc, a_esc = traj.sample(0.0)
+            dv = v_after - v_esc
+            dv[j] = 0.0
+            big = float(np.abs(dv).max())
+            tau_b, a_b = 0.0, 0.0
+            if big > 0.0:
+                H = M + np.diag(controller.implicit_damping) if controller.implicit_damping is not None else M
+                lim = np.minimum(-sim.ctrl_lo, sim.ctrl_hi)
+                a_b = blend_accel(H @ a_esc + bias, H @ (dv / big), lim, driven)
+                tau_b = 6.0 * big / a_b
+            n2 = max(steps_for(traj.duration, dt), steps_for(tau_b, dt)) + self.settle_steps
+            Qd2, _, _ = traj.sample_steps(dt, n2)
+            if tau_b > 0.0:
+                phi = blend_profile(np.arange(n2) * dt, tau_b)[0]
+                Qd2 += phi[:, None] * dv
             Qd2[:, j] = q_now[j]  # the controller's reference of the locked joint: where it locked
+            Vd2, Ad2 = discrete_reference(Qd2, v_after, dt)
             Vd2[:, j] = 0.0
             Ad2[:, j] = 0.0
-            # velocity error right after the lock: the escape's start velocity minus the arm's
-            # velocity once the brake has acted (mass matrix at q_now; step1 recomputes it)
-            M = self._mass_matrix(sim, q_now)
-            v_after, brake = lock_velocity_jump(M, j, qd_now)
-            dv = Vd2[0] - v_after
-            runs.append(sim.track(controller, Qd2, Vd2, Ad2))
+            Vc = Vd2.copy()
+            Vc[0] = qd_now  # at the lock step the brake's jump is in Ad2[0], not yet in qvel
+            Vc[0, j] = 0.0
+            runs.append(sim.track(controller, Qd2, Vc, Ad2))
             desired.append(Qd2)
+            escape_rows = Qd2
+            finfo["blend_duration_s"] = float(tau_b)
+            finfo["blend_accel_rad_s2"] = float(a_b)
             finfo["locked_value_rad"] = float(q_now[j])
             Qpost = np.vstack([runs[-1].qpos, d.qpos[None]])
-            finfo["max_drift_rad"] = float(np.abs(Qpost[:, j] - q_now[j]).max())
-            bound = tracking_error_bound(disc, dv, wn, brake)
-            bound[j] = max(float(disc[j]), finfo["max_drift_rad"])  # the lock's drift, not the controller's
+            drift = float(np.abs(Qpost[:, j] - q_now[j]).max())
+            finfo["max_drift_rad"] = drift
+            b2 = brake_error_bound(coupling, drift) + REFERENCE_ROUNDING_RAD
+            if runs[-1].saturated_steps:
+                b2 = b2 + SATURATION_SAFETY * saturation_error_bound(np.linalg.inv(M), runs[-1].clipped[None], wn)
+            bound = np.maximum(bound, b2)
+            bound[j] = max(float(disc[j]), drift)  # the lock's drift, not the controller's
         bad = sim.unstable()
         if bad or not np.all(np.isfinite(d.qpos)):
             raise SimulationError(f"simulation: unstable ({', '.join(bad) or 'non-finite qpos'}); "
                                   "the trial has no valid outcome")
         final = d.qpos.copy()
+        if runs[0].saturated_steps:  # the nominal phase saturated: its error through the clipping
+            Minv0 = np.linalg.inv(self._mass_matrix(sim, self.nom.path[0]))
+            sat = SATURATION_SAFETY * saturation_error_bound(Minv0, runs[0].clipped[None], wn)
+            keep = bound.copy() if self.fail is not None else None
+            bound = np.maximum(bound, disc + sat) if keep is not None else disc + sat
+            if keep is not None:
+                bound[self.fail.joint - 1] = keep[self.fail.joint - 1]
         Q = np.vstack([r.qpos for r in runs])
         Qd = np.vstack(desired)
-        min_sensor = min([np.inf] + [r.min_sensor for r in runs])
+        min_clear = step_clearances(self.scene, Q)[0] if len(Q) else float("inf")
         clear0 = self.scene.clearance(self.nom.path[0])  # includes the static (base) geoms
-        return _Result(Q, Qd, final, sum(r.contact_steps for r in runs), min(min_sensor, clear0),
-                       sum(r.saturated_steps for r in runs), self.lock_step, finfo, bound)
+        return _Result(Q, Qd, final, sum(r.contact_steps for r in runs), min(min_clear, clear0),
+                       sum(r.saturated_steps for r in runs), self.lock_step, finfo, bound, escape_rows)
 
     @staticmethod
     def _mass_matrix(sim: Simulator, q: np.ndarray) -> np.ndarray:
@@ -385,6 +432,25 @@ class _Trial:
         return _Result(Q, Q, final, contact, c_min, 0, self.lock_step, finfo, np.zeros(self.robot.dof))
 
     # ------------------------------------------------------------- summary
+    def _certificate(self, res: _Result, record: FailureRecord | None, margin: float, cert_margin: float) -> str | None:
+        """None if the plan's certificate covers this execution, else why not (module docstring,
+        Certified execution)."""
+        if record is not None and record.recovery != Recovery.ESCAPE_PATH:
+            return "the recovery is best effort, not the plan's escape"
+        if res.saturated:
+            return f"torque saturated in {res.saturated} steps"
+        if margin > cert_margin:
+            return f"tracking margin {margin:.4g} m exceeds the plan's certified margin {cert_margin:.4g} m"
+        if res.escape_rows is not None and len(res.escape_rows) > 1 and (
+                len(self.scene.obstacle_geom_ids) or self.scene.floor):
+            E = res.escape_rows
+            step = float(self.robot.joint_distance(E[1:], E[:-1]).max())
+            c = step_clearances(self.scene, E)[0]
+            if c - 0.5 * step < margin:
+                return (f"the reference after the lock comes within {c - 0.5 * step:.4g} m of an obstacle, "
+                        f"less than the tracking margin {margin:.4g} m")
+        return None
+
     def outcome(self, res: _Result, mode: Mode, record_hz: float, wall0: float) -> Outcome:
         robot, plan = self.robot, self.plan
         pos_err, ori_err = robot.pose_errors(res.final, plan.goal_pose)
@@ -408,8 +474,8 @@ class _Trial:
         bound = float(res.bound.max()) if len(res.bound) else 0.0
         margin = float(res.bound @ robot.lipschitz)
         cert_margin = float(getattr(plan, "margin_m", self.scene.margin))
-        escaped = record is None or record.recovery == Recovery.ESCAPE_PATH
-        certified = escaped and res.saturated == 0 and margin <= cert_margin
+        note = self._certificate(res, record, margin, cert_margin)
+        certified = note is None
         no_obstacles = len(self.scene.obstacle_geom_ids) == 0 and not self.scene.floor
         min_clear = None if no_obstacles or not math.isfinite(res.min_clear) else float(res.min_clear)
         return Outcome(
@@ -425,6 +491,7 @@ class _Trial:
             tracking_margin_m=margin,
             certified_margin_m=cert_margin,
             execution_certified=bool(certified),
+            execution_note=note,
             mode=mode,
             sim_time_s=float(n * dt),
             wall_time_s=float(_time.perf_counter() - wall0),

@@ -1,8 +1,10 @@
 """The simulation model of a scene: compiled once, with one inactive lock equality per joint.
 
 :class:`Simulator` owns the compiled ``MjModel`` (the scene's simulation model: obstacles at
-margin 0, the ``geomdist`` sensors; plus the lock equalities), its ``MjData``, the obstacle
-geom mask and the motors' control limits. Build one per scene and pass it to
+margin 0, the ``geomdist`` sensors unless ``sensors=False``; plus the lock equalities), its
+``MjData``, the obstacle geom mask and the motors' control limits. The sensors cost about half
+of each ``mj_step1`` among ten obstacles; :func:`~fttestbed.sim.simulate.simulate` builds its
+Simulators without them and takes the clearance of the recorded steps afterwards. Build one per scene and pass it to
 :func:`~fttestbed.sim.simulate.simulate` for repeated trials; it is reset at the start of every
 trial. Not thread-safe (one MjData); use one per thread or process.
 
@@ -153,22 +155,27 @@ class TrackResult(NamedTuple):
     """(n, dof) joint positions at the start of each step (after ``mj_step1``) [rad]."""
     contact_steps: int
     """Steps with a robot-obstacle contact at dist < 0."""
-    min_sensor: float
-    """Smallest ``geomdist`` reading over the steps [m] (inf without steps or sensors)."""
     saturated_steps: int
     """Steps where some commanded torque exceeded its motor's ctrlrange."""
-
+    clipped: np.ndarray
+    """(dof,) largest ``|commanded - applied|`` torque of each motor over the steps [N m] (0 when
+    nothing saturated)."""
 
 class Simulator:
     """The compiled simulation model of ``scene`` and its state (module docstring)."""
 
-    def __init__(self, scene: Scene):
+    def __init__(self, scene: Scene, sensors: bool = True):
         if not isinstance(scene, Scene):
             raise SimulationError(f"Simulator: expected a fttestbed.Scene, got {type(scene).__name__}")
         self.scene = scene
         """The scene simulated."""
         robot = scene.robot
         spec = scene.simulation_spec()  # compiles to a copy of scene.model
+        if not sensors:  # simulate() computes clearances from the recorded qpos instead
+            for sensor in list(spec.sensors):
+                spec.delete(sensor)
+        self.sensors = bool(sensors)
+        """The model carries the scene's ``geomdist`` sensors (evaluated in every ``mj_step1``)."""
         dt = float(spec.option.timestep)
         dof = robot.dof
         self.motorized = not is_direct_torque(robot.model, dof)
@@ -261,29 +268,29 @@ class Simulator:
         FF = controller.feedforward(Qd, Vd, Ad)
         Qa = np.empty((n, dof))
         Tau = np.empty((n, dof))
-        nsd = m.nsensordata
-        S = np.empty((n, max(nsd, 1)))  # all geomdist readings; min taken after the loop
-        qpos, ctrl, sens = d.qpos, d.ctrl, d.sensordata
-        tau = np.empty(dof)
+        qpos, ctrl = d.qpos, d.ctrl
         omask = self.obstacle_mask
         contact_steps = 0
         step1, step2, torque = mujoco.mj_step1, mujoco.mj_step2, controller.torque
         for k in range(n):
             step1(m, d)
             Qa[k] = qpos
-            S[k, :nsd] = sens
             if d.ncon:
                 con = d.contact
                 g = con.geom
                 if np.any((omask[g[:, 0]] | omask[g[:, 1]]) & (con.dist < 0)):
                     contact_steps += 1
+            tau = Tau[k]
             torque(m, d, FF[k], tau)
-            Tau[k] = tau
             ctrl[:] = tau
             step2(m, d)
-        min_sensor = float(S.min()) if n and nsd else float("inf")
-        saturated = int(np.count_nonzero(np.any((Tau > self.ctrl_hi) | (Tau < self.ctrl_lo), axis=1))) if n else 0
-        return TrackResult(Qa, contact_steps, min_sensor, saturated)
+        if n:
+            over = np.maximum(Tau - self.ctrl_hi, 0.0) + np.maximum(self.ctrl_lo - Tau, 0.0)
+            saturated = int(np.count_nonzero(np.any(over > 0.0, axis=1)))
+            clipped = over.max(axis=0)
+        else:
+            saturated, clipped = 0, np.zeros(dof)
+        return TrackResult(Qa, contact_steps, saturated, clipped)
 
     # ------------------------------------------------------------------ nominal motion
     def nominal_trajectory(self, plan: Any, vmax: object = DEFAULT_VMAX, amax: object = DEFAULT_AMAX) -> Trajectory:
