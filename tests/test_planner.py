@@ -390,3 +390,22 @@ def test_default_scenario_is_paper_a():
     a = load_scenario(SCENARIOS / "paper_a.toml")
     d = load_scenario(SCENARIOS / "default.toml")
     assert dataclasses.replace(d, name=a.name, path=a.path).isclose(a)
+
+
+def test_no_obstacles_large_margin_plans_quickly():
+    """Issue 10 item 5: with no obstacles, clearance is +inf, so even margin_m = 1.0 plans
+    (v0.1.0 capped clearance at 1 m and answered "obstacles block all of M_g" after 37 s)."""
+    import time
+
+    sc = load_scenario(SCENARIOS / "paper_a.toml")
+    d = sc.to_dict()
+    d.pop("obstacles_random", None)
+    d["obstacles"] = []
+    d["planner"] = {**d.get("planner", {}), "margin_m": 1.0}
+    sc1 = scenario_from_dict(d, where="no_obstacles")
+    assert sc1.scene().clearance(sc1.start_config) == np.inf
+    t0 = time.perf_counter()
+    p = plan(sc1)
+    assert time.perf_counter() - t0 < 10.0
+    assert p.margin_m == 1.0 and len(p.obstacles) == 0
+    assert p.tolerant_joints == (1, 2, 3, 5, 6, 7)

@@ -2,12 +2,14 @@
 
 from __future__ import annotations
 
+import math
+
 import mujoco
 import numpy as np
 import pytest
 
 import fttestbed as ft
-from fttestbed.collision.scene import BATCH_SIZE, CLEARANCE_CAP
+from fttestbed.collision.scene import BATCH_SIZE
 
 OBSTACLE_RADIUS = 0.254 / 2  # the paper's 10 in spheres
 #: Box the obstacle centres are drawn from, per robot [m].
@@ -90,10 +92,7 @@ def test_clearance_and_collision_match_analytic(name, seed):
     for q in rng.uniform(-np.pi, np.pi, (300, robot.dof)):
         dist = ref.distance(q)
         clear = scenes[0.0].clearance(q)
-        if dist < CLEARANCE_CAP:
-            assert abs(clear - dist) < 1e-6, (q, clear, dist)
-        else:
-            assert clear >= CLEARANCE_CAP - 1e-6
+        assert abs(clear - dist) < 1e-6, (q, clear, dist)  # exact at every distance (no cap)
         for mg, scene in scenes.items():
             if abs(dist - mg) < EDGE:
                 continue
@@ -173,3 +172,29 @@ def test_unnamed_collision_geoms(tmp_path):
     assert scene.nsensor == 3
     assert scene.clearance([0, 0, 0]) == pytest.approx(0.3 - 0.05 - 0.1, abs=1e-9)
     assert not scene.in_collision([0, 0, 0]) and scene.in_collision([0, 0, 0], margin=0.2)
+
+
+def test_no_obstacles_clearance_is_infinite():
+    """A scene without obstacles has clearance +inf (never a finite cap such as 1 m)."""
+    robot = ft.load_robot("pa10")
+    scene = ft.Scene(robot, [], margin=1.0)
+    q = np.zeros(robot.dof)
+    assert scene.clearance(q) == math.inf
+    assert np.all(scene.clearance_many(np.zeros((3, robot.dof))) == math.inf)
+    assert not scene.in_collision(q)
+
+
+@pytest.mark.parametrize("far", [1.5, 4.0, 12.0])
+def test_far_obstacle_clearance_exact(far):
+    """Distances beyond 1 m (and beyond any fixed cutoff) are exact: the sensor cutoff is
+    derived from the scene's extent. Checked against the analytic capsule distance."""
+    robot = ft.load_robot("pa10")
+    sphere = ft.Sphere((far, 0.3, 0.6), 0.127)
+    ref = Analytic(robot, [sphere])
+    scene = ft.Scene(robot, [sphere])
+    rng = np.random.default_rng(3)
+    Q = rng.uniform(-np.pi, np.pi, (20, robot.dof))
+    want = np.array([ref.distance(q) for q in Q])
+    assert want.max() > 1.0  # beyond the old 1 m cap
+    np.testing.assert_allclose(scene.clearance_many(Q), want, atol=1e-6)
+    assert scene.clearance(Q[0]) == pytest.approx(want[0], abs=1e-6)

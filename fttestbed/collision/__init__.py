@@ -3,8 +3,9 @@
 from __future__ import annotations
 
 from .probe import (
+    CUTOFF_SLACK,
     fixed_to_world,
-    PROBE_DISTMAX,
+    model_reach,
     SphereProbe,
 )
 from .scene import (
@@ -21,8 +22,9 @@ from .certify import (
 )
 
 __all__ = [
+    "CUTOFF_SLACK",
     "fixed_to_world",
-    "PROBE_DISTMAX",
+    "model_reach",
     "SphereProbe",
     "CLEARANCE_CAP",
     "Scene",

@@ -9,6 +9,7 @@ whose distance to the obstacles does not depend on the configuration.
 
 from __future__ import annotations
 
+import math
 from typing import Sequence
 
 import mujoco
@@ -16,9 +17,31 @@ import numpy as np
 
 from ..kinematics.robot import Robot
 
-#: Distances are computed up to this bound [m] (larger ones read as the bound).
-PROBE_DISTMAX = 10.0
+#: Slack [m] added to the scene-extent bound used as the distance cutoff: every distance the
+#: MuJoCo calls can return is then below the cutoff, hence exact (never clipped).
+CUTOFF_SLACK = 1.0
 PROBE_GEOM = "fttestbed_probe"
+
+
+def model_reach(model: mujoco.MjModel) -> float:
+    """An upper bound [m] on the distance from the world origin of any point of any geom of
+    ``model`` in any configuration: along each body chain, the norms of the body offsets
+    (plus twice each joint anchor offset: a rotation about the anchor moves the body origin
+    within that radius), then the geom offset and its bounding radius (``geom_rbound``;
+    a plane, rbound 0, is skipped)."""
+    nb = model.nbody
+    chain = np.zeros(nb)
+    for b in range(1, nb):  # parents come before children in MuJoCo's body order
+        jnt = sum(2.0 * float(np.linalg.norm(model.jnt_pos[j]))
+                  for j in range(model.body_jntadr[b], model.body_jntadr[b] + model.body_jntnum[b]))
+        chain[b] = chain[model.body_parentid[b]] + float(np.linalg.norm(model.body_pos[b])) + jnt
+    best = 0.0
+    for g in range(model.ngeom):
+        if model.geom_type[g] == mujoco.mjtGeom.mjGEOM_PLANE:
+            continue
+        b = int(model.geom_bodyid[g])
+        best = max(best, chain[b] + float(np.linalg.norm(model.geom_pos[g])) + float(model.geom_rbound[g]))
+    return best
 
 
 def fixed_to_world(model: mujoco.MjModel, geom: int) -> bool:
@@ -59,6 +82,8 @@ class SphereProbe:
         #: the subset of ``geoms`` that no joint moves (e.g. the base)
         self.fixed_geoms = [i for i in self.geoms if fixed_to_world(m, i)]
         self._fromto = np.zeros(6)
+        #: bound on the distance of any robot point from the world origin [m] (model_reach)
+        self.reach = model_reach(m)
         mujoco.mj_kinematics(m, self.data)
 
     def set_config(self, q: np.ndarray) -> None:
@@ -70,17 +95,20 @@ class SphereProbe:
         """Smallest signed distance [m] of the robot (at the last ``set_config``) to the sphere.
 
         ``center`` (3,) [m], ``radius`` [m]; ``geoms`` restricts the robot geoms measured
-        (default: all of ``self.geoms``). At most PROBE_DISTMAX.
+        (default: all of ``self.geoms``). Exact: the cutoff passed to ``mj_geomDistance`` exceeds
+        every possible robot-sphere distance (``reach + |center| + radius + CUTOFF_SLACK``);
+        +inf when no geom is measured.
         """
         m, d, p = self.model, self.data, self.probe
         m.geom_size[p, 0] = radius
         m.geom_rbound[p] = radius
         d.geom_xpos[p] = center
         d.geom_xmat[p] = np.eye(3).ravel()
-        best = PROBE_DISTMAX
+        distmax = self.reach + float(np.linalg.norm(center)) + float(radius) + CUTOFF_SLACK
+        best = math.inf
         for g in self.geoms if geoms is None else geoms:
-            best = min(best, mujoco.mj_geomDistance(m, d, g, p, PROBE_DISTMAX, self._fromto))
+            best = min(best, mujoco.mj_geomDistance(m, d, g, p, distmax, self._fromto))
         return float(best)
 
 
-__all__ = ["SphereProbe", "fixed_to_world", "PROBE_DISTMAX"]
+__all__ = ["SphereProbe", "fixed_to_world", "model_reach", "CUTOFF_SLACK"]

@@ -8,6 +8,10 @@ Obstacles are added to a copy of the robot's MjSpec. Three models are compiled f
 * a distance model with contacts disabled, whose ``geomdist`` sensors give the signed
   distance of every moving robot collision geom to every obstacle (``clearance``).
 
+Clearances are exact, never capped: the sensors' cutoff (:attr:`Scene.cutoff`) exceeds every
+distance possible in the scene (the robot's reach bound plus the farthest obstacle point, see
+``probe.model_reach``). A scene without obstacles has clearance +inf.
+
 Batched queries run ``mujoco.batch.Batch.forward(stage=mjSTAGE_POS)`` on two threads; the
 thread pools are released by ``close()`` (or by using the scene as a context manager).
 The geoms fixed to the world (the base) are measured once, with ``SphereProbe``.
@@ -15,6 +19,7 @@ The geoms fixed to the world (the base) are measured once, with ``SphereProbe``.
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 from typing import Iterable, Sequence
 
@@ -25,9 +30,10 @@ import numpy as np
 from ..errors import InputError
 from ..kinematics.pose import as_vector
 from ..kinematics.robot import Robot
-from .probe import SphereProbe, fixed_to_world
+from .probe import CUTOFF_SLACK, SphereProbe, fixed_to_world, model_reach
 
-#: Distances are computed up to this cap [m]; larger clearances read as the cap.
+#: Upper clip [m] of the clearance *observation* of the dm_env task (env/task.py), whose spec
+#: must be bounded. Never used by Scene, the planner or the simulator: their clearances are exact.
 CLEARANCE_CAP = 1.0
 #: Configurations per batched call.
 BATCH_SIZE = 512
@@ -95,8 +101,13 @@ class Scene:
         self.self_collision = bool(self_collision)
         self.floor = bool(floor)
         spec, robot_geoms, self._obstacle_names = self._spec(0.0)
+        compiled = spec.compile()
         #: names of the robot collision geoms some joint moves (the others: ``_static``)
-        self._moving_geoms = self._moving(spec.compile(), robot_geoms)
+        self._moving_geoms = self._moving(compiled, robot_geoms)
+        far = max((float(np.linalg.norm(ob.center)) + ob.radius for ob in self.obstacles), default=0.0)
+        #: geomdist cutoff [m]: larger than any robot-obstacle (or robot-floor) distance in this
+        #: scene, so every sensor value is the exact distance
+        self.cutoff = model_reach(self.robot.model) + far + CUTOFF_SLACK
         self.model = self._compile(obstacle_margin=0.0, sensors=True, contacts=True)
         self._check_model = self._compile(obstacle_margin=margin, sensors=False, contacts=True)
         self._dist_model = self._compile(obstacle_margin=0.0, sensors=True, contacts=False)
@@ -167,7 +178,7 @@ class Scene:
                     s.objname = rg
                     s.reftype = mujoco.mjtObj.mjOBJ_GEOM
                     s.refname = og
-                    s.cutoff = CLEARANCE_CAP
+                    s.cutoff = self.cutoff
         if not contacts:
             spec.option.disableflags |= mujoco.mjtDisableBit.mjDSBL_CONTACT
         return spec
@@ -187,10 +198,11 @@ class Scene:
         return self._check_model
 
     def _static_clearance(self) -> float:
-        """Distance of the robot geoms fixed to the world (e.g. the base) to the sphere
-        obstacles [m], at most CLEARANCE_CAP (the floor is not counted: the base stands on it)."""
+        """Exact distance of the robot geoms fixed to the world (e.g. the base) to the sphere
+        obstacles [m]; +inf without obstacles or fixed geoms (the floor is not counted: the
+        base stands on it)."""
         probe = SphereProbe(self.robot)
-        best = CLEARANCE_CAP
+        best = math.inf
         if probe.fixed_geoms:
             for ob in self.obstacles:
                 best = min(best, probe.clearance(ob.center, ob.radius, probe.fixed_geoms))
@@ -266,7 +278,7 @@ class Scene:
     def clearance(self, q: Sequence[float]) -> float:
         """Smallest signed distance between the robot and any obstacle at ``q`` [m].
 
-        Negative when penetrating; saturates at CLEARANCE_CAP (1 m). With no obstacles, the cap.
+        Negative when penetrating; exact at any distance (no cap); +inf with no obstacles.
         """
         q = self.robot.check_q(q)
         m, d = self._dist_model, self._dist_data
