@@ -40,6 +40,10 @@ JOINT_POOLS = ("tolerant", "all")
 
 #: Chunks in flight (submitted or finished but not yet written) per worker slot.
 WINDOW_PER_SLOT = 4
+#: Outcome fields of a record (null in the record of a trial that raised).
+OUTCOME_FIELDS = ("reached", "position_error_m", "orientation_error_rad", "obstacle_contact_steps", "min_clearance_m",
+                  "failure", "expected_tolerant", "max_tracking_error_rad", "mode", "sim_time_s", "steps",
+                  "timestep_s", "nominal_duration_s", "saturated_steps")
 #: Modules the local pool's forkserver imports once, before forking the workers.
 POOL_PRELOAD = ("fttestbed.experiments.campaign", "fttestbed.sim", "fttestbed.planning.planner")
 #: Failed expected-tolerant trials kept in :class:`CampaignResult` (the count is exact).
@@ -131,9 +135,12 @@ def _replay(t: Trial, path: str) -> str:
 
 
 def failed_record(t: Trial, path: str, error: str) -> dict:
-    """The record of a trial that raised instead of producing an outcome."""
+    """The record of a trial that raised instead of producing an outcome: the outcome fields
+    are null (``reached`` false), ``error`` says what was raised."""
     rec = _base_record(t, path)
-    rec.update(reached=False, expected_tolerant=bool(t.expected_tolerant), error=error, replay=_replay(t, path))
+    rec.update({k: None for k in OUTCOME_FIELDS})
+    rec.update(reached=False, expected_tolerant=bool(t.expected_tolerant), mode=t.mode, error=error,
+               replay=_replay(t, path))
     return rec
 
 
@@ -602,6 +609,7 @@ __all__ = [
     "JOINT_POOLS",
     "WINDOW_PER_SLOT",
     "POOL_PRELOAD",
+    "OUTCOME_FIELDS",
     "MAX_FAILURES_KEPT",
     "MSG_NO_TOLERANT",
     "MSG_POOL_DIED",
