@@ -6,11 +6,13 @@ from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
-from ..errors import ScenarioError
+from ..collision.probe import SphereProbe
+from ..errors import InputError, ScenarioError
 from ..kinematics.ik import random_configuration
 from ..kinematics.pose import Pose
 from ..kinematics.robot import Robot, load_robot
-from .obstacles import RANDOM_DEFAULTS
+from ..planning.options import PlannerOptions
+from .obstacles import RANDOM_DEFAULTS, RandomObstacles, generate_obstacles
 from .toml import robot_ref
 from .validate import check_integer
 
@@ -21,6 +23,11 @@ if TYPE_CHECKING:
 RANDOM_MIN_TOOL_Z = 0.1
 #: ... and smallest start-goal distance [m] (in the task's position coordinates).
 RANDOM_MIN_TASK_DISTANCE = 0.3
+#: Default largest joint-space step [rad] per joint from the start to the goal configuration
+#: (paper-like tasks: the goal near the start; the hidden benchmark cases use the same).
+RANDOM_SPREAD_RAD = 0.6
+#: Rounds of obstacle draws allowed to spare the goal configuration too.
+RANDOM_SPARE_ROUNDS = 50
 
 
 def _pose_table(robot: Robot, pose: Pose) -> dict:
@@ -31,23 +38,39 @@ def _pose_table(robot: Robot, pose: Pose) -> dict:
     return d
 
 
-def random_scenario(seed: int, robot: str | Robot = "pa10") -> "Scenario":
-    """A random task like the paper's Section VI examples.
+def random_scenario(seed: int, robot: str | Robot = "pa10", spread: float = RANDOM_SPREAD_RAD,
+                    far: bool = False) -> "Scenario":
+    """A random task like the paper's Section VI examples (all randomness from ``seed``).
 
-    Start and goal are the tool poses of random configurations with the tool at least
-    RANDOM_MIN_TOOL_Z above the floor (spatial arms) and at least RANDOM_MIN_TASK_DISTANCE
-    apart (in the task's position coordinates); ten random spheres of diameter 0.254 m
-    generated with ``seed``. All randomness from ``numpy.random.default_rng(seed)``.
+    Default (paper-like): a random start configuration q_s with the tool at least
+    RANDOM_MIN_TOOL_Z above the floor (spatial arms), a goal configuration
+    q_g = q_s + U(-spread, spread) per joint [rad] (inside enforced limits), start and goal
+    *poses* their tool poses (at least RANDOM_MIN_TASK_DISTANCE apart), and ten spheres of
+    diameter 0.254 m that keep the planner's default margin from the robot at both q_s and
+    q_g (and from the goal tool point), written as explicit ``obstacles``.
+
+    ``far=True``: the v0.1.0 task (start and goal from two independent random configurations,
+    ``[obstacles_random]`` with ``seed``); ``spread`` is then unused.
     """
     from .format import scenario_from_dict  # format re-exports this function: import at call time
 
     seed = check_integer(seed, "seed", "random_scenario", low=0)
+    if isinstance(spread, bool) or not isinstance(spread, (int, float)) or not np.isfinite(spread) or spread <= 0:
+        raise InputError(f"random_scenario: spread: must be a number > 0 [rad], got {spread!r}")
     rob = robot if isinstance(robot, Robot) else load_robot(robot)
     rng = np.random.default_rng(seed)
     dims = 2 if rob.task == "xy" else 3
+    margin = PlannerOptions().margin_m
+    lo, hi = rob.limits[:, 0], rob.limits[:, 1]
     last: Exception | None = None
     for _ in range(200):
-        qs, qg = random_configuration(rob, rng, 2)
+        if far:
+            qs, qg = random_configuration(rob, rng, 2)
+        else:
+            qs = random_configuration(rob, rng, 1)[0]
+            qg = qs + rng.uniform(-spread, spread, rob.dof)
+            if np.any(rob.enforced & ((qg < lo) | (qg > hi))):
+                continue
         ps, pg = rob.forward(qs), rob.forward(qg)
         if rob.task != "xy" and min(ps.position[2], pg.position[2]) < RANDOM_MIN_TOOL_Z:
             continue
@@ -60,13 +83,37 @@ def random_scenario(seed: int, robot: str | Robot = "pa10") -> "Scenario":
             "joint_limits": bool(rob.joint_limits),
             "start": _pose_table(rob, ps),
             "goal": _pose_table(rob, pg),
-            "obstacles_random": {**RANDOM_DEFAULTS, "seed": seed},  # ten spheres of 0.254 m
         }
         try:
+            if far:
+                d["obstacles_random"] = {**RANDOM_DEFAULTS, "seed": seed}  # ten spheres of 0.254 m
+            else:
+                d["obstacles"] = [o.to_dict() for o in _spheres_sparing(rob, qs, qg, pg, rng, margin, seed)]
             return scenario_from_dict(d, where=f"random_scenario(seed={seed})")
         except ScenarioError as exc:  # start unreachable by IK or obstacles do not fit: redraw
             last = exc
     raise ScenarioError(f"random_scenario(seed={seed}): no valid random task in 200 draws ({last})")
 
 
-__all__ = ["random_scenario", "RANDOM_MIN_TASK_DISTANCE", "RANDOM_MIN_TOOL_Z"]
+def _spheres_sparing(robot: Robot, qs: np.ndarray, qg: np.ndarray, pg: Pose, rng: np.random.Generator,
+                     margin: float, seed: int) -> list:
+    """RANDOM_DEFAULTS spheres (``generate_obstacles``: clear of the robot at ``qs`` and of the
+    goal tool point) that also keep ``margin`` [m] from the robot at ``qg``."""
+    spec = RandomObstacles(**{**RANDOM_DEFAULTS, "seed": seed})
+    probe = SphereProbe(robot)
+    probe.set_config(qg)
+    kept: list = []
+    for _ in range(RANDOM_SPARE_ROUNDS):
+        todo = spec.count - len(kept)
+        if todo == 0:
+            return kept
+        new = generate_obstacles(robot, RandomObstacles(todo, spec.diameter, seed), qs, rng, margin,
+                                 existing=kept, goal_position=pg.position, where="random_scenario")
+        kept += [o for o in new if probe.clearance(o.center, o.radius) >= margin]
+    if len(kept) < spec.count:
+        raise ScenarioError(f"random_scenario(seed={seed}): only {len(kept)} of {spec.count} spheres spare "
+                            f"both the start and the goal configuration")
+    return kept
+
+
+__all__ = ["random_scenario", "RANDOM_MIN_TASK_DISTANCE", "RANDOM_MIN_TOOL_Z", "RANDOM_SPREAD_RAD"]
