@@ -5,7 +5,7 @@ from __future__ import annotations
 import argparse
 
 from ..errors import FTError
-from .common import EXIT_ERROR, EXIT_OK, Parser, nonneg_int, print_error, write_or_print
+from .common import EXIT_ERROR, EXIT_OK, Parser, finite_float, nonneg_int, print_error, write_or_print
 
 
 def _setup_scenario(sub: argparse._SubParsersAction) -> None:
@@ -13,10 +13,16 @@ def _setup_scenario(sub: argparse._SubParsersAction) -> None:
                        description="Make a random scenario, or validate scenario files.")
     ssub = p.add_subparsers(dest="action", metavar="ACTION", required=True, parser_class=Parser)
     r = ssub.add_parser("random", help="write a random paper-like scenario (10 spheres of 0.254 m)",
-                        description="A random start and goal pose (FK of random configurations, "
-                                    "tool above the floor, > 0.3 m apart) and 10 random spheres of "
-                                    "diameter 0.254 m, all from --seed.")
+                        description="A paper-like random task from --seed: a random start configuration, "
+                                    "a goal configuration a joint-space step of at most +-SPREAD rad per "
+                                    "joint away (tools above the floor, >= 0.3 m apart), their tool poses as "
+                                    "start and goal, and 10 spheres of diameter 0.254 m that spare the arm "
+                                    "at both. --far: the v0.1.0 task (start and goal from independent random "
+                                    "configurations, [obstacles_random] with the seed), which rarely plans.")
     r.add_argument("--seed", type=nonneg_int, required=True, help="random seed (integer >= 0)")
+    r.add_argument("--spread", type=finite_float, default=0.6, metavar="RAD",
+                   help="largest start-to-goal step per joint [rad] (default: 0.6)")
+    r.add_argument("--far", action="store_true", help="independent start and goal (the v0.1.0 behaviour)")
     r.add_argument("--robot", default="pa10", help="bundled robot or MJCF path (default: pa10)")
     r.add_argument("-o", "--output", metavar="FILE", help="output TOML file (default: stdout)")
     r.set_defaults(func=_cmd_scenario_random)
@@ -32,7 +38,7 @@ def _setup_scenario(sub: argparse._SubParsersAction) -> None:
 def _cmd_scenario_random(args: argparse.Namespace) -> int:
     from ..scenario.format import random_scenario  # looked up at call time (tests patch it there)
 
-    s = random_scenario(args.seed, robot=args.robot)
+    s = random_scenario(args.seed, robot=args.robot, spread=args.spread, far=args.far)
     write_or_print(s.to_toml(), args.output)
     if args.output not in (None, "-"):
         print(f"wrote {args.output}: {s.name} ({s.robot.name}, {len(s.obstacles)} obstacles)")
