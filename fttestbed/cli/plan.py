@@ -6,7 +6,7 @@ import argparse
 
 import numpy as np
 
-from .common import EXIT_OK, joint_pair, nonneg_int
+from .common import EXIT_OK, finite_float, joint_pair, nonneg_int
 
 
 def _setup_plan(sub: argparse._SubParsersAction) -> None:
@@ -22,7 +22,17 @@ def _setup_plan(sub: argparse._SubParsersAction) -> None:
                    help="output plan JSON (plus FILE's .timing.json: wall time per planner step [s])")
     p.add_argument("--seed", type=nonneg_int,
                    help="planner random seed, integer >= 0 (default: the scenario's planner.seed, 0 if unset)")
+    p.add_argument("--time-budget", type=_positive_seconds, metavar="S",
+                   help="wall-time budget of the search [s] (default: the scenario's planner.time_budget_s, "
+                        "60 if unset); when spent: one-line error naming the stage, exit 2")
     p.set_defaults(func=_cmd_plan)
+
+
+def _positive_seconds(text: str) -> float:
+    value = finite_float(text)
+    if value <= 0:
+        raise argparse.ArgumentTypeError(f"expected a number of seconds > 0, got {text!r}")
+    return value
 
 
 def _cmd_plan(args: argparse.Namespace) -> int:
@@ -35,7 +45,7 @@ def _cmd_plan(args: argparse.Namespace) -> int:
         out_plan, out_timing = stage(args.output), stage(timing_path(args.output))
         s = load_scenario(args.scenario)
         seed = s.planner.seed if args.seed is None else args.seed
-        result = plan(s, np.random.default_rng(seed)).bound(s, seed)
+        result = plan(s, np.random.default_rng(seed), time_budget_s=args.time_budget).bound(s, seed)
         atomic_write(out_plan, result.to_json())
         atomic_write(out_timing, result.timing_json())
     t = result.timing_s or {}

@@ -32,6 +32,7 @@ from __future__ import annotations
 import heapq
 import sys
 import time
+from dataclasses import replace
 from typing import TYPE_CHECKING
 
 import numpy as np
@@ -119,10 +120,15 @@ class _Progress:
             self.bar.close()
 
 
-def plan(scenario: "Scenario", rng: np.random.Generator | None = None) -> Plan:
-    """Plan a failure-tolerant motion for a scenario (see module docstring); PlanningError if none."""
+def plan(scenario: "Scenario", rng: np.random.Generator | None = None, time_budget_s: float | None = None) -> Plan:
+    """Plan a failure-tolerant motion for a scenario (see module docstring); PlanningError if none.
+
+    ``time_budget_s`` [s] overrides ``scenario.planner.time_budget_s`` (CLI ``--time-budget``);
+    it bounds the search only, so it is not part of the plan's input binding."""
     opts = scenario.planner
     t0 = time.perf_counter()
+    if time_budget_s is not None:
+        opts = replace(opts, time_budget_s=time_budget_s)  # validated by PlannerOptions
     deadline = Deadline(opts.time_budget_s, t0)
     rng = np.random.default_rng(opts.seed) if rng is None else rng
     if not isinstance(rng, np.random.Generator):
