@@ -2,6 +2,25 @@
 
 from __future__ import annotations
 
+from .campaign_file import (
+    check_header,
+    digest,
+    FORMAT,
+    FSYNC_INTERVAL_S,
+    iter_records,
+    LineWriter,
+    make_header,
+    MSG_BAD_LINE,
+    MSG_EXISTS,
+    MSG_HEADER_MISMATCH,
+    MSG_LOCKED,
+    MSG_NOT_CAMPAIGN,
+    MSG_TORN,
+    plan_digest,
+    Scan,
+    scan,
+    scenario_digest,
+)
 from .campaign import (
     CampaignResult,
     done_keys,
@@ -24,6 +43,15 @@ from .campaign import (
     trial_failure,
     WINDOW_PER_SLOT,
 )
+from .dask_backend import (
+    connect,
+    CONNECT_TIMEOUT_S,
+    dashboard_available,
+    DaskExecutor,
+    MSG_CONNECT,
+    MSG_LOST,
+    start_local_cluster,
+)
 from .audit import (
     audit,
     AuditResult,
@@ -43,6 +71,23 @@ from .audit import (
 )
 
 __all__ = [
+    "check_header",
+    "digest",
+    "FORMAT",
+    "FSYNC_INTERVAL_S",
+    "iter_records",
+    "LineWriter",
+    "make_header",
+    "MSG_BAD_LINE",
+    "MSG_EXISTS",
+    "MSG_HEADER_MISMATCH",
+    "MSG_LOCKED",
+    "MSG_NOT_CAMPAIGN",
+    "MSG_TORN",
+    "plan_digest",
+    "Scan",
+    "scan",
+    "scenario_digest",
     "CampaignResult",
     "done_keys",
     "Executor",
@@ -63,6 +108,13 @@ __all__ = [
     "Trial",
     "trial_failure",
     "WINDOW_PER_SLOT",
+    "connect",
+    "CONNECT_TIMEOUT_S",
+    "dashboard_available",
+    "DaskExecutor",
+    "MSG_CONNECT",
+    "MSG_LOST",
+    "start_local_cluster",
     "audit",
     "AuditResult",
     "check_path",

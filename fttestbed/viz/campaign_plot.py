@@ -16,6 +16,7 @@ path or as a list of dicts. Fields read per record: ``scenario``, ``mode``, ``jo
 from __future__ import annotations
 
 import json
+import math
 import os
 from pathlib import Path
 from typing import Any, Iterable, Mapping, Sequence
@@ -58,6 +59,8 @@ def read_records(path: str | os.PathLike) -> list[dict]:
                 raise InputError(MSG_BAD_LINE.format(path=p, line=n, why="not an object"))
             if "format" in rec and "joint" not in rec:  # the campaign file's header line
                 continue
+            if rec.get("error"):  # a trial that raised: no outcome to draw
+                continue
             out.append(rec)
     return out
 
@@ -70,6 +73,12 @@ def _check(records: Sequence[Mapping[str, Any]]) -> list[Mapping[str, Any]]:
             if f not in r:
                 raise InputError(MSG_MISSING.format(index=k, field=f))
     return list(records)
+
+
+def _clear_mm(r: Mapping[str, Any]) -> float:
+    """Smallest clearance of a record [mm]; +inf when the scene has no obstacle (null in JSON)."""
+    c = r["min_clearance_m"]
+    return math.inf if c is None else float(c) * 1e3
 
 
 def _success(r: Mapping[str, Any]) -> bool:
@@ -104,9 +113,10 @@ def plot_campaign(records: str | os.PathLike | Sequence[Mapping[str, Any]], out_
     fig = _figure(3.3 * cols + 0.4, 2.7 * rows + 1.0)
     axes = np.atleast_1d(fig.subplots(rows, cols, squeeze=False, sharey=True)).reshape(-1)
     t_max = max(float(r["time_s"]) for r in recs)
-    clear = np.array([float(r["min_clearance_m"]) * 1e3 for r in recs])
-    y_lo = min(float(clear.min()), 0.0)
-    y_hi = max(float(clear.max()), 1.0)
+    clear = np.array([_clear_mm(r) for r in recs])
+    finite = clear[np.isfinite(clear)]
+    y_lo = min(float(finite.min()), 0.0) if finite.size else 0.0
+    y_hi = max(float(finite.max()), 1.0) if finite.size else 1.0
     pad = 0.08 * (y_hi - y_lo)
     margins = sorted({float(r["margin_m"]) for r in recs if r.get("margin_m") is not None})
     for ax, j in zip(axes, joints):
@@ -118,7 +128,7 @@ def plot_campaign(records: str | os.PathLike | Sequence[Mapping[str, Any]], out_
                 if not sel:
                     continue
                 x = [float(r["time_s"]) for r in sel]
-                y = [float(r["min_clearance_m"]) * 1e3 for r in sel]
+                y = [min(_clear_mm(r), y_hi) for r in sel]  # no obstacle at all: drawn on the top edge
                 face = color if tolerant else "none"
                 label = ("reached, no contact" if success else "missed or contact") + ("" if tolerant else " (critical joint)")
                 ax.scatter(x, y, s=30 if success else 46, marker=marker, facecolors=face, edgecolors=color,
