@@ -3,7 +3,8 @@
 Prints ms/trial for each mode on paper_a/paper_b (one process), the steps per trial, and the
 ratio of a dynamic trial's time to ``steps x raw mj_step`` of the simulation model (the physical
 limit of the MuJoCo calls involved: 1.0 would be pure physics), measured in this run.
-Usage: ``python bench/trial.py [N_TRIALS]``.
+Usage: ``python bench/trial.py [N_TRIALS] [ROOT]`` (ROOT: another checkout to time, e.g. a
+``git worktree`` of an older revision, for before/after in one run).
 """
 
 from __future__ import annotations
@@ -15,7 +16,7 @@ from pathlib import Path
 import mujoco
 import numpy as np
 
-ROOT = Path(__file__).resolve().parent.parent
+ROOT = Path(sys.argv[2]).resolve() if len(sys.argv) > 2 else Path(__file__).resolve().parent.parent
 sys.path.insert(0, str(ROOT))
 
 from fttestbed.planning.planner import plan as make_plan  # noqa: E402
@@ -27,12 +28,17 @@ from fttestbed.sim.simulator import Simulator  # noqa: E402
 
 def main() -> int:
     n = int(sys.argv[1]) if len(sys.argv) > 1 else 40
+    print(f"code: {ROOT}")
     print(f"{'scenario':<10} {'mode':<10} {'ms/trial':>9} {'steps':>6} {'raw mj_step [us]':>17} {'trial/physics':>14}")
     for name in ("paper_a", "paper_b"):
         p = make_plan(load_scenario(ROOT / "scenarios" / f"{name}.toml"))
         rng = np.random.default_rng(7)
         fails = [LockedJointFailure.random(p, rng) for _ in range(n)]
-        with Simulator(p.scene) as sim:
+        try:  # what simulate() builds for itself (no geomdist sensors) where supported
+            sim = Simulator(p.scene, sensors=False)
+        except TypeError:
+            sim = Simulator(p.scene)
+        with sim:
             m = sim.model
             d = mujoco.MjData(m)
             d.qpos[:] = p.theta_s
