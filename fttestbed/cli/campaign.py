@@ -58,10 +58,29 @@ def _setup_campaign(sub) -> None:
                         "removed; trials already in it are skipped")
     p.add_argument("--no-progress", dest="progress", action="store_false", help="no progress bar on stderr")
     p.add_argument("-o", "--output", required=True, metavar="JSONL", help="campaign file (JSON lines) to write")
+    p.add_argument("--plot", metavar="FILE", default=None,
+                   help="also draw the campaign picture of the whole file (.png, .pdf or .svg): per joint, each "
+                        "trial's outcome and smallest clearance [mm] against its failure time [s], misses in red")
     p.set_defaults(func=_cmd_campaign)
 
 
 def _cmd_campaign(args) -> int:
+    from ..io import staged_outputs
+    from ..viz.campaign_plot import plot_campaign
+    from ..viz.plot import check_output_path
+
+    if args.plot:
+        check_output_path(args.plot)
+    with staged_outputs() as stage:  # the picture appears only if the campaign ran to its end
+        plot_tmp = stage(args.plot) if args.plot else None
+        code = _run(args)
+        if plot_tmp is not None:
+            plot_campaign(args.output, plot_tmp)
+            print(f"wrote {args.plot}")
+    return code
+
+
+def _run(args) -> int:
     from ..experiments.campaign import run_campaign
 
     res = run_campaign(args.scenarios, args.trials, args.seed, args.output, joints=args.joints, mode=args.mode,

@@ -24,7 +24,7 @@ from typing import Any, Iterable, Mapping, Sequence
 import numpy as np
 
 from ..errors import InputError
-from .plot import _check_out, _figure, _save
+from .plot import check_output_path, new_figure, save_figure
 
 #: Fields every campaign record must carry for the picture.
 FIELDS = ("joint", "time_s", "reached", "min_clearance_m")
@@ -104,13 +104,13 @@ def plot_campaign(records: str | os.PathLike | Sequence[Mapping[str, Any]], out_
     ``records``: a campaign JSONL path or its list of record dicts. ``out_path``: .png, .pdf
     or .svg (written atomically; the same records give the same bytes).
     """
-    _check_out(out_path)
+    check_output_path(out_path)
     recs = _check(read_records(records) if isinstance(records, (str, os.PathLike)) else list(records))
     joints = sorted({int(r["joint"]) for r in recs})
     n = len(joints)
     cols = min(n, COLUMNS)
     rows = -(-n // cols)
-    fig = _figure(3.3 * cols + 0.4, 2.7 * rows + 1.0)
+    fig = new_figure(3.3 * cols + 0.4, 2.7 * rows + 1.0)
     axes = np.atleast_1d(fig.subplots(rows, cols, squeeze=False, sharey=True)).reshape(-1)
     t_max = max(float(r["time_s"]) for r in recs)
     clear = np.array([_clear_mm(r) for r in recs])
@@ -157,7 +157,7 @@ def plot_campaign(records: str | os.PathLike | Sequence[Mapping[str, Any]], out_
     fig.suptitle(summary_line(recs), fontsize=10)
     bottom = 0.45 / (2.7 * rows + 1.0)
     fig.tight_layout(rect=(0, bottom, 1, 1 - 0.45 / (2.7 * rows + 1.0)))
-    return _save(fig, out_path)
+    return save_figure(fig, out_path)
 
 
 __all__ = ["plot_campaign", "read_records", "summary_line", "FIELDS"]

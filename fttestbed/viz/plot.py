@@ -303,7 +303,7 @@ class _Surface:
 
 
 # ----------------------------------------------------------------------------- output
-def _figure(width: float, height: float):
+def new_figure(width: float, height: float):
     from matplotlib.backends.backend_agg import FigureCanvasAgg
     from matplotlib.figure import Figure
 
@@ -312,7 +312,7 @@ def _figure(width: float, height: float):
     return fig
 
 
-def _save(fig, out_path: str | os.PathLike) -> str:
+def save_figure(fig, out_path: str | os.PathLike) -> str:
     path = Path(out_path)
     fmt = path.suffix.lower()
     if fmt not in FORMATS:
@@ -327,7 +327,7 @@ def _save(fig, out_path: str | os.PathLike) -> str:
     return str(path)
 
 
-def _check_out(out_path: str | os.PathLike) -> None:
+def check_output_path(out_path: str | os.PathLike) -> None:
     if Path(out_path).suffix.lower() not in FORMATS:
         raise InputError(f"out_path: {str(out_path)!r} must end in one of {', '.join(FORMATS)}")
 
@@ -387,7 +387,7 @@ def _draw_trial2(ax, s: _Surface, i: int, j: int, breaks: bool) -> None:
 
 def _panels(s: _Surface, pairs: list[tuple[int, int]], out_path) -> str:
     n = len(pairs)
-    fig = _figure(4.0 * n + 0.4, 4.9)
+    fig = new_figure(4.0 * n + 0.4, 4.9)
     axes = fig.subplots(1, n, squeeze=False)[0]
     core = s.core()
     view = core if len(core) > 1 else s.everything()
@@ -436,7 +436,7 @@ def _panels(s: _Surface, pairs: list[tuple[int, int]], out_path) -> str:
     fig.legend(handles, labels, loc="lower center", ncol=-(-len(labels) // rows), fontsize=8, frameon=False)
     fig.suptitle(_title(s), fontsize=11)
     fig.tight_layout(rect=(0, 0.06 + 0.05 * rows, 1, 0.95))
-    return _save(fig, out_path)
+    return save_figure(fig, out_path)
 
 
 def _cube(ax, lo: np.ndarray, hi: np.ndarray) -> None:
@@ -458,7 +458,7 @@ def _cube(ax, lo: np.ndarray, hi: np.ndarray) -> None:
 def _space3(s: _Surface, out_path) -> str:
     from mpl_toolkits.mplot3d.art3d import Poly3DCollection
 
-    fig = _figure(7.0, 6.4)
+    fig = new_figure(7.0, 6.4)
     ax = fig.add_subplot(projection="3d")
     w = bool(s.wraps.any())
     core = s.core()
@@ -527,7 +527,7 @@ def _space3(s: _Surface, out_path) -> str:
     ax.legend(loc="upper left", fontsize=7, frameon=False)
     ax.set_title(_title(s), fontsize=10)
     fig.subplots_adjust(left=0.0, right=0.95, bottom=0.03, top=0.95)
-    return _save(fig, out_path)
+    return save_figure(fig, out_path)
 
 
 # ----------------------------------------------------------------------------- API
@@ -549,7 +549,7 @@ def plot_failure_surface(plan: Any, out_path: str | os.PathLike, pairs: Sequence
 
     Returns the path written. Raises InputError on malformed input or bad pairs.
     """
-    _check_out(out_path)
+    check_output_path(out_path)
     s = _Surface(plan, bool(wrap), _executed(trajectory))
     if s.dof == 3 and pairs is None:
         return _space3(s, out_path)
@@ -564,7 +564,7 @@ def plot_manifolds(manifolds: Sequence[Any], out_path: str | os.PathLike, pairs:
     With ``wrap`` the angles are shown in (-pi, pi] (curves break where they wrap around).
     Returns the path written.
     """
-    _check_out(out_path)
+    check_output_path(out_path)
     if manifolds is None or isinstance(manifolds, (str, bytes)):
         raise InputError(f"manifolds: expected a list of (N, dof) arrays, got {type(manifolds).__name__}")
     items = [manifolds] if isinstance(manifolds, np.ndarray) and manifolds.ndim == 2 else list(manifolds)
@@ -588,7 +588,7 @@ def plot_manifolds(manifolds: Sequence[Any], out_path: str | os.PathLike, pairs:
         raise InputError(f"labels: expected {len(curves)} labels (one per manifold), got {len(labels)}")
     pairs = check_pairs(pairs, dof)
     n = len(pairs)
-    fig = _figure(4.0 * n + 0.4, 4.8)
+    fig = new_figure(4.0 * n + 0.4, 4.8)
     axes = fig.subplots(1, n, squeeze=False)[0]
     pts = np.concatenate([c for c in curves if len(c)]) if any(len(c) for c in curves) else np.zeros((1, dof))
     centres, half = _limits(pts, pairs, pad=0.05)
@@ -614,7 +614,7 @@ def plot_manifolds(manifolds: Sequence[Any], out_path: str | os.PathLike, pairs:
     fig.legend(handles, labs, loc="lower center", ncol=min(len(labs), 8), fontsize=8, frameon=False)
     fig.suptitle(f"self-motion manifolds ({len(curves)})", fontsize=11)
     fig.tight_layout(rect=(0, 0.1, 1, 0.95))
-    return _save(fig, out_path)
+    return save_figure(fig, out_path)
 
 
 __all__ = ["plot_failure_surface", "plot_manifolds", "default_pairs", "check_pairs", "PAPER_PAIRS", "ExecutedPath",
