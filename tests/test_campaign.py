@@ -226,3 +226,19 @@ def test_ctrl_c_writes_finished_trials_and_exits_130(tmp_path):
     recs = [json.loads(x) for x in data.splitlines()[1:]]
     keys = [r["trial"] for r in recs]
     assert len(keys) == len(set(keys)) >= 5
+
+
+def test_cli_campaign_plot(tmp_path, capsys):
+    """--plot draws the whole file's picture; a bad picture name fails before any trial runs."""
+    from fttestbed import cli
+
+    out, png = tmp_path / "c.jsonl", tmp_path / "c.png"
+    code = cli.main(["campaign", SCEN, "--trials", "6", "--mode", "kinematic", "--workers", "1", "--no-progress",
+                     "-o", str(out), "--plot", str(png)])
+    assert code == 0
+    assert png.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+    bad = tmp_path / "d.jsonl"
+    code = cli.main(["campaign", SCEN, "--trials", "6", "--mode", "kinematic", "--workers", "1", "--no-progress",
+                     "-o", str(bad), "--plot", str(tmp_path / "d.txt")])
+    assert code == 2 and not bad.exists()
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["c.jsonl", "c.png"]
