@@ -3,6 +3,7 @@ returned escape re-verified independently, no_goal cells against fixed-joint IK,
 
 from __future__ import annotations
 
+import importlib
 import json
 
 import numpy as np
@@ -10,9 +11,11 @@ import pytest
 
 import fttestbed as ft
 from fttestbed.collision.certify import certified_polyline
-from fttestbed.experiments import audit as au
 from fttestbed.kinematics.ik import ik_solutions, newton_project, random_configuration
 from fttestbed.resources import SCENARIOS_DIR
+
+# the module (fttestbed.experiments.audit is also the name of its main function, re-exported)
+au = importlib.import_module("fttestbed.experiments.audit")
 
 #: Max joint step [rad] between rows of a returned path (OUTPUT_STEP_RAD) plus rounding.
 STEP = au.OUTPUT_STEP_RAD + 1e-12
