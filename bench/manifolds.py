@@ -1,7 +1,7 @@
 """Benchmark: all self-motion manifolds of random poses, current code vs a git revision, vs raw MuJoCo.
 
 Run from the repository root: ``python bench/manifolds.py [--robot pa10] [--poses 5] [--seed 0]
-[--rev c2f98eb]``.
+[--rev b0ad8fa]``.
 
 In one run, on the same poses: the raw step, ``mj_kinematics`` + ``mj_comPos`` +
 ``mj_jacSite`` + an SVD of the task Jacobian on one MjData (the reference every stage is
@@ -85,7 +85,7 @@ def main(argv=None) -> int:
     ap.add_argument("--robot", default="pa10")
     ap.add_argument("--poses", type=int, default=5)
     ap.add_argument("--seed", type=int, default=0)
-    ap.add_argument("--rev", default="c2f98eb", help="git revision to compare with (v0.1.0), or 'none'")
+    ap.add_argument("--rev", default="b0ad8fa", help="git revision to compare with (b0ad8fa: the v0.1.0 tracer in today's layout), or 'none'")
     args = ap.parse_args(argv)
     robot = ft.load_robot(args.robot)
     old = None if args.rev == "none" else load_rev(args.rev)

@@ -13,9 +13,11 @@ import numpy as np
 
 from ..errors import InputError
 from ..kinematics.ik import random_configuration
-from .manifolds import SelfMotionManifold, trace_manifold, DEFAULT_GAP
+from .manifolds import SelfMotionManifold, trace_many, DEFAULT_GAP
 from ..kinematics.robot import Robot
 
+#: Poses traced together in one lockstep batch by estimate_robot_measures.
+BATCH_POSES = 64
 #: Excursion below which a joint is critical (globally failure intolerant) [rad].
 CRITICAL_EXCURSION = 1e-6
 
@@ -123,11 +125,14 @@ def estimate_robot_measures(
     from tqdm import tqdm
 
     exs, per = [], []
-    for q in tqdm(random_configuration(robot, rng, int(samples)), desc="manifolds", disable=not progress, unit="pose"):
-        pose = robot.forward(q)
-        m = trace_manifold(robot, pose, q, gap)
-        exs.append(m.excursion)
-        per.append(measures_from_excursion(m.excursion))
+    Q = random_configuration(robot, rng, int(samples))
+    with tqdm(total=len(Q), desc="manifolds", disable=not progress, unit="pose") as bar:
+        for s in range(0, len(Q), BATCH_POSES):  # one lockstep batch of traces per chunk of poses
+            chunk = Q[s : s + BATCH_POSES]
+            for m in trace_many(robot, [robot.forward(q) for q in chunk], chunk, gap):
+                exs.append(m.excursion)
+                per.append(measures_from_excursion(m.excursion))
+            bar.update(len(chunk))
     E = np.array(exs)
     return RobotMeasures(
         samples=len(E),
