@@ -22,6 +22,7 @@ from fttestbed.sim.timing import nominal_duration
 
 PA10 = SCENARIOS_DIR / "paper_a.toml"
 PLANAR = SCENARIOS_DIR / "planar3r_a.toml"
+PANDA = SCENARIOS_DIR / "panda_a.toml"  # a Menagerie arm: the simulation model replaces its servos by motors
 
 
 @functools.lru_cache(maxsize=None)
@@ -154,7 +155,7 @@ def test_lock_holds_the_joint_and_ignores_its_action():
 
 
 # ---------------------------------------------------------------- env + PlanPolicy == ft.simulate
-@pytest.mark.parametrize("path, joint, frac", [(PA10, 5, 0.7), (PA10, 2, 0.0), (PLANAR, 2, 0.4)])
+@pytest.mark.parametrize("path, joint, frac", [(PA10, 5, 0.7), (PA10, 2, 0.0), (PLANAR, 2, 0.4), (PANDA, 1, 0.5)])
 def test_plan_policy_reproduces_simulate(path, joint, frac):
     scenario, plan = _plan(path)
     fail = LockedJointFailure(joint, frac * nominal_duration(plan))
@@ -170,13 +171,28 @@ def test_plan_policy_reproduces_simulate(path, joint, frac):
     k = np.round(out.time / dt).astype(int)
     common = k < len(Q)
     assert common.sum() > 50
-    assert np.abs(Q[k[common]] - out.qpos[common]).max() <= 1e-9
+    # bit for bit: the same post-lock reference (sim.reference) and the same simulation model
+    assert np.abs(Q[k[common]] - out.qpos[common]).max() == 0.0
     pos_err, ori_err = task.pose_errors(env.physics)
     assert pos_err <= POSITION_TOL_M and abs(pos_err - out.position_error_m) <= 1e-6
     assert abs(ori_err - out.orientation_error_rad) <= 1e-5
     assert task.contact_steps == out.obstacle_contact_steps
     assert task.lock_step * dt == pytest.approx(out.failure.time_s, abs=1e-12)
     assert abs(task.locked_value_rad - out.failure.locked_value_rad) <= 1e-12
+
+
+def test_geomdist_sensors_do_not_change_the_physics():
+    """The environment's Simulator carries the geomdist sensors (its clearance observation);
+    ft.simulate builds its own without them: the trials are identical."""
+    from fttestbed.sim.simulator import Simulator
+
+    scenario, plan = _plan(PA10)
+    fail = LockedJointFailure(3, 0.4 * nominal_duration(plan))
+    with Simulator(plan.scene, sensors=True) as sim:
+        assert sim.model.nsensor > 0
+        a = simulate(sim, plan, failure=fail)
+    b = simulate(plan.scene, plan, failure=fail)
+    assert a.to_dict() == b.to_dict() and np.array_equal(a.qpos, b.qpos) and a.failure.recovery == "escape_path"
 
 
 def test_critical_joint_lock_fails_the_episode():

@@ -9,7 +9,7 @@ policy. See :mod:`fttestbed.env.task` for observations, actions, reward and term
 from __future__ import annotations
 
 from .environment import JOINT_POOLS, TIME_LIMIT_FACTOR, load
-from .policy import PlanPolicy, recovery_trajectory
+from .policy import PlanPolicy
 from .task import (
     ACTIONS,
     CONTACT,
@@ -26,7 +26,6 @@ __all__ = [
     "JOINT_POOLS",
     "TIME_LIMIT_FACTOR",
     "PlanPolicy",
-    "recovery_trajectory",
     "ACTIONS",
     "CONTACT",
     "GOAL_HELD",

@@ -49,6 +49,11 @@ from .recovery import (
     recovery_path,
     RecoveryPath,
 )
+from .reference import (
+    mass_matrix,
+    post_lock_reference,
+    PostLockReference,
+)
 from .simulator import (
     LOCK_SOLIMP,
     LOCK_TIMECONST_STEPS,
@@ -105,6 +110,9 @@ __all__ = [
     "DLS_STEP",
     "recovery_path",
     "RecoveryPath",
+    "mass_matrix",
+    "post_lock_reference",
+    "PostLockReference",
     "LOCK_SOLIMP",
     "LOCK_TIMECONST_STEPS",
     "Simulator",

@@ -33,10 +33,11 @@ At the first step at or after the failure time, *before* that step's ``mj_step1`
 constraint acts on that very step), the failed joint's lock equality is activated at the
 joint's actual value (:meth:`~.simulator.Simulator.lock`), its motor is switched off and its
 commanded acceleration is 0 (:meth:`~.controller.ComputedTorqueController.lock`). The
-recovery polyline (:func:`~.recovery.recovery_path`) is time-scaled from the arm's current
-velocity projected onto the escape's initial tangent (the locked joint's velocity removed),
-clipped to the limits, so the arm does not stop and restart; the velocity component off the
-escape tangent is absorbed by the feedback and shows up in the reported tracking error. The
+reference from then on is :func:`~.reference.post_lock_reference` (the one home of that rule,
+shared with :class:`fttestbed.env.PlanPolicy`): the recovery polyline
+(:func:`~.recovery.recovery_path`) time-scaled from the arm's velocity projected onto the
+escape's initial tangent (the locked joint's velocity removed), and in dynamic mode restarted
+at the arm's actual state and blended into the escape within the torque limits. The
 largest drift of the locked joint is reported per trial (:data:`MAX_DRIFT_RAD` = 1e-3 rad is
 the requirement).
 
@@ -55,7 +56,6 @@ from dataclasses import dataclass
 from enum import StrEnum
 from typing import Any, Mapping
 
-import mujoco
 import numpy as np
 
 from ..collision.certify import step_clearances
@@ -68,19 +68,15 @@ from .controller import (
     REFERENCE_ROUNDING_RAD,
     SATURATION_SAFETY,
     ComputedTorqueController,
-    blend_accel,
-    blend_profile,
     brake_error_bound,
-    discrete_reference,
     discretization_error_bound,
-    lock_velocity_jump,
     saturation_error_bound,
     tracking_error_bound,
 )
 from .failure import LockedJointFailure as LockedJointFailure  # re-exported (``import ... as`` idiom)
 from .outcome import FailureRecord, Mode, Recovery
 from .outcome import Outcome as Outcome  # re-exported
-from .recovery import recovery_path
+from .reference import mass_matrix, post_lock_reference
 from .simulator import Simulator
 from .timing import (
     DEFAULT_AMAX,
@@ -91,7 +87,6 @@ from .timing import (
     nominal_trajectory,
     plan_attr,
     steps_for,
-    time_parameterize,
 )
 
 #: Goal reached when the final position error is at most this [m] ...
@@ -273,35 +268,10 @@ class _Trial:
         self.lock_step = None if fail is None else steps_for(fail.time, self.dt)
         self.n_nom = steps_for(nom.duration, self.dt)
 
-    def escape(self, joint: int, q_now: np.ndarray, qd_now: np.ndarray) -> tuple[Trajectory, dict]:
-        """The time-parameterized recovery after ``joint`` (1-based) locked at ``q_now`` moving at
-        ``qd_now`` [rad/s], and the failure-record fields it determines."""
-        j = joint - 1
-        rec = recovery_path(self.plan, self.robot, joint, q_now)
-        v0 = None
-        if self.escape_start == EscapeStart.VELOCITY:
-            v0 = qd_now.copy()
-            v0[j] = 0.0
-        traj = time_parameterize(rec.path, self.vmax, self.amax, start_velocity=v0)
-        info = {
-            "recovery": rec.recovery,
-            "note": rec.note,
-            "escape_start_gap_rad": rec.start_gap_rad,
-            "escape_joint_motion_rad": rec.joint_motion_rad,
-            "escape_duration_s": float(traj.duration),
-            "escape_points": int(len(rec.path)),
-            "escape_start_speed": float(traj.start_speed),
-        }
-        return traj, info
-
     def _segments(self):
         """Desired (q, qd, qdd) arrays of the first phase (nominal up to the lock or the end)."""
         n = self.n_nom + self.settle_steps if self.fail is None else self.lock_step
         return self.nom.sample_steps(self.dt, n)
-
-    def _phase2(self, traj: Trajectory):
-        n = steps_for(traj.duration, self.dt) + self.settle_steps
-        return traj.sample_steps(self.dt, n)
 
     # ------------------------------------------------------------- dynamic
     def run_dynamic(self, sim: Simulator, wn: float) -> _Result:
@@ -323,45 +293,14 @@ class _Trial:
             qd_now = d.qvel.copy()
             bias = d.qfrc_bias - d.qfrc_passive  # at the last step (the torque check's estimate)
             sim.lock(j, q_now[j])
-            controller.lock(j)
-            controller.compensate_implicit_damping(sim.model)
-            # the arm's velocity once the brake has acted (mass matrix at q_now; step1 recomputes it)
-            M = self._mass_matrix(sim, q_now)
-            v_after, _ = lock_velocity_jump(M, j, qd_now)
-            driven = np.arange(self.robot.dof) != j
-            coupling = np.zeros(self.robot.dof)
-            coupling[driven] = np.linalg.solve(M[np.ix_(driven, driven)], M[driven, j])
-            traj, finfo = self.escape(self.fail.joint, q_now, v_after)
-            # blend (module docstring): the reference starts at the actual state and decays the
-            # velocity off the escape tangent within tau_b with acceleration <= a_b
-            _, v_esc, a_esc = traj.sample(0.0)
-            dv = v_after - v_esc
-            dv[j] = 0.0
-            big = float(np.abs(dv).max())
-            tau_b, a_b = 0.0, 0.0
-            if big > 0.0:
-                H = M + np.diag(controller.implicit_damping) if controller.implicit_damping is not None else M
-                lim = np.minimum(-sim.ctrl_lo, sim.ctrl_hi)
-                a_b = blend_accel(H @ a_esc + bias, H @ (dv / big), lim, driven)
-                tau_b = 6.0 * big / a_b
-            n2 = max(steps_for(traj.duration, dt), steps_for(tau_b, dt)) + self.settle_steps
-            Qd2, _, _ = traj.sample_steps(dt, n2)
-            if tau_b > 0.0:
-                phi = blend_profile(np.arange(n2) * dt, tau_b)[0]
-                Qd2 += phi[:, None] * dv
-            Qd2[:, j] = q_now[j]  # the controller's reference of the locked joint: where it locked
-            Vd2, Ad2 = discrete_reference(Qd2, v_after, dt)
-            Vd2[:, j] = 0.0
-            Ad2[:, j] = 0.0
-            Vc = Vd2.copy()
-            Vc[0] = qd_now  # at the lock step the brake's jump is in Ad2[0], not yet in qvel
-            Vc[0, j] = 0.0
-            runs.append(sim.track(controller, Qd2, Vc, Ad2))
-            desired.append(Qd2)
-            escape_rows = Qd2
-            finfo["blend_duration_s"] = float(tau_b)
-            finfo["blend_accel_rad_s2"] = float(a_b)
-            finfo["locked_value_rad"] = float(q_now[j])
+            ref = post_lock_reference(self.plan, self.fail.joint, q_now, qd_now, dt=dt,
+                                      settle_steps=self.settle_steps, sim=sim, controller=controller, bias=bias,
+                                      vmax=self.vmax, amax=self.amax, escape_start=str(self.escape_start))
+            M, coupling = ref.mass, ref.coupling
+            runs.append(sim.track(controller, ref.q, ref.qd, ref.qdd))
+            desired.append(ref.q)
+            escape_rows = ref.q
+            finfo = ref.failure_fields()
             Qpost = np.vstack([runs[-1].qpos, d.qpos[None]])
             drift = float(np.abs(Qpost[:, j] - q_now[j]).max())
             finfo["max_drift_rad"] = drift
@@ -376,7 +315,7 @@ class _Trial:
                                   "the trial has no valid outcome")
         final = d.qpos.copy()
         if runs[0].saturated_steps:  # the nominal phase saturated: its error through the clipping
-            Minv0 = np.linalg.inv(self._mass_matrix(sim, self.nom.path[0]))
+            Minv0 = np.linalg.inv(mass_matrix(sim.model, sim.data, self.nom.path[0]))
             sat = SATURATION_SAFETY * saturation_error_bound(Minv0, runs[0].clipped[None], wn)
             keep = bound.copy() if self.fail is not None else None
             bound = np.maximum(bound, disc + sat) if keep is not None else disc + sat
@@ -389,33 +328,18 @@ class _Trial:
         return _Result(Q, Qd, final, sum(r.contact_steps for r in runs), min(min_clear, clear0),
                        sum(r.saturated_steps for r in runs), self.lock_step, finfo, bound, escape_rows)
 
-    @staticmethod
-    def _mass_matrix(sim: Simulator, q: np.ndarray) -> np.ndarray:
-        """(dof, dof) joint-space mass matrix of the simulation model at ``q`` (the data's
-        position-dependent fields are overwritten; the next ``mj_step1`` recomputes them)."""
-        m, d = sim.model, sim.data
-        d.qpos[:] = q
-        mujoco.mj_kinematics(m, d)
-        mujoco.mj_comPos(m, d)
-        mujoco.mj_makeM(m, d)
-        M = np.empty((m.nv, m.nv))
-        mujoco.mj_fullM(m, d, M)
-        return M
-
     # ------------------------------------------------------------- kinematic
     def run_kinematic(self) -> _Result:
         Qd1, Vd1, _ = self._segments()
         finfo = None
         parts = [Qd1]
         if self.fail is not None:
-            j = self.fail.joint - 1
             q_now, qd_now, _ = self.nom.sample(self.lock_step * self.dt)
-            q_now = np.array(q_now)
-            traj, finfo = self.escape(self.fail.joint, q_now, np.array(qd_now))
-            n2 = steps_for(traj.duration, self.dt)
-            Qd2 = traj.sample_steps(self.dt, n2 + 1)[0]
-            Qd2[:, j] = q_now[j]  # physically locked
-            finfo["locked_value_rad"] = float(q_now[j])
+            ref = post_lock_reference(self.plan, self.fail.joint, np.array(q_now), np.array(qd_now), dt=self.dt,
+                                      settle_steps=self.settle_steps, vmax=self.vmax, amax=self.amax,
+                                      escape_start=str(self.escape_start))
+            Qd2 = ref.q
+            finfo = ref.failure_fields()
             finfo["max_drift_rad"] = 0.0
             parts.append(Qd2[:-1])
             final = Qd2[-1].copy()
