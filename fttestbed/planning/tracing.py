@@ -9,13 +9,15 @@ tests/test_discovery.py. One call costs a few MuJoCo calls' worth of Python over
 B lanes, which is what makes the tracer's per-sample cost close to one raw
 mj_kinematics + mj_comPos + mj_jacSite + SVD step (bench/manifolds.py).
 
-``trace_lanes`` runs the predictor-corrector of :mod:`.manifolds` on L lanes in lockstep:
-each manifold is traced from its start in both directions at once (two lanes) and is closed
-when the forward lane reaches the backward lane's current sample (wrap-aware, within
-``gap`` ahead); the backward lane waits once the forward one is within a few gaps of it.
-Every lane ends by closure, an enforced joint limit, a singularity (step below ``gap * 1e-4``)
-or its budget: ``max_samples`` samples or a travel of ``dof * 2 pi * TRAVEL_TURNS`` [rad]
-(∞-norm steps summed), whichever comes first.
+``trace_stitched`` runs the predictor-corrector of :mod:`.manifolds` on 2 lanes per start
+(both directions of the null vector) in lockstep. Lanes that meet (tips within ``gap``, each
+heading towards the other) are stitched into one curve, so a manifold seeded with k starts
+is traced in about 1/(2k) of its length in lockstep iterations; a loop closes where the last
+two lanes meet (wrap-aware). A lane waits when a facing lane of lower index is within a few
+gaps, so the two cannot step past each other. Every lane ends by meeting another, an
+enforced joint limit, a singularity (step below ``gap * 1e-4``) or its budget:
+``max_samples`` samples or a travel of ``dof * 2 pi * TRAVEL_TURNS`` [rad] (∞-norm steps
+summed), whichever comes first.
 """
 
 from __future__ import annotations
@@ -24,6 +26,7 @@ from dataclasses import dataclass
 
 import mujoco
 import numpy as np
+from scipy.spatial import cKDTree
 
 from ..kinematics.angles import TWO_PI, wrap_to_pi
 from ..kinematics.newton import PINV_RCOND, SINGULAR_RESIDUAL
@@ -277,100 +280,151 @@ def correct_batch(kin: BatchKinematics, Q: np.ndarray, tp, tR, max_iter: int = C
     return Q, res, J_out
 
 
+def _torus_embed(P: np.ndarray, wraps: np.ndarray, lo: np.ndarray, box: np.ndarray) -> np.ndarray:
+    X = np.array(P, dtype=float)
+    X[:, wraps] = np.mod(X[:, wraps], TWO_PI)
+    X[:, ~wraps] -= lo[~wraps]
+    return np.minimum(X, np.nextafter(box, 0.0))  # mod can round up to the box edge
+
+
+def _torus_box(P: np.ndarray, wraps: np.ndarray, r: float) -> tuple[np.ndarray, np.ndarray]:
+    """(lo, box) of a periodic k-d tree: 2 pi on wrapping joints; on the others the data's span
+    plus margins wider than r, so no distance up to r is measured across the box edge."""
+    lo = np.zeros(P.shape[1])
+    box = np.full(P.shape[1], TWO_PI)
+    nw = ~wraps
+    if nw.any():
+        lo[nw] = P[:, nw].min(axis=0) - r - 1.0
+        box[nw] = P[:, nw].max(axis=0) - lo[nw] + 2 * r + 2.0
+    return lo, box
+
+
+def near_pairs(P: np.ndarray, r: float, wraps: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Index pairs (i < j) of rows of P (N, dof) within ``r`` of each other (wrap-aware ∞-norm).
+
+    Brute force for small N, else a periodic k-d tree (scipy.spatial.cKDTree).
+    """
+    N = len(P)
+    if N < 2:
+        return np.zeros(0, dtype=int), np.zeros(0, dtype=int)
+    if N <= 48:
+        i, j = np.triu_indices(N, 1)
+        d = np.abs(P[j] - P[i])
+        if wraps.any():
+            dw = d[:, wraps] % TWO_PI
+            d[:, wraps] = np.minimum(dw, TWO_PI - dw)
+        keep = d.max(axis=1) <= r
+        return i[keep], j[keep]
+    lo, box = _torus_box(P, wraps, r)
+    pairs = cKDTree(_torus_embed(P, wraps, lo, box), boxsize=box).query_pairs(
+        r * (1 + 1e-12), p=np.inf, output_type="ndarray")
+    return pairs[:, 0], pairs[:, 1]
+
+
+def nearest_distance(P: np.ndarray, C: np.ndarray, wraps: np.ndarray, bound: float) -> np.ndarray:
+    """(len(P),) wrap-aware ∞-norm distance [rad] from each row of P to the nearest row of C,
+    exact up to ``bound``; inf where no row of C is that close (periodic k-d tree)."""
+    if len(C) == 0 or len(P) == 0:
+        return np.full(len(P), np.inf)
+    lo, box = _torus_box(np.vstack([P, C]), wraps, bound)
+    tree = cKDTree(_torus_embed(C, wraps, lo, box), boxsize=box)
+    d, _ = tree.query(_torus_embed(P, wraps, lo, box), p=np.inf, distance_upper_bound=bound * (1 + 1e-12))
+    return d
+
+
 @dataclass
-class LaneResult:
-    """One lane's samples after its start (K, dof) [rad], end code, and (closed lanes) partner/wrap."""
+class Component:
+    """One connected curve assembled from lanes: samples (N, dof) [rad] continuous (unwrapped),
+    closed loop or open arc, wrap (dof,) int of a loop, end codes (backward end, forward end),
+    and the start rows it passes through (the first one is ``configs[0]`` of a loop)."""
 
-    samples: np.ndarray
-    end: int
+    configs: np.ndarray
+    closed: bool
+    wrap: np.ndarray
+    ends: tuple[int, int]
+    starts: list[int]
 
 
-def trace_lanes(
+def trace_stitched(
     kin: BatchKinematics,
     starts: np.ndarray,
     J0: np.ndarray,
     tp: np.ndarray,
     tR: np.ndarray,
+    group: np.ndarray,
     gap: float,
     max_samples: int,
-    kill_duplicates: bool = False,
-):
-    """Trace M manifolds from starts (M, dof) (on their poses, Jacobians J0 (M, m, dof)) in lockstep.
+) -> list[Component]:
+    """Trace from starts (S, dof) (on their poses, Jacobians J0 (S, m, dof)) in lockstep, stitching lanes.
 
-    Lane 2k runs manifold k forward (along its SVD null vector), lane 2k+1 backward. Targets
-    are per manifold (M, 3)/(M, 3, 3). With ``kill_duplicates``, a manifold whose lanes pass
-    within 2 gap of the start of another live manifold (or whose start another's lanes pass)
-    is dropped, the one with the higher index (both trace the same curve).
+    Lane 2k leaves start k along its SVD null vector, lane 2k+1 against it. Targets are per
+    start (S, 3)/(S, 3, 3); ``group`` (S,) int: lanes meet only lanes of the same group (one
+    pose). Two lanes *meet* when their tips are within ``gap`` (wrap-aware ∞-norm), each tip is
+    ahead of the other lane (null vector pointing towards it; a lane's own partner only after
+    both have moved) and both are unmatched: the curve runs from one start through the first
+    lane, across the meeting (a step <= gap) and back along the other lane to its start. A lane
+    that is within 4 gap of a facing lane with a lower index waits, so the two cannot step past
+    each other (the other one approaches by steps <= 0.95 gap). A lane stuck at a singularity
+    can still be met. Starts must be > 2 gap apart (else two lanes may run in parallel).
 
-    Returns (per lane: samples (K, dof) after the start, end code), per manifold: wrap (dof,)
-    int of a closed loop (forward lane's last sample + delta = backward lane's last + 2 pi wrap).
+    Returns the connected components in order of their first start: a loop starts at that
+    start; an arc runs from its backward end to its forward end. Every lane ends by meeting,
+    an enforced limit, a singularity or its budget (``max_samples`` samples or a travel of
+    dof * 2 pi * TRAVEL_TURNS [rad]).
     """
     robot = kin.robot
-    M, dof = starts.shape
-    L = 2 * M
+    S, dof = starts.shape
+    L = 2 * S
     n0 = null_vectors(J0)
     q = np.repeat(starts, 2, axis=0)
     n = np.repeat(n0, 2, axis=0)
     n[1::2] *= -1.0
-    man = np.repeat(np.arange(M), 2)
+    man = np.repeat(np.arange(S), 2)
+    grp = np.asarray(group)[man]
     ltp, ltR = tp[man], tR[man]
     h = np.full(L, gap)
     h_min = gap * 1e-4
     travelled = np.zeros(L)
     count = np.zeros(L, dtype=int)
     end = np.zeros(L, dtype=int)
-    wait = np.zeros(L, dtype=bool)
-    cap = 256
+    partner = np.full(L, -1)
+    shift = np.zeros((L, dof), dtype=int)  # partner's samples + 2 pi shift continue this lane
+    cap = 64
     buf = np.empty((L, cap, dof))
     wraps = robot.wraps
     en = robot.enforced
     lo, hi = robot.limits[:, 0], robot.limits[:, 1]
     has_limits = bool(en.any())
     travel_budget = dof * TWO_PI * TRAVEL_TURNS
-    wrap_out = np.zeros((M, dof), dtype=int)
     cos_turn = np.cos(MAX_TURN)
-    dead = np.zeros(M, dtype=bool)
     while True:
         act = end == ACTIVE
         if not act.any():
             break
-        # closure: forward lane meets its backward partner (both active), wrap-aware
-        f = np.flatnonzero(act[0::2] & act[1::2])
-        wait[:] = False
-        if len(f):
-            lf, lb = 2 * f, 2 * f + 1
-            dw = wrap_to_pi(q[lb] - q[lf], wraps)
+        wait = np.zeros(L, dtype=bool)
+        cand = np.flatnonzero(act | ((end == SINGULAR) & (partner < 0)))
+        ia, ib = near_pairs(q[cand], 4 * gap, wraps)
+        if len(ia):
+            a, b = cand[ia], cand[ib]  # a < b
+            same = man[a] == man[b]
+            ok = (grp[a] == grp[b]) & (act[a] | act[b])
+            ok &= ~same | ((travelled[a] + travelled[b] > 3 * gap) & (count[a] + count[b] > 4))
+            a, b = a[ok], b[ok]
+            dw = wrap_to_pi(q[b] - q[a], wraps)
+            facing = (np.einsum("ij,ij->i", dw, n[a]) > 0.0) & (np.einsum("ij,ij->i", dw, n[b]) < 0.0)
+            a, b, dw = a[facing], b[facing], dw[facing]
             dist = np.abs(dw).max(axis=1)
-            ahead = np.einsum("ij,ij->i", dw, n[lf]) > 0.0
-            far_enough = (travelled[lf] + travelled[lb] > 3 * gap) & (count[lf] + count[lb] > 4)
-            near = ahead & far_enough
-            wait[lb] = near & (dist <= 4 * gap)
-            met = near & (dist <= gap)
-            for k in np.flatnonzero(met):
-                a, b = lf[k], lb[k]
-                end[a] = end[b] = CLOSED
-                wrap_out[f[k]] = np.round((q[a] + dw[k] - q[b]) / TWO_PI).astype(int)
-        if kill_duplicates and M > 1:
-            live = np.flatnonzero(end == ACTIVE)
-            if len(live):
-                d = np.zeros((len(live), M))
-                for j in range(dof):
-                    dj = np.abs(q[live, None, j] - starts[None, :, j])
-                    if wraps[j]:
-                        dj %= TWO_PI
-                        np.minimum(dj, TWO_PI - dj, out=dj)
-                    np.maximum(d, dj, out=d)
-                own = man[live]
-                d[np.arange(len(live)), own] = np.inf
-                d[:, dead] = np.inf
-                hit_l, hit_m = np.nonzero(d < 2 * gap)
-                for li, mb in zip(hit_l, hit_m):
-                    ma = own[li]
-                    if dead[ma] or dead[mb]:
-                        continue
-                    loser = max(ma, mb)
-                    dead[loser] = True
-                    end[2 * loser] = end[2 * loser + 1] = KILLED
+            wait[b[act[a] & act[b]]] = True
+            met = np.flatnonzero(dist <= gap)
+            for k in met[np.argsort(dist[met], kind="stable")]:
+                x, y = a[k], b[k]
+                if partner[x] >= 0 or partner[y] >= 0:
+                    continue
+                partner[x], partner[y] = y, x
+                end[x] = end[y] = CLOSED
+                s = np.round((q[x] + dw[k] - q[y]) / TWO_PI).astype(int)
+                shift[x], shift[y] = s, -s
+                wait[x] = wait[y] = False
         idx = np.flatnonzero((end == ACTIVE) & ~wait)
         if len(idx) == 0:
             continue
@@ -405,9 +459,51 @@ def trace_lanes(
             h[g] *= 1.6
             over = (count[g] >= max_samples) | (travelled[g] > travel_budget)
             end[g[over]] = SAMPLES
-    lanes = [LaneResult(buf[i, : count[i]].copy(), int(end[i])) for i in range(L)]
-    return lanes, wrap_out
+    return _assemble(starts, buf, count, end, partner, shift)
+
+
+def _walk(lane: int, origin: int, starts, buf, count, end, partner, shift):
+    """Follow ``lane`` from its start across meetings. Returns (pieces after the start,
+    final 2 pi shift (dof,), end code, starts passed); end CLOSED when it came back to ``origin``."""
+    dof = starts.shape[1]
+    cur = np.zeros(dof, dtype=int)
+    pieces, passed = [], []
+    while True:
+        pieces.append(buf[lane, : count[lane]] + TWO_PI * cur)
+        p = partner[lane]
+        if p < 0:
+            return pieces, cur, int(end[lane]), passed
+        cur = cur + shift[lane]
+        pieces.append(buf[p, : count[p]][::-1] + TWO_PI * cur)
+        k = p // 2
+        if k == origin:
+            return pieces, cur, CLOSED, passed
+        pieces.append(starts[k][None] + TWO_PI * cur)
+        passed.append(k)
+        lane = p ^ 1
+
+
+def _assemble(starts, buf, count, end, partner, shift) -> list[Component]:
+    S, dof = starts.shape
+    seen = np.zeros(S, dtype=bool)
+    out = []
+    for i in range(S):
+        if seen[i]:
+            continue
+        seen[i] = True
+        fwd, wrap, fend, passed = _walk(2 * i, i, starts, buf, count, end, partner, shift)
+        seen[passed] = True
+        if fend == CLOSED:
+            out.append(Component(np.vstack([starts[i][None]] + fwd), True, wrap, (CLOSED, CLOSED), [i] + passed))
+            continue
+        bwd, _, bend, bpassed = _walk(2 * i + 1, i, starts, buf, count, end, partner, shift)
+        seen[bpassed] = True
+        back = np.vstack([starts[i][None]] + bwd)[::-1]
+        out.append(Component(np.vstack([back] + fwd), False, np.zeros(dof, dtype=int), (bend, fend),
+                             bpassed[::-1] + [i] + passed))
+    return out
 
 
 __all__ = ["BatchKinematics", "rotvec", "newton_steps", "project_null", "null_vectors", "solve_ik_batch",
-           "correct_batch", "trace_lanes", "MAX_TURN", "TRACE_TOL", "TRAVEL_TURNS"]
+           "correct_batch", "trace_stitched", "near_pairs", "nearest_distance", "Component", "MAX_TURN", "TRACE_TOL",
+           "TRAVEL_TURNS"]
