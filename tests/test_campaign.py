@@ -173,10 +173,10 @@ def test_huge_trials_stream_at_once_in_bounded_memory(tmp_path):
 def test_a_trial_that_raises_is_a_failed_record(tmp_path, monkeypatch):
     real = cmod._run_trial
 
-    def flaky(plan, t, path, timing):
+    def flaky(plan, sim, t, path, timing):
         if t.trial == 2:
             raise RuntimeError("solver blew up")
-        return real(plan, t, path, timing)
+        return real(plan, sim, t, path, timing)
 
     monkeypatch.setattr(cmod, "_run_trial", flaky)
     r = _run(tmp_path / "e.jsonl", trials=4)
@@ -242,3 +242,31 @@ def test_cli_campaign_plot(tmp_path, capsys):
                      "-o", str(bad), "--plot", str(tmp_path / "d.txt")])
     assert code == 2 and not bad.exists()
     assert sorted(p.name for p in tmp_path.iterdir()) == ["c.jsonl", "c.png"]
+
+
+def test_workers_reuse_one_simulator_per_scenario_with_fresh_outcomes():
+    """run_chunk compiles one Simulator per scenario per worker thread and reuses it for every
+    trial and chunk; the records equal those of a Simulator compiled for each trial."""
+    from fttestbed.planning.planner import plan as make_plan
+    from fttestbed.scenario.format import load_scenario
+    from fttestbed.sim import LockedJointFailure, nominal_duration, simulate
+
+    plans = [make_plan(load_scenario(p)) for p in (SCEN, SCEN_B)]
+    payload = cmod.Payload(token="reuse-test", plans=tuple(p.to_dict() for p in plans), paths=(SCEN, SCEN_B))
+    trials = []
+    for k in range(3):
+        for si, p in enumerate(plans):
+            j, t = cmod.trial_failure(p, 5, si, k, "tolerant", nominal_duration(p))
+            for mode in cmod.MODES:
+                trials.append(cmod.Trial(f"s{si}", si, k, 5, mode, j, t))
+    first = cmod.run_chunk(payload, trials[:4])
+    _, sims = cmod._plans(payload)
+    assert all(s is not None for s in sims) and sims[0] is not sims[1]
+    rest = cmod.run_chunk(payload, trials[4:])
+    assert cmod._plans(payload)[1] == sims  # the same objects: nothing recompiled
+    for t, rec in zip(trials, first + rest):
+        live = cmod._plans(payload)[0][t.scenario_index]
+        out = simulate(live.scene, live, failure=LockedJointFailure(t.joint, t.time), mode=t.mode)
+        want = out.to_dict()
+        want.pop("final_qpos", None)
+        assert rec["error"] is None and {k: rec[k] for k in want} == want

@@ -100,22 +100,41 @@ class Payload:
     """Keep ``wall_time_s`` in the records."""
 
 
-_LOCAL = threading.local()  # per worker thread: {token: [Plan, ...]} (a Plan's MjData is not thread-safe)
+_LOCAL = threading.local()  # per worker thread: {token: ([Plan, ...], [Simulator, ...])} (MjData is not thread-safe)
 _POOL_PAYLOAD: list[Payload] = []
 
 
-def _plans(payload: Payload) -> list:
+def _plans(payload: Payload) -> tuple[list, list]:
+    """The payload's plans and one :class:`~fttestbed.sim.simulator.Simulator` per plan (built
+    on first use, as ``simulate`` builds its own), cached per worker thread and payload."""
     cache = getattr(_LOCAL, "plans", None)
     if cache is None:
         cache = _LOCAL.plans = {}
-    plans = cache.get(payload.token)
-    if plans is None:
+    hit = cache.get(payload.token)
+    if hit is None:
         from ..planning.planner import Plan
 
         if len(cache) >= 4:
+            for _, sims in cache.values():
+                for sim in sims:
+                    if sim is not None:
+                        sim.close()
             cache.clear()
-        plans = cache[payload.token] = [Plan.from_dict(d) for d in payload.plans]
-    return plans
+        plans = [Plan.from_dict(d) for d in payload.plans]
+        hit = cache[payload.token] = (plans, [None] * len(plans))
+    return hit
+
+
+def _simulator(payload: Payload, index: int) -> Any:
+    """The worker thread's Simulator of scenario ``index`` (compiled once, reused by every trial:
+    ``simulate`` resets it per trial, with the same outcomes as a fresh one)."""
+    from ..sim.simulator import Simulator
+
+    plans, sims = _plans(payload)
+    sim = sims[index]
+    if sim is None:
+        sim = sims[index] = Simulator(plans[index].scene, sensors=False)
+    return sim
 
 
 def _base_record(t: Trial, path: str) -> dict:
@@ -144,10 +163,10 @@ def failed_record(t: Trial, path: str, error: str) -> dict:
     return rec
 
 
-def _run_trial(plan: Any, t: Trial, path: str, timing: bool) -> dict:
+def _run_trial(plan: Any, sim: Any, t: Trial, path: str, timing: bool) -> dict:
     from ..sim import LockedJointFailure, simulate
 
-    out = simulate(plan.scene, plan, failure=LockedJointFailure(t.joint, t.time), mode=t.mode)
+    out = simulate(sim, plan, failure=LockedJointFailure(t.joint, t.time), mode=t.mode)
     rec = _base_record(t, path)
     rec.update(out.to_dict(timing=timing))
     rec.pop("final_qpos", None)
@@ -158,12 +177,13 @@ def _run_trial(plan: Any, t: Trial, path: str, timing: bool) -> dict:
 
 def run_chunk(payload: Payload, trials: Sequence[Trial]) -> list[dict]:
     """Run ``trials`` with the payload's plans; one record per trial, never raises for a trial."""
-    plans = _plans(payload)
+    plans, _ = _plans(payload)
     out = []
     for t in trials:
         path = payload.paths[t.scenario_index]
         try:
-            out.append(_run_trial(plans[t.scenario_index], t, path, payload.timing))
+            sim = _simulator(payload, t.scenario_index)
+            out.append(_run_trial(plans[t.scenario_index], sim, t, path, payload.timing))
         except Exception as exc:  # noqa: BLE001 - a trial that raises is a result, not a crash
             out.append(failed_record(t, path, f"{type(exc).__name__}: {exc}"))
     return out
