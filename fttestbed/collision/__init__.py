@@ -10,6 +10,7 @@ from .probe import (
 )
 from .scene import (
     CLEARANCE_CAP,
+    geom_lipschitz,
     Scene,
     Sphere,
 )
@@ -17,6 +18,7 @@ from .certify import (
     certified_polyline,
     hull_certified,
     segment_certified,
+    segment_weights,
     step_clearances,
     STEP_STRIDE,
 )
@@ -27,11 +29,13 @@ __all__ = [
     "model_reach",
     "SphereProbe",
     "CLEARANCE_CAP",
+    "geom_lipschitz",
     "Scene",
     "Sphere",
     "certified_polyline",
     "hull_certified",
     "segment_certified",
+    "segment_weights",
     "step_clearances",
     "STEP_STRIDE",
 ]

@@ -14,6 +14,14 @@ segment. Hence, with margin m:
 
 These are exact sufficient conditions: nothing between checked samples can come closer
 than m, whatever the sampling resolution.
+
+Per geom (tighter, same proofs): clearance is the minimum over the robot's collision geoms g
+of c_g, and c_g is 1-Lipschitz in ``w_g(a, b) = |a - b| @ W[g]`` with W = Scene.geom_lipschitz
+(only the joints that carry g, with that geom's own reach). A segment or hull keeps the margin
+if the bound holds for every geom (each may use its own vertex); since W[g] <= Robot.lipschitz
+this certifies everything the whole-robot bound does, and far more near obstacles that only a
+link close to the base approaches. The functions below take per-geom clearances (..., G) with
+W (G, dof), or whole-robot clearances (...) with W (dof,).
 """
 
 from __future__ import annotations
@@ -28,8 +36,17 @@ STEP_STRIDE = 8
 
 
 def segment_certified(w: np.ndarray, ca: np.ndarray, cb: np.ndarray, margin: float) -> np.ndarray:
-    """(N,) bool: segments of weighted length ``w`` [m] with end clearances ca, cb [m] keep ``margin``."""
-    return (ca >= margin) & (cb >= margin) & (ca + cb - w >= 2.0 * margin)
+    """(N,) bool: segments of weighted length ``w`` [m] with end clearances ca, cb [m] keep ``margin``.
+
+    Per geom: w, ca, cb (N, G) (w[:, g] = w_g) and the result is the AND over geoms."""
+    ok = (ca >= margin) & (cb >= margin) & (ca + cb - w >= 2.0 * margin)
+    return ok.all(axis=-1) if np.ndim(ca) == 2 else ok
+
+
+def segment_weights(A: np.ndarray, B: np.ndarray, W: np.ndarray) -> np.ndarray:
+    """Weighted lengths of segments A-B (..., dof): (...) for W (dof,), (..., G) for W (G, dof)."""
+    D = np.abs(np.asarray(A) - np.asarray(B))
+    return D @ W if np.ndim(W) == 1 else D @ np.asarray(W).T
 
 
 def hull_certified(P: np.ndarray, C: np.ndarray, W: np.ndarray, margin: float) -> np.ndarray:
@@ -37,10 +54,15 @@ def hull_certified(P: np.ndarray, C: np.ndarray, W: np.ndarray, margin: float) -
 
     C (n, k) are the corner clearances [m], W (dof,) the Lipschitz weights (Robot.lipschitz).
     A hull is certified if every corner keeps the margin and some corner v has
-    ``c_v - margin >= max_u w(u, v)``.
+    ``c_v - margin >= max_u w(u, v)``. Per geom: C (n, k, G), W (G, dof), and the condition
+    must hold for every geom g (each with its own corner v).
     """
-    D = np.abs(P[:, :, None, :] - P[:, None, :, :]) @ W  # (n, k, k)
-    return np.all(C >= margin, axis=1) & np.any(C - margin >= D.max(axis=2), axis=1)
+    if np.ndim(W) == 1:
+        D = np.abs(P[:, :, None, :] - P[:, None, :, :]) @ W  # (n, k, k)
+        return np.all(C >= margin, axis=1) & np.any(C - margin >= D.max(axis=2), axis=1)
+    D = np.abs(P[:, :, None, :] - P[:, None, :, :]) @ np.asarray(W).T  # (n, k, k, G)
+    per_geom = np.any(C - margin >= D.max(axis=2), axis=1)  # (n, G)
+    return np.all(C >= margin, axis=(1, 2)) & per_geom.all(axis=1)
 
 
 def certified_polyline(
@@ -55,24 +77,29 @@ def certified_polyline(
 
     ``project`` maps inserted midpoints (e.g. back onto a manifold). Returns the refined
     points (M, dof), per-segment certification (M-1,) bool and per-point clearance (M,) [m].
-    A segment still uncertified after ``max_depth`` halvings counts as blocked.
+    A segment still uncertified after ``max_depth`` halvings counts as blocked. Uses the
+    per-geom bound (``scene.clearance_geoms``, ``scene.geom_lipschitz``); ``clear`` may give
+    the points' per-geom clearances (N, G) (or, whole-robot bound only, clearances (N,)).
     """
-    robot = scene.robot
     pts = np.asarray(pts, dtype=float)
-    c = scene.clearance_many(pts) if clear is None else np.asarray(clear, dtype=float)
+    if clear is not None and np.ndim(clear) == 1:
+        evaluate, W = scene.clearance_many, scene.robot.lipschitz
+    else:
+        evaluate, W = scene.clearance_geoms, scene.geom_lipschitz
+    c = evaluate(pts) if clear is None else np.asarray(clear, dtype=float)
+    low = c.min(axis=-1) if c.ndim == 2 else c  # (N,) whole-robot clearance
     n = len(pts)
     if n < 2:
-        return pts, np.zeros(0, dtype=bool), c
+        return pts, np.zeros(0, dtype=bool), low
     # per original segment: list of (s, q, c) interior points and list of (s0, s1, ok)
-    interior: list[list[tuple[float, np.ndarray, float]]] = [[] for _ in range(n - 1)]
+    interior: list[list[tuple[float, np.ndarray, np.ndarray]]] = [[] for _ in range(n - 1)]
     verdict: list[list[tuple[float, bool]]] = [[] for _ in range(n - 1)]
-    w = robot.joint_distance(pts[1:], pts[:-1])
-    ok = segment_certified(w, c[:-1], c[1:], margin)
+    ok = segment_certified(segment_weights(pts[1:], pts[:-1], W), c[:-1], c[1:], margin)
     pending = []
     for i in range(n - 1):
         if ok[i]:
             verdict[i].append((0.0, True))
-        elif c[i] < margin or c[i + 1] < margin:
+        elif low[i] < margin or low[i + 1] < margin:
             verdict[i].append((0.0, False))
         else:
             pending.append((i, 0.0, 1.0, pts[i], pts[i + 1], c[i], c[i + 1], 0))
@@ -80,29 +107,37 @@ def certified_polyline(
         mids = np.array([(p[3] + p[4]) * 0.5 for p in pending])
         if project is not None:
             mids = np.array([project(m) for m in mids])
-        cm = scene.clearance_many(mids)
+        cm = evaluate(mids)
+        qa = np.array([p[3] for p in pending])
+        qb = np.array([p[4] for p in pending])
+        ca = np.array([p[5] for p in pending])
+        cb = np.array([p[6] for p in pending])
+        lm = cm.min(axis=-1) if cm.ndim == 2 else cm
+        ok_a = segment_certified(segment_weights(qa, mids, W), ca, cm, margin)
+        ok_b = segment_certified(segment_weights(mids, qb, W), cm, cb, margin)
         nxt = []
-        for p, qm, cmid in zip(pending, mids, cm):
-            i, s0, s1, qa, qb, ca, cb, depth = p
+        for k, p in enumerate(pending):
+            i, s0, s1, xa, xb, da, db, depth = p
             sm = 0.5 * (s0 + s1)
-            interior[i].append((sm, qm, float(cmid)))
-            for a0, a1, xa, xb, da, db in ((s0, sm, qa, qm, ca, cmid), (sm, s1, qm, qb, cmid, cb)):
-                if da < margin or db < margin:
+            interior[i].append((sm, mids[k], cm[k]))
+            for a0, a1, ya, yb, ea, eb, good in ((s0, sm, xa, mids[k], da, cm[k], ok_a[k]),
+                                                 (sm, s1, mids[k], xb, cm[k], db, ok_b[k])):
+                if lm[k] < margin:
                     verdict[i].append((a0, False))
-                elif segment_certified(robot.joint_distance(xa, xb), da, db, margin):
+                elif good:
                     verdict[i].append((a0, True))
-                elif depth + 1 >= max_depth:
+                elif depth + 1 >= max_depth or np.min(ea) < margin or np.min(eb) < margin:
                     verdict[i].append((a0, False))
                 else:
-                    nxt.append((i, a0, a1, xa, xb, da, db, depth + 1))
+                    nxt.append((i, a0, a1, ya, yb, ea, eb, depth + 1))
         pending = nxt
-    out_q, out_c, out_ok = [pts[0]], [c[0]], []
+    out_q, out_c, out_ok = [pts[0]], [low[0]], []
     for i in range(n - 1):
-        for s, q, cc in sorted(interior[i], key=lambda t: t[0]):
+        for s_, q, cc in sorted(interior[i], key=lambda t: t[0]):
             out_q.append(q)
-            out_c.append(cc)
+            out_c.append(np.min(cc))
         out_q.append(pts[i + 1])
-        out_c.append(c[i + 1])
+        out_c.append(low[i + 1])
         out_ok += [v for _, v in sorted(verdict[i], key=lambda t: t[0])]
     return np.array(out_q), np.array(out_ok, dtype=bool), np.array(out_c)
 
@@ -134,4 +169,4 @@ def step_clearances(scene, Q: np.ndarray, stride: int = STEP_STRIDE) -> tuple[fl
     return float(np.min(c[evaluated])), int(np.count_nonzero(c[evaluated] < 0.0)), float(c[-1])
 
 
-__all__ = ["segment_certified", "hull_certified", "certified_polyline", "step_clearances", "STEP_STRIDE"]
+__all__ = ["segment_certified", "segment_weights", "hull_certified", "certified_polyline", "step_clearances", "STEP_STRIDE"]

@@ -64,6 +64,30 @@ class Sphere:
         return {"center": list(self.center), "radius": self.radius}
 
 
+def geom_lipschitz(model: mujoco.MjModel, geoms: Sequence[int]) -> np.ndarray:
+    """(len(geoms), nv) bound R_gi [m/rad] on the speed of any point of geom g per unit speed
+    of joint i: Robot.lipschitz's chain bound (body offsets, twice the anchors of the joints
+    passed, the joint's own anchor, the geom offset and bounding radius) restricted to one geom;
+    0 for joints that do not carry the geom, 1 for a slide joint that does."""
+    R = np.zeros((len(geoms), model.nv))
+    for row, g in enumerate(geoms):
+        b = int(model.geom_bodyid[g])
+        length = float(np.linalg.norm(model.geom_pos[g]) + model.geom_rbound[g])
+        while b != 0:
+            adr = int(model.body_jntadr[b])
+            n = int(model.body_jntnum[b])
+            for j in range(adr, adr + n):
+                dof = int(model.jnt_dofadr[j])
+                if model.jnt_type[j] == mujoco.mjtJoint.mjJNT_SLIDE:
+                    R[row, dof] = 1.0
+                else:
+                    R[row, dof] = length + float(np.linalg.norm(model.jnt_pos[j]))
+            length += sum(2.0 * float(np.linalg.norm(model.jnt_pos[j])) for j in range(adr, adr + n))
+            length += float(np.linalg.norm(model.body_pos[b]))
+            b = int(model.body_parentid[b])
+    return R
+
+
 def _collision_geoms(spec: mujoco.MjSpec) -> list:
     """Robot geoms that take part in collisions (contype or conaffinity set)."""
     return [g for g in spec.geoms if (g.contype or g.conaffinity) and g.name != "floor"]
@@ -108,6 +132,14 @@ class Scene:
         #: geomdist cutoff [m]: larger than any robot-obstacle (or robot-floor) distance in this
         #: scene, so every sensor value is the exact distance
         self.cutoff = model_reach(self.robot.model) + far + CUTOFF_SLACK
+        #: (G, dof) per-geom Lipschitz weights [m/rad] of the ``clearance_geoms`` columns (the
+        #: moving geoms, then a zero row for the geoms fixed to the world): no point of geom g
+        #: moves farther than ``|Δq| @ geom_lipschitz[g]`` along a straight joint-space segment.
+        #: Each row is <= Robot.lipschitz, so per-geom certificates are never weaker.
+        self.geom_lipschitz = np.vstack([
+            geom_lipschitz(compiled, [compiled.geom(n).id for n in self._moving_geoms]),
+            np.zeros((1, self.robot.dof)),
+        ])
         self.model = self._compile(obstacle_margin=0.0, sensors=True, contacts=True)
         self._check_model = self._compile(obstacle_margin=margin, sensors=False, contacts=True)
         self._dist_model = self._compile(obstacle_margin=0.0, sensors=True, contacts=False)
@@ -292,14 +324,27 @@ class Scene:
 
     def clearance_many(self, Q: object) -> np.ndarray:
         """(N,) ``clearance`` [m] of each row of ``Q`` (N, dof) [rad], batched."""
+        return self.clearance_geoms(Q).min(axis=1)
+
+    def clearance_geoms(self, Q: object) -> np.ndarray:
+        """(N, G) clearance [m] of each moving robot collision geom (columns in the order of
+        ``geom_lipschitz``; the last column: the geoms fixed to the world) at each row of ``Q``
+        (N, dof) [rad], batched; +inf where there is no obstacle. Its row minimum is
+        ``clearance_many``; column g is 1-Lipschitz in ``|Δq| @ geom_lipschitz[g]``."""
         Q = self._check_many_shape(Q)
+        G = len(self._moving_geoms)
+        out = np.empty((len(Q), G + 1))
+        out[:, G] = self._static
         if len(Q) == 0:
-            return np.zeros(0)
+            return out
+        nob = len(self._obstacle_names)
         if self._dist_model.nsensordata == 0:
             self.checks += len(Q)
-            return np.full(len(Q), self._static)
+            out[:, :G] = math.inf
+            return out
         parts = self._run_batch("dist", Q, "sensordata")
-        return np.minimum(np.concatenate([p.min(axis=1) for p in parts]), self._static)
+        out[:, :G] = np.concatenate([p.reshape(len(p), G, nob).min(axis=2) for p in parts])
+        return out
 
     def close(self) -> None:
         """Release the ``mujoco.batch`` thread pools (rebuilt if the scene is used again).
@@ -329,4 +374,4 @@ class Scene:
         return f"Scene({self.robot.name!r}, {len(self.obstacles)} obstacles, margin={self.margin})"
 
 
-__all__ = ["Sphere", "Scene", "CLEARANCE_CAP"]
+__all__ = ["Sphere", "Scene", "CLEARANCE_CAP", "geom_lipschitz"]

@@ -14,7 +14,7 @@ from typing import NamedTuple, Sequence
 
 import numpy as np
 
-from ..collision.certify import certified_polyline, segment_certified
+from ..collision.certify import certified_polyline, segment_certified, segment_weights
 from ..collision.scene import Scene
 from .monotonic import evaluate, random_cubic
 from .necessary import CandidatePair
@@ -104,7 +104,8 @@ class SurfaceBuilder:
     def path(
         self, ts: np.ndarray, tg: np.ndarray, prev_shape: np.ndarray | None
     ) -> tuple[str, np.ndarray, np.ndarray, np.ndarray] | None:
-        """First certified path θ_s -> tg: (kind, shape (dof, 4), path (T, dof), clearances (T,)), or None."""
+        """First certified path θ_s -> tg: (kind, shape (dof, 4), path (T, dof), per-geom
+        clearances (T, G)), or None."""
         dof = self.robot.dof
         m = self.scene.margin
         cands = []
@@ -116,7 +117,7 @@ class SurfaceBuilder:
         for n, (kind, S) in enumerate(cands):
             self._tick(f"path shape {n + 1} of {len(cands)} to a γ_g point")
             P = path_from_shape(ts, tg, S, self.t)
-            cl = self.scene.clearance_many(P)
+            cl = self.scene.clearance_geoms(P)
             if np.any(cl < m):
                 continue
             _, ok, _ = certified_polyline(self.scene, P, m, max_depth=8, clear=cl)
@@ -125,10 +126,11 @@ class SurfaceBuilder:
         return None
 
     def _paths_free(self, P: np.ndarray) -> tuple[bool, np.ndarray]:
-        """Certify every path of P (K, T, dof) as a polyline; returns (ok, clearances (K, T))."""
+        """Certify every path of P (K, T, dof) as a polyline; returns (ok, per-geom clearances (K, T, G))."""
         K, T, dof = P.shape
         m = self.scene.margin
-        cl = np.empty((K, T))
+        G = len(self.scene.geom_lipschitz)
+        cl = np.empty((K, T, G))
         # coarse to fine: every 8th path first, so that a blocked shape is rejected cheaply
         coarse = np.zeros(K, dtype=bool)
         coarse[::8] = True
@@ -136,12 +138,12 @@ class SurfaceBuilder:
         for sel in (coarse, ~coarse):
             if not sel.any():
                 continue
-            cl[sel] = self.scene.clearance_many(P[sel].reshape(-1, dof)).reshape(-1, T)
+            cl[sel] = self.scene.clearance_geoms(P[sel].reshape(-1, dof)).reshape(-1, T, G)
             if np.any(cl[sel] < m):
                 return False, cl
-        w = self.robot.joint_distance(P[:, 1:], P[:, :-1])
-        seg_ok = segment_certified(w, cl[:, :-1], cl[:, 1:], m)
-        for k in np.flatnonzero(~seg_ok.all(axis=1)):
+        w = segment_weights(P[:, 1:], P[:, :-1], self.scene.geom_lipschitz)
+        seg_ok = segment_certified(w.reshape(-1, G), cl[:, :-1].reshape(-1, G), cl[:, 1:].reshape(-1, G), m)
+        for k in np.flatnonzero(~seg_ok.reshape(K, T - 1).all(axis=1)):
             if not certified_polyline(self.scene, P[k], m, max_depth=8, clear=cl[k])[1].all():
                 return False, cl
         return True, cl
@@ -166,7 +168,8 @@ class SurfaceBuilder:
             if not ok:
                 continue
             K, T, _ = P.shape
-            ok_all, okt, _ = certify_triangles(self.scene, P.reshape(K * T, dof), cl.reshape(-1), grid_triangles(K, T), self.scene.margin)
+            ok_all, okt, _ = certify_triangles(self.scene, P.reshape(K * T, dof), cl.reshape(K * T, -1),
+                                               grid_triangles(K, T), self.scene.margin)
             if ok_all:
                 return BuiltSurface(P, [kind] * K, pair.u[idx]), None
         return self._build_per_path(pair, idx)
@@ -197,7 +200,7 @@ class SurfaceBuilder:
             for k in bad_k:
                 for src, dst in ((k, k + 1), (k + 1, k)):
                     P = path_from_shape(pair.theta_s, pair.window[idx[dst]], shapes[src], self.t)
-                    cl = self.scene.clearance_many(P)
+                    cl = self.scene.clearance_geoms(P)
                     if np.all(cl >= self.scene.margin) and certified_polyline(self.scene, P, self.scene.margin, clear=cl)[1].all():
                         paths_a[dst] = P
                         C[dst * T : (dst + 1) * T] = cl

@@ -42,12 +42,17 @@ def certify_triangles(
     Returns (all certified, (n,) bool per triangle, clearance evaluations spent).
     Uncertified triangles are split into four (edge midpoints), level by level and batched,
     down to ``max_depth``; a triangle fails as soon as a point of it is closer than margin.
+    ``clear`` (N, G) per-geom clearances (``scene.clearance_geoms``) use the per-geom bound
+    (``scene.geom_lipschitz``); (N,) clearances the whole-robot one (Robot.lipschitz).
     """
-    W = scene.robot.lipschitz
+    per_geom = np.ndim(clear) == 2
+    W = scene.geom_lipschitz if per_geom else scene.robot.lipschitz
+    evaluate = scene.clearance_geoms if per_geom else scene.clearance_many
     P = V[tris]
-    C = clear[tris]
+    C = clear[tris]  # (n, 3) or (n, 3, G)
     good = hull_certified(P, C, W, margin)
-    failed = ~good & ~np.all(C >= margin, axis=1)
+    corner_ok = np.all(C.min(axis=-1) >= margin, axis=1) if per_geom else np.all(C >= margin, axis=1)
+    failed = ~good & ~corner_ok
     root = np.flatnonzero(~good & ~failed)
     P, C = P[root], C[root]
     spent = 0
@@ -55,9 +60,10 @@ def certify_triangles(
         if len(root) == 0 or (stop_on_fail and failed.any()):
             break
         M = np.stack([(P[:, 0] + P[:, 1]) / 2, (P[:, 1] + P[:, 2]) / 2, (P[:, 2] + P[:, 0]) / 2], axis=1)
-        cm = scene.clearance_many(M.reshape(-1, M.shape[-1])).reshape(-1, 3)
-        spent += cm.size
-        hit = np.any(cm < margin, axis=1)
+        cm = evaluate(M.reshape(-1, M.shape[-1])).reshape((-1, 3) + C.shape[2:])
+        spent += len(M) * 3
+        low = cm.min(axis=-1) if per_geom else cm
+        hit = np.any(low < margin, axis=1)
         failed[root[hit]] = True
         a, b, c = P[:, 0], P[:, 1], P[:, 2]
         ab, bc, ca = M[:, 0], M[:, 1], M[:, 2]
@@ -68,10 +74,10 @@ def certify_triangles(
         mab, mbc, mca = cm[:, 0], cm[:, 1], cm[:, 2]
         kc = np.stack(
             [np.stack(x, axis=1) for x in ((ca_, mab, mca), (mab, cb_, mbc), (mca, mbc, cc_), (mab, mbc, mca))], axis=1
-        )  # (n, 4, 3)
+        )  # (n, 4, 3) or (n, 4, 3, G)
         kroot = np.repeat(root, 4)
         kids = kids.reshape(-1, 3, kids.shape[-1])
-        kc = kc.reshape(-1, 3)
+        kc = kc.reshape((-1, 3) + C.shape[2:])
         ok = hull_certified(kids, kc, W, margin)
         alive = ~ok & ~failed[kroot]
         if depth == max_depth - 1:
