@@ -45,6 +45,10 @@ TRAVEL_TURNS = 4.0
 ACTIVE, CLOSED, SINGULAR, LIMIT, SAMPLES, KILLED = 0, 1, 2, 3, 4, 5
 
 
+#: The other two column indices of a rotation about coordinate axis k, in right-handed order.
+_OTHER = ((1, 2), (2, 0), (0, 1))
+
+
 def _mat(quat: np.ndarray) -> np.ndarray:
     out = np.empty(9)
     mujoco.mju_quat2Mat(out, np.asarray(quat, dtype=float))
@@ -79,8 +83,12 @@ class BatchKinematics:
                 axis = np.array(m.jnt_axis[j], dtype=float)
                 hinge = int(m.jnt_type[j]) == mujoco.mjtJoint.mjJNT_HINGE
                 K = _skew(axis)
-                joints.append((int(m.jnt_qposadr[j]), hinge, np.array(m.jnt_pos[j], dtype=float), axis,
-                               K, K @ K, float(m.qpos0[int(m.jnt_qposadr[j])])))
+                k_ax = np.flatnonzero(axis)
+                k, sgn = (int(k_ax[0]), float(np.sign(axis[k_ax[0]]))) if len(k_ax) == 1 and abs(
+                    abs(axis[k_ax[0]]) - 1.0) == 0.0 else (-1, 1.0)
+                jpos = np.array(m.jnt_pos[j], dtype=float)
+                joints.append((int(m.jnt_qposadr[j]), hinge, jpos, axis, K, K @ K,
+                               float(m.qpos0[int(m.jnt_qposadr[j])]), k, sgn, not jpos.any()))
             ident = np.allclose(rot, np.eye(3), atol=0.0)
             self.chain.append((np.array(m.body_pos[b], dtype=float), None if ident else rot, joints))
         self.site_pos = np.array(m.site_pos[robot.site_id], dtype=float)
@@ -92,22 +100,29 @@ class BatchKinematics:
         B = len(Q)
         p = np.zeros((B, 3))
         R = np.broadcast_to(np.eye(3), (B, 3, 3)).copy()
-        axes = np.zeros((B, self.dof, 3))
-        anchors = np.zeros((B, self.dof, 3))
+        axes = np.empty((B, self.dof, 3))
+        anchors = np.empty((B, self.dof, 3))
         for pos, rot, joints in self.chain:
             p = p + R @ pos
             if rot is not None:
                 R = R @ rot
-            for adr, hinge, jpos, axis, K, K2, q0 in joints:
-                ax = R @ axis
-                anc = p + R @ jpos
+            for adr, hinge, jpos, axis, K, K2, q0, k, sgn, zero_pos in joints:
+                anc = p if zero_pos else p + R @ jpos
+                ax = sgn * R[:, :, k] if k >= 0 else R @ axis
                 axes[:, adr] = ax
                 anchors[:, adr] = anc
                 t = Q[:, adr] - q0
                 if hinge:
                     s, c = np.sin(t), np.cos(t)
-                    R = R + s[:, None, None] * (R @ K) + (1.0 - c)[:, None, None] * (R @ K2)
-                    p = anc - R @ jpos
+                    if k >= 0:  # rotation about a coordinate axis: mix the other two columns
+                        i, j = _OTHER[k]
+                        s = sgn * s
+                        Ri, Rj = R[:, :, i].copy(), R[:, :, j]
+                        R[:, :, i] = c[:, None] * Ri + s[:, None] * Rj
+                        R[:, :, j] = c[:, None] * Rj - s[:, None] * Ri
+                    else:
+                        R = R + s[:, None, None] * (R @ K) + (1.0 - c)[:, None, None] * (R @ K2)
+                    p = anc if zero_pos else anc - R @ jpos
                 else:
                     p = p + ax * t[:, None]
         tool_p = p + R @ self.site_pos
@@ -121,17 +136,30 @@ class BatchKinematics:
         world-frame rotation vector from the tool to the target [rad] (as Robot.task_error).
         """
         p, R, axes, anchors = self.frames(Q)
-        hinge_cols = np.cross(axes, p[:, None, :] - anchors)
-        jp = np.where(self._hinge[None, :, None], hinge_cols, axes).transpose(0, 2, 1)
+        B, dof = len(Q), self.dof
+        d = p[:, None, :] - anchors
+        a0, a1, a2 = axes[:, :, 0], axes[:, :, 1], axes[:, :, 2]
+        d0, d1, d2 = d[:, :, 0], d[:, :, 1], d[:, :, 2]
+        rows = 6 if self.task == "pose" else 3
+        J = np.empty((B, rows, dof))
+        J[:, 0] = a1 * d2 - a2 * d1  # hinge column a x (p - anchor)
+        J[:, 1] = a2 * d0 - a0 * d2
+        J[:, 2] = a0 * d1 - a1 * d0
+        slide = ~self._hinge
+        if slide.any():
+            J[:, :3, slide] = axes[:, slide].transpose(0, 2, 1)
         ep = target_p - p
         if self.task == "pose":
-            jr = np.where(self._hinge[None, :, None], axes, 0.0).transpose(0, 2, 1)
-            J = np.concatenate([jp, jr], axis=1)
-            E = np.concatenate([ep, rotvec(target_R @ R.transpose(0, 2, 1))], axis=1)
+            J[:, 3:] = axes.transpose(0, 2, 1)
+            if slide.any():
+                J[:, 3:, slide] = 0.0
+            E = np.empty((B, 6))
+            E[:, :3] = ep
+            E[:, 3:] = rotvec(target_R @ R.transpose(0, 2, 1))
             return E, J
         if self.task == "position":
-            return ep, jp
-        return ep[:, :2], jp[:, :2]
+            return ep, J
+        return ep[:, :2], J[:, :2]
 
     @property
     def _hinge(self) -> np.ndarray:
