@@ -26,13 +26,38 @@ W (G, dof), or whole-robot clearances (...) with W (dof,).
 
 from __future__ import annotations
 
-from typing import Callable
+from contextlib import contextmanager
+from contextvars import ContextVar
+from typing import Callable, Iterator
 
 import numpy as np
 
 
 #: Default evaluation stride of ``step_clearances`` (every 8th row, then the undecided ones).
 STEP_STRIDE = 8
+#: Projected midpoints between two checks of the active time budget (``budget_check``).
+CHECK_EVERY = 128
+
+_BUDGET: ContextVar[Callable[[], None] | None] = ContextVar("fttestbed_certify_budget", default=None)
+
+
+@contextmanager
+def budget_check(check: Callable[[], None]) -> Iterator[None]:
+    """Within the block, long certifications call ``check()`` between units of work (each
+    refinement level, every CHECK_EVERY projections), so that a caller's time budget can stop
+    them by raising (the planner's ``Deadline``)."""
+    token = _BUDGET.set(check)
+    try:
+        yield
+    finally:
+        _BUDGET.reset(token)
+
+
+def tick() -> None:
+    """Call the active ``budget_check`` callback, if any."""
+    check = _BUDGET.get()
+    if check is not None:
+        check()
 
 
 def segment_certified(w: np.ndarray, ca: np.ndarray, cb: np.ndarray, margin: float) -> np.ndarray:
@@ -104,9 +129,15 @@ def certified_polyline(
         else:
             pending.append((i, 0.0, 1.0, pts[i], pts[i + 1], c[i], c[i + 1], 0))
     while pending:
+        tick()
         mids = np.array([(p[3] + p[4]) * 0.5 for p in pending])
         if project is not None:
-            mids = np.array([project(m) for m in mids])
+            out = []
+            for k, m in enumerate(mids):
+                if k % CHECK_EVERY == CHECK_EVERY - 1:
+                    tick()
+                out.append(project(m))
+            mids = np.array(out)
         cm = evaluate(mids)
         qa = np.array([p[3] for p in pending])
         qb = np.array([p[4] for p in pending])
@@ -169,4 +200,4 @@ def step_clearances(scene, Q: np.ndarray, stride: int = STEP_STRIDE) -> tuple[fl
     return float(np.min(c[evaluated])), int(np.count_nonzero(c[evaluated] < 0.0)), float(c[-1])
 
 
-__all__ = ["segment_certified", "segment_weights", "hull_certified", "certified_polyline", "step_clearances", "STEP_STRIDE"]
+__all__ = ["budget_check", "tick", "CHECK_EVERY", "segment_certified", "segment_weights", "hull_certified", "certified_polyline", "step_clearances", "STEP_STRIDE"]

@@ -42,6 +42,7 @@ from ..errors import InputError, PlanningError, UnreachableError
 from ..kinematics.ik import newton_project
 from ..kinematics.pose import Pose
 from ..kinematics.robot import Robot
+from ..collision.certify import budget_check
 from .builder import SurfaceBuilder
 from .manifolds import SelfMotionManifold, self_motion_manifolds, trace_manifold
 from .measures import tolerance_measures
@@ -143,6 +144,7 @@ def plan(scenario: "Scenario", rng: np.random.Generator | None = None, time_budg
     # step 1: manifolds
     mg = _manifolds_named(robot, goal, rng, opts.ik_seeds, gap, "goal")
     deadline.check("manifolds", f"{len(mg)} goal manifolds traced")
+    ts = None
     if scenario.start_config is not None:
         ts = robot.check_q(scenario.start_config, "start.configuration")
         start_pose = robot.forward(ts)
@@ -162,18 +164,34 @@ def plan(scenario: "Scenario", rng: np.random.Generator | None = None, time_budg
                 raise PlanningError(MSG_TOLERATE_CRITICAL.format(joint=i + 1))
             dropped[i] = WHY_CRITICAL
     tolerant = sorted(requested - critical_all)
-    # step 2: candidates
+    # step 2: candidates (long certifications check the budget as they go: budget_check)
     t1 = time.perf_counter()
-    goal_free = [a for m in mg for a in m.free_arcs(scene)]
+    status = {"stage": "candidates", "tried": ""}
+    with budget_check(lambda: deadline.check(status["stage"], status["tried"])):
+        return _search(scenario, opts, rng, deadline, status, robot, scene, checks0, timing, goal, mg, ms,
+                       start_pose, ts, requested, dropped, tolerant, critical_all, meas_g, meas_s, t0, t1)
+
+
+def _search(scenario, opts, rng, deadline, status, robot, scene, checks0, timing, goal, mg, ms, start_pose, ts,
+            requested, dropped, tolerant, critical_all, meas_g, meas_s, t0, t1) -> Plan:
+    """Steps 2-4 of ``plan`` (inside its time-budget scope)."""
+    goal_free = []
+    for k, m in enumerate(mg):
+        status["tried"] = f"obstacle-free arcs of {k} of {len(mg)} goal manifolds certified"
+        goal_free += m.free_arcs(scene)
     deadline.check("candidates", f"obstacle-free arcs of {len(mg)} goal manifolds")
-    if scenario.start_config is not None:
+    if ts is not None:
         c = scene.clearance(ts)
         if c < scene.margin:
             raise PlanningError(MSG_START_COLLIDES.format(c=c, m=scene.margin))
         start_free = [m.configs for m in ms]
         start_arcs = [ts[None]]
     else:
-        start_free = [a for m in ms for a in m.free_arcs(scene)]
+        start_free = []
+        for k, m in enumerate(ms):
+            status["tried"] = (f"obstacle-free arcs of {len(mg)} goal manifolds and {k} of {len(ms)} "
+                               "start manifolds certified")
+            start_free += m.free_arcs(scene)
         if not start_free:
             raise PlanningError(MSG_NO_FREE_START)
         start_arcs = start_free
@@ -188,6 +206,7 @@ def plan(scenario: "Scenario", rng: np.random.Generator | None = None, time_budg
     timing["candidates"] = time.perf_counter() - t1
     # step 3: necessary condition, exact θ_s search per goal arc
     t2 = time.perf_counter()
+    status["stage"], status["tried"] = "necessary", f"θ_s feasible sets of {len(arcs)} goal arcs"
 
     def project(q: np.ndarray) -> np.ndarray | None:
         qp, res, _ = newton_project(robot, q, start_pose, tol=EXACT_TOL, max_iter=30)
@@ -239,6 +258,7 @@ def plan(scenario: "Scenario", rng: np.random.Generator | None = None, time_budg
             detail=f"{n_starts} feasible θ_s gave no usable window"))
     # step 4: failure surface
     t3 = time.perf_counter()
+    status["stage"] = "surface"
     builder = SurfaceBuilder(scene, opts, rng, deadline=deadline)
     reasons = []
     n_pairs = min(len(queue), opts.max_pairs)
@@ -253,6 +273,7 @@ def plan(scenario: "Scenario", rng: np.random.Generator | None = None, time_budg
             n_try += 1
             builder.tried = (f"{n_try - 1} of up to {n_pairs} (θ_s, γ_g) pairs tried"
                              + (f", last: {reasons[-1]}" if reasons else ""))
+            status["tried"] = builder.tried
             deadline.check("surface", builder.tried)
             built, why = builder.build(pair)
             bar.update()

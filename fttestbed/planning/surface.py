@@ -15,7 +15,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from ..collision.certify import hull_certified
+from ..collision.certify import hull_certified, tick
 
 
 def grid_triangles(K: int, T: int) -> np.ndarray:
@@ -59,6 +59,7 @@ def certify_triangles(
     for depth in range(max_depth):
         if len(root) == 0 or (stop_on_fail and failed.any()):
             break
+        tick()
         M = np.stack([(P[:, 0] + P[:, 1]) / 2, (P[:, 1] + P[:, 2]) / 2, (P[:, 2] + P[:, 0]) / 2], axis=1)
         cm = evaluate(M.reshape(-1, M.shape[-1])).reshape((-1, 3) + C.shape[2:])
         spent += len(M) * 3
