@@ -57,8 +57,8 @@ from ..kinematics.angles import TWO_PI, wrap_to_pi
 from ..kinematics.newton import newton_step
 from ..kinematics.robot import Robot
 from .tracing import (CLOSED, LIMIT, MAX_TURN, SAMPLES, SINGULAR, TRACE_TOL, TRAVEL_TURNS, BatchKinematics,
-                      Component, correct_batch, near_pairs, nearest_distance, solve_ik_batch,
-                      trace_stitched)
+                      Component, correct_batch, jump_starts, near_pairs, nearest_distance,
+                      solve_ik_batch, spread, trace_stitched)
 
 #: Default max ∞-norm joint gap between consecutive samples [rad].
 DEFAULT_GAP = 0.02
@@ -215,8 +215,9 @@ def trace_many(
     """Trace the manifold through each row of Q0 (M, dof) [rad] separately, all in lockstep (batched).
 
     ``poses``: one Pose for all rows or one per row. Rows are projected onto their pose first
-    (UnreachableError if one is not on it). A loop starts at its row; an arc runs from its
-    backward end through the row to its forward end.
+    (UnreachableError if one is not on it). With the default budget, coarse jumps along each
+    row's manifold (tracing.jump_starts) add lane starts, stitched with the row's own lanes.
+    A loop starts at its row; an arc runs from its backward end through the row to its forward end.
     """
     _check_trace_args(robot, gap)
     kin = kin or BatchKinematics(robot)
@@ -228,8 +229,16 @@ def trace_many(
     Q0, res, J0 = correct_batch(kin, Q0, tp, tR, max_iter=30)
     if np.any(res > 1e-9):
         raise UnreachableError(f"q0: not on the pose (task residual {res.max():.3g}); solve IK first")
-    comps = trace_stitched(kin, Q0, J0, tp, tR, np.arange(M), gap, max_samples)
-    return [_manifold(c, gap, plist[c.starts[0]]) for c in comps]
+    # more starts on each row's manifold (fewer lockstep iterations); with a smaller sample
+    # budget each row is traced from itself only, so the budget counts samples per direction
+    X, xrow = jump_starts(kin, Q0, J0, tp, tR) if max_samples >= MAX_SAMPLES else (Q0[:0], np.zeros(0, dtype=int))
+    X, xrow = X[np.argsort(xrow, kind="stable")], np.sort(xrow, kind="stable")
+    starts, group = np.vstack([Q0, X]), np.concatenate([np.arange(M), xrow])
+    keep = spread(starts, 2 * gap, robot.wraps, group)  # rows come first: always kept
+    starts, group = starts[keep], group[keep]
+    _, _, J = correct_batch(kin, starts, tp[group], tR[group], max_iter=0)
+    comps = trace_stitched(kin, starts, J, tp[group], tR[group], group, gap, max_samples)
+    return [_manifold(c, gap, plist[c.starts[0]]) for c in comps if c.starts[0] < M]
 
 
 def trace_manifold(
@@ -308,21 +317,6 @@ def _flip_seeds(m: SelfMotionManifold, flips) -> np.ndarray:
     return np.array(seeds).reshape(-1, C.shape[1])
 
 
-def _spread(robot: Robot, P: np.ndarray, r: float) -> np.ndarray:
-    """Indices of rows of P kept greedily in order so that no two kept rows are within r."""
-    i, j = near_pairs(P, r, robot.wraps)
-    if len(i) == 0:
-        return np.arange(len(P))
-    nbr: dict[int, list[int]] = {}
-    for x, y in zip(i.tolist(), j.tolist()):
-        nbr.setdefault(y, []).append(x)
-    keep = np.ones(len(P), dtype=bool)
-    for y in range(len(P)):
-        if any(keep[x] for x in nbr.get(y, ())):
-            keep[y] = False
-    return np.flatnonzero(keep)
-
-
 def self_motion_manifolds(
     robot: Robot,
     pose: Pose,
@@ -368,7 +362,7 @@ def self_motion_manifolds(
         # the new solutions and their flip-group images (identity first, in seed order) start the lanes
         starts = np.vstack([wrap_to_pi(sols * sg + sh, robot.wraps) for sg, sh in group])
         starts = starts[_distance_to_samples(robot, starts, samples, 2 * gap) >= 2 * gap]
-        starts = starts[_spread(robot, starts, 2 * gap)][:MAX_STARTS]
+        starts = starts[spread(starts, 2 * gap, robot.wraps)][:MAX_STARTS]
         n = len(starts)
         tp, tR = np.broadcast_to(pose.position, (n, 3)), np.broadcast_to(pose.rotation, (n, 3, 3))
         starts, res, J0 = correct_batch(kin, starts, tp, tR, max_iter=30)

@@ -41,6 +41,10 @@ CORRECT_ITER = 6
 #: Travel budget of one lane, in joint-space turns per joint: a lane stops (EndReason SAMPLES)
 #: after travelling dof * 2 pi * TRAVEL_TURNS [rad] (sum of ∞-norm steps).
 TRAVEL_TURNS = 4.0
+#: Coarse jumps each way along a manifold that give trace_many extra lane starts (jump_starts).
+JUMPS = 16
+#: ∞-norm length of one jump [rad].
+JUMP_RAD = 0.3
 #: End codes of a lane (``manifolds.EndReason`` names them).
 ACTIVE, CLOSED, SINGULAR, LIMIT, SAMPLES, KILLED = 0, 1, 2, 3, 4, 5
 
@@ -360,6 +364,53 @@ def nearest_distance(P: np.ndarray, C: np.ndarray, wraps: np.ndarray, bound: flo
     return d
 
 
+def spread(P: np.ndarray, r: float, wraps: np.ndarray, group: np.ndarray | None = None) -> np.ndarray:
+    """Indices of rows of P kept greedily in order, so that no two kept rows of the same group are within r."""
+    i, j = near_pairs(P, r, wraps)
+    if group is not None and len(i):
+        same = group[i] == group[j]
+        i, j = i[same], j[same]
+    keep = np.ones(len(P), dtype=bool)
+    if len(i):
+        order = np.argsort(j, kind="stable")
+        for x, y in zip(i[order].tolist(), j[order].tolist()):
+            if keep[x]:
+                keep[y] = False
+    return np.flatnonzero(keep)
+
+
+def jump_starts(kin: BatchKinematics, Q0: np.ndarray, J0: np.ndarray, tp: np.ndarray, tR: np.ndarray,
+                jumps: int = JUMPS, length: float = JUMP_RAD) -> tuple[np.ndarray, np.ndarray]:
+    """Extra lane starts along the manifolds through the rows of Q0 (M, dof): ``jumps`` coarse
+    predictor-corrector steps of ∞-norm ``length`` [rad] each way (no gap bound; a direction
+    stops where a correction fails). Returns (starts (K, dof) on their rows' poses, row (K,) int).
+
+    A jump may land on another manifold of the pose; its lanes then trace that one, which
+    ``trace_stitched`` keeps apart, so only the speed depends on where the starts land."""
+    M = len(Q0)
+    q = np.repeat(Q0, 2, axis=0)
+    n = np.repeat(null_vectors(J0), 2, axis=0)
+    n[1::2] *= -1.0
+    row = np.repeat(np.arange(M), 2)
+    alive = np.arange(2 * M)
+    out, out_row = [], []
+    for _ in range(jumps):
+        if len(alive) == 0:
+            break
+        qa, na = q[alive], n[alive]
+        pred = qa + (length / np.maximum(np.abs(na).max(axis=1), 1e-12))[:, None] * na
+        qn, res, J = correct_batch(kin, pred, tp[row[alive]], tR[row[alive]], max_iter=8)
+        ok = res < 1e-10
+        nn = project_null(J, na)
+        alive, qn, nn = alive[ok], qn[ok], nn[ok]
+        q[alive], n[alive] = qn, nn
+        out.append(qn)
+        out_row.append(row[alive])
+    if not out:
+        return np.zeros((0, Q0.shape[1])), np.zeros(0, dtype=int)
+    return np.vstack(out), np.concatenate(out_row)
+
+
 @dataclass
 class Component:
     """One connected curve assembled from lanes: samples (N, dof) [rad] continuous (unwrapped),
@@ -533,5 +584,6 @@ def _assemble(starts, buf, count, end, partner, shift) -> list[Component]:
 
 
 __all__ = ["BatchKinematics", "rotvec", "newton_steps", "project_null", "null_vectors", "solve_ik_batch",
-           "correct_batch", "trace_stitched", "near_pairs", "nearest_distance", "Component", "MAX_TURN", "TRACE_TOL",
+           "correct_batch", "trace_stitched", "near_pairs", "spread", "jump_starts", "nearest_distance",
+           "Component", "MAX_TURN", "TRACE_TOL",
            "TRAVEL_TURNS"]
