@@ -161,6 +161,12 @@ def window_pair(
     for j in range(j0, j1):
         if lo < j < hi:
             pts.append((float(j), shifted[j], []))
+    if hi - lo < 1e-9:
+        # every hit at one point (e.g. a single tolerated joint): γ_g = that point and its
+        # neighbouring arc samples, so the surface is a strip around the hit path
+        for j in (int(np.ceil(lo - 1e-9)) - 1, int(np.floor(hi + 1e-9)) + 1):
+            if 0 <= j < len(shifted):
+                pts.append((float(j), shifted[j], []))
     pts.sort(key=lambda e: e[0])
     merged: list[tuple[float, np.ndarray, list[int]]] = []
     for h, q, js in pts:
