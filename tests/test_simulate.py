@@ -379,6 +379,30 @@ def test_simulator_reuse_equals_fresh_trials(free_scene, plan):
         ft.simulate(sim, plan)
 
 
+def test_reused_simulator_resumes_the_nominal_run_exactly():
+    """On a reused Simulator the nominal phase is simulated (and its clearances evaluated) once
+    and each trial resumes it at its lock step: every outcome equals the trial on a fresh
+    model, in both modes, for locks at the start, inside and at the end of the motion, in any
+    order."""
+    from fttestbed.resources import SCENARIOS_DIR
+    from fttestbed.sim.simulator import Simulator
+    from fttestbed.sim.timing import nominal_duration
+
+    p = ft.plan(ft.load_scenario(SCENARIOS_DIR / "paper_b.toml"))
+    T = nominal_duration(p)
+    j = p.tolerant_joints
+    failures = [LockedJointFailure(j[0], 0.6 * T), LockedJointFailure(j[-1], 0.0), None,
+                LockedJointFailure(j[1], T), LockedJointFailure(4, 0.3 * T), LockedJointFailure(j[2], 0.1 * T)]
+    with Simulator(p.scene, sensors=False) as sim:
+        for mode in ("dynamic", "kinematic"):
+            for f in failures:
+                a = ft.simulate(sim, p, failure=f, mode=mode)
+                b = ft.simulate(p.scene, p, failure=f, mode=mode)
+                assert a.to_dict() == b.to_dict(), (mode, f)
+                assert np.array_equal(a.qpos, b.qpos) and np.array_equal(a.final_qpos, b.final_qpos)
+            assert a.min_clearance_m is not None and a.min_clearance_m > 0.0
+
+
 def test_failure_record_json_keys(free_scene, plan, pa10, pose_pair):
     """The typed FailureRecord serialises to the keys (and order) of the former failure dict."""
     from fttestbed.sim.outcome import FailureRecord, Mode, Recovery

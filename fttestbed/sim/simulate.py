@@ -27,6 +27,16 @@ Both modes run on the same step grid (the model's timestep): the nominal motion 
 lock step, then the escape, then the settle time, and report the same fields, so their
 outcomes can be compared step for step.
 
+Reused Simulator
+----------------
+Given a :class:`~.simulator.Simulator`, the nominal phase of the plan (motion and settle) is
+simulated once, with each step's integration state, bias forces, contact flag and torque
+recorded, and every row's clearance evaluated (:meth:`~.simulator.Simulator.memo`); a trial
+with a lock at step L > 0 resumes that run at step L (``mj_setState``) instead of re-simulating
+it, and its clearance over the steps before the lock is the recorded prefix minimum. The
+kinematic mode keeps the nominal rows and their clearances the same way. Outcomes are those
+of a fresh Simulator, bit for bit (the rows are the same and ``step_clearances`` is exact).
+
 Failure injection
 -----------------
 At the first step at or after the failure time, *before* that step's ``mj_step1`` (so the
@@ -54,7 +64,7 @@ import numbers
 import time as _time
 from dataclasses import dataclass
 from enum import StrEnum
-from typing import Any, Mapping
+from typing import Any, Mapping, NamedTuple
 
 import numpy as np
 
@@ -77,7 +87,7 @@ from .failure import LockedJointFailure as LockedJointFailure  # re-exported (``
 from .outcome import FailureRecord, Mode, Recovery
 from .outcome import Outcome as Outcome  # re-exported
 from .reference import mass_matrix, post_lock_reference
-from .simulator import Simulator
+from .simulator import Simulator, StepRecord, summarize_track
 from .timing import (
     DEFAULT_AMAX,
     DEFAULT_VMAX,
@@ -184,7 +194,7 @@ def simulate(
         _check_failure(fail, plan, robot, nom.duration)
     trial = _Trial(scene, plan, nom, fail, vmax, amax, settle_time, EscapeStart(escape_start))
     if mode == Mode.KINEMATIC:  # no dynamics: the compiled simulation model is not needed
-        res = trial.run_kinematic()
+        res = trial.run_kinematic(given)
     elif given is not None:
         res = trial.run_dynamic(given, float(natural_frequency))
     else:
@@ -253,6 +263,15 @@ class _Result:
     escape_rows: np.ndarray | None = None  # (n2, dof) reference after the lock (dynamic mode)
 
 
+class _NominalRun(NamedTuple):
+    """The nominal phase of a plan simulated once on a Simulator (n = motion + settle steps)."""
+
+    desired: np.ndarray  # (n, dof) reference positions [rad]
+    qpos: np.ndarray  # (n, dof) qpos at the start of each step [rad]
+    record: StepRecord  # per-step bias, contact flag, integration state, torque
+    low: np.ndarray  # (n,) smallest clearance of rows 0..k [m] (every row evaluated)
+
+
 class _Trial:
     """One trial of a plan: the step grid, the two phases (nominal up to the lock, recovery)."""
 
@@ -274,14 +293,58 @@ class _Trial:
         return self.nom.sample_steps(self.dt, n)
 
     # ------------------------------------------------------------- dynamic
+    def _nominal_run(self, sim: Simulator, wn: float) -> "_NominalRun | None":
+        """The whole nominal phase (motion + settle) of this plan on ``sim``, simulated once per
+        Simulator and nominal trajectory (:meth:`Simulator.memo`); None if it went unstable."""
+
+        def build() -> _NominalRun | None:
+            n = self.n_nom + self.settle_steps
+            d = sim.reset()
+            d.qpos[:] = self.nom.path[0]
+            d.qvel[:] = 0.0
+            Qd, Vd, Ad = self.nom.sample_steps(self.dt, n)
+            rec = StepRecord.empty(n, self.robot.dof, sim.state_size())
+            run = sim.track(ComputedTorqueController(self.robot.dof, wn), Qd, Vd, Ad, record=rec)
+            if sim.unstable() or not np.all(np.isfinite(d.qpos)):
+                return None
+            clear = self.scene.clearance_many(run.qpos) if n else np.zeros(0)
+            return _NominalRun(Qd, run.qpos, rec, np.minimum.accumulate(clear) if n else clear)
+
+        return sim.memo(("dynamic", float(wn), self.n_nom + self.settle_steps), build)
+
+    def _kinematic_rows(self, sim: Simulator | None) -> tuple[np.ndarray, np.ndarray, np.ndarray] | None:
+        """(rows (n_nom, dof) [rad], prefix min clearance (n_nom,) [m], prefix count of rows in
+        contact (n_nom,)) of the nominal motion, evaluated once per Simulator and nominal
+        trajectory; None without a Simulator."""
+        if sim is None:
+            return None
+
+        def build() -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+            Q = self.nom.sample_steps(self.dt, self.n_nom)[0]
+            c = self.scene.clearance_many(Q) if len(Q) else np.zeros(0)
+            low = np.minimum.accumulate(c) if len(c) else c
+            return Q, low, np.cumsum(c < 0.0)
+
+        return sim.memo(("kinematic", self.n_nom), build)
+
     def run_dynamic(self, sim: Simulator, wn: float) -> _Result:
-        d = sim.reset()
         dt = self.dt
-        d.qpos[:] = self.nom.path[0]
-        d.qvel[:] = 0.0
         controller = ComputedTorqueController(self.robot.dof, wn)
-        Qd1, Vd1, Ad1 = self._segments()
-        runs = [sim.track(controller, Qd1, Vd1, Ad1)]
+        L = self.lock_step
+        cached = self._nominal_run(sim, wn) if L else None  # L: a failure after step 0
+        prefix_clear = None
+        if cached is not None:  # resume the run simulated once at the lock step
+            d = sim.restore(cached.record.state[L - 1])
+            Qd1 = cached.desired[:L]
+            runs = [summarize_track(cached.qpos[:L], int(np.count_nonzero(cached.record.contact[:L])),
+                                    cached.record.tau[:L], sim.ctrl_lo, sim.ctrl_hi)]
+            prefix_clear = float(cached.low[L - 1])
+        else:
+            d = sim.reset()
+            d.qpos[:] = self.nom.path[0]
+            d.qvel[:] = 0.0
+            Qd1, Vd1, Ad1 = self._segments()
+            runs = [sim.track(controller, Qd1, Vd1, Ad1)]
         desired = [Qd1]
         finfo = None
         disc = discretization_error_bound(self.nom.amax, dt, wn)
@@ -291,7 +354,8 @@ class _Trial:
             j = self.fail.joint - 1
             q_now = d.qpos.copy()
             qd_now = d.qvel.copy()
-            bias = d.qfrc_bias - d.qfrc_passive  # at the last step (the torque check's estimate)
+            # at the last step (the torque check's estimate)
+            bias = cached.record.bias[L - 1].copy() if cached is not None else d.qfrc_bias - d.qfrc_passive
             sim.lock(j, q_now[j])
             ref = post_lock_reference(self.plan, self.fail.joint, q_now, qd_now, dt=dt,
                                       settle_steps=self.settle_steps, sim=sim, controller=controller, bias=bias,
@@ -323,14 +387,20 @@ class _Trial:
                 bound[self.fail.joint - 1] = keep[self.fail.joint - 1]
         Q = np.vstack([r.qpos for r in runs])
         Qd = np.vstack(desired)
-        min_clear = step_clearances(self.scene, Q)[0] if len(Q) else float("inf")
+        if prefix_clear is not None:  # rows before the lock: known exactly; the rest as usual
+            Q2 = runs[-1].qpos
+            min_clear = min(prefix_clear, step_clearances(self.scene, Q2)[0]) if len(Q2) else prefix_clear
+        else:
+            min_clear = step_clearances(self.scene, Q)[0] if len(Q) else float("inf")
         clear0 = self.scene.clearance(self.nom.path[0])  # includes the static (base) geoms
         return _Result(Q, Qd, final, sum(r.contact_steps for r in runs), min(min_clear, clear0),
                        sum(r.saturated_steps for r in runs), self.lock_step, finfo, bound, escape_rows)
 
     # ------------------------------------------------------------- kinematic
-    def run_kinematic(self) -> _Result:
-        Qd1, Vd1, _ = self._segments()
+    def run_kinematic(self, sim: Simulator | None = None) -> _Result:
+        rows = self._kinematic_rows(sim) if self.fail is not None else None
+        L = self.lock_step
+        Qd1 = rows[0][:L] if rows is not None else self._segments()[0]
         finfo = None
         parts = [Qd1]
         if self.fail is not None:
@@ -349,7 +419,12 @@ class _Trial:
             moving = Qd1[: self.n_nom]
             final = self.nom.path[-1].copy()  # the end point, at rest
             held = self.settle_steps + 1
-        c_min, n_contact, c_end = step_clearances(self.scene, np.vstack([moving, final[None]]))
+        if rows is not None:  # rows before the lock: known exactly; the escape as usual
+            c_min, n_contact, c_end = step_clearances(self.scene, Qd2)  # Qd2 = escape rows + final
+            if L:
+                c_min, n_contact = min(c_min, float(rows[1][L - 1])), n_contact + int(rows[2][L - 1])
+        else:
+            c_min, n_contact, c_end = step_clearances(self.scene, np.vstack([moving, final[None]]))
         contact = n_contact - int(c_end < 0.0) + (held - 1) * int(c_end < 0.0)
         # the held rows (settle) are the final point; only `held - 1` of them are steps before the end
         Q = np.vstack([moving, np.broadcast_to(final, (held - 1, len(final)))])

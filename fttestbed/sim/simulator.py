@@ -57,6 +57,9 @@ TORQUE_LIMITS_NM: dict[str, tuple[float, ...]] = {
     "iiwa14": (320.0, 320.0, 176.0, 176.0, 110.0, 40.0, 40.0),
     "iiwa7": (176.0, 176.0, 110.0, 110.0, 110.0, 40.0, 40.0),
 }
+#: The state a run is resumed from (time, qpos, qvel, act, ctrl, applied forces, eq_active,
+#: mocap, userdata, plugin state and the solver's warm start): ``mjSTATE_INTEGRATION``.
+STATE_SPEC = int(mujoco.mjtState.mjSTATE_INTEGRATION)
 #: Rotor inertia [kg m^2] given to a replaced joint whose MJCF declares armature 0 (module docstring).
 MOTOR_ARMATURE = 0.1
 MSG_NO_TORQUE_LIMITS = (
@@ -161,6 +164,36 @@ class TrackResult(NamedTuple):
     """(dof,) largest ``|commanded - applied|`` torque of each motor over the steps [N m] (0 when
     nothing saturated)."""
 
+class StepRecord(NamedTuple):
+    """Per-step arrays filled by :meth:`Simulator.track` (``record=``); n rows each."""
+
+    bias: np.ndarray
+    """(n, dof) ``qfrc_bias - qfrc_passive`` [N m] evaluated by the step's ``mj_step1``."""
+    contact: np.ndarray
+    """(n,) bool: the step had a robot-obstacle contact at dist < 0."""
+    state: np.ndarray
+    """(n, nstate) integration state (:data:`STATE_SPEC`) after the step's ``mj_step2``."""
+    tau: np.ndarray
+    """(n, dof) commanded torques [N m] (before the motors' clamping)."""
+
+    @classmethod
+    def empty(cls, n: int, dof: int, nstate: int) -> "StepRecord":
+        return cls(np.empty((n, dof)), np.zeros(n, dtype=bool), np.empty((n, nstate)), np.empty((n, dof)))
+
+
+def summarize_track(Qa: np.ndarray, contact_steps: int, Tau: np.ndarray, ctrl_lo: np.ndarray,
+                    ctrl_hi: np.ndarray) -> TrackResult:
+    """The :class:`TrackResult` of steps with positions ``Qa`` (n, dof) [rad], ``contact_steps``
+    steps in contact and commanded torques ``Tau`` (n, dof) [N m] against the control limits."""
+    if len(Tau):
+        over = np.maximum(Tau - ctrl_hi, 0.0) + np.maximum(ctrl_lo - Tau, 0.0)
+        saturated = int(np.count_nonzero(np.any(over > 0.0, axis=1)))
+        clipped = over.max(axis=0)
+    else:
+        saturated, clipped = 0, np.zeros(Tau.shape[1])
+    return TrackResult(Qa, int(contact_steps), saturated, clipped)
+
+
 class Simulator:
     """The compiled simulation model of ``scene`` and its state (module docstring)."""
 
@@ -235,6 +268,7 @@ class Simulator:
         self.ctrl_hi = lim[:, 1].copy()
         """(nu,) upper control limits [N m] (+inf if unlimited)."""
         self._nominal: tuple | None = None
+        self._memo: dict[tuple, Any] = {}
 
     # ------------------------------------------------------------------ state
     def reset(self) -> mujoco.MjData:
@@ -259,9 +293,14 @@ class Simulator:
 
     # ------------------------------------------------------------------ stepping
     def track(self, controller: ComputedTorqueController, Qd: np.ndarray, Vd: np.ndarray,
-              Ad: np.ndarray) -> TrackResult:
+              Ad: np.ndarray, record: "StepRecord | None" = None) -> TrackResult:
         """Step the dynamics once per row of the desired trajectory (``Qd`` [rad], ``Vd`` [rad/s],
-        ``Ad`` [rad/s^2], each (n, dof)) with ``controller``'s torques as the motor commands."""
+        ``Ad`` [rad/s^2], each (n, dof)) with ``controller``'s torques as the motor commands.
+
+        ``record`` (arrays of at least n rows) also keeps, per step, the bias forces after
+        ``mj_step1``, the contact flag, the commanded torque and the integration state after
+        ``mj_step2`` (what :class:`NominalRun` needs to resume a run at any step).
+        """
         self._check_open()
         m, d = self.model, self.data
         n, dof = len(Qd), m.nv
@@ -275,22 +314,44 @@ class Simulator:
         for k in range(n):
             step1(m, d)
             Qa[k] = qpos
+            hit = False
             if d.ncon:
                 con = d.contact
                 g = con.geom
                 if np.any((omask[g[:, 0]] | omask[g[:, 1]]) & (con.dist < 0)):
                     contact_steps += 1
+                    hit = True
             tau = Tau[k]
             torque(m, d, FF[k], tau)
             ctrl[:] = tau
             step2(m, d)
-        if n:
-            over = np.maximum(Tau - self.ctrl_hi, 0.0) + np.maximum(self.ctrl_lo - Tau, 0.0)
-            saturated = int(np.count_nonzero(np.any(over > 0.0, axis=1)))
-            clipped = over.max(axis=0)
-        else:
-            saturated, clipped = 0, np.zeros(dof)
-        return TrackResult(Qa, contact_steps, saturated, clipped)
+            if record is not None:
+                np.subtract(d.qfrc_bias, d.qfrc_passive, out=record.bias[k])  # step2 keeps step1's values
+                record.contact[k] = hit
+                mujoco.mj_getState(m, d, record.state[k], STATE_SPEC)
+        if record is not None:
+            record.tau[:n] = Tau
+        return summarize_track(Qa, contact_steps, Tau, self.ctrl_lo, self.ctrl_hi)
+
+    def restore(self, state: np.ndarray) -> mujoco.MjData:
+        """Reset (:meth:`reset`) and set the integration state ``state`` (:data:`STATE_SPEC`,
+        e.g. a row of :attr:`StepRecord.state`); returns the data."""
+        d = self.reset()
+        mujoco.mj_setState(self.model, d, state, STATE_SPEC)
+        return d
+
+    def state_size(self) -> int:
+        """Length of an integration state vector of this model (:data:`STATE_SPEC`)."""
+        return int(mujoco.mj_stateSize(self.model, STATE_SPEC))
+
+    def memo(self, key: tuple, build: Any) -> Any:
+        """``build()`` remembered under ``key`` for the current nominal trajectory (see
+        :meth:`nominal_trajectory`; forgotten when another nominal path or limits come in)."""
+        self._check_open()
+        hit = self._memo.get(key)
+        if hit is None:
+            hit = self._memo[key] = build()
+        return hit
 
     # ------------------------------------------------------------------ nominal motion
     def nominal_trajectory(self, plan: Any, vmax: object = DEFAULT_VMAX, amax: object = DEFAULT_AMAX) -> Trajectory:
@@ -303,6 +364,7 @@ class Simulator:
             return hit[2]
         traj = nominal_trajectory(plan, vmax, amax)
         self._nominal = (key, path.copy(), traj)
+        self._memo = {}
         return traj
 
     # ------------------------------------------------------------------ lifetime
@@ -311,6 +373,7 @@ class Simulator:
         self.model = None  # type: ignore[assignment]
         self.data = None  # type: ignore[assignment]
         self._nominal = None
+        self._memo = {}
 
     @property
     def closed(self) -> bool:
@@ -331,5 +394,6 @@ def _limit_key(v: object) -> tuple:
     return tuple(np.atleast_1d(np.asarray(v, dtype=float)).tolist())
 
 
-__all__ = ["LOCK_SOLIMP", "LOCK_TIMECONST_STEPS", "MOTOR_ARMATURE", "MSG_NO_TORQUE_LIMITS", "Simulator", "TORQUE_LIMITS_NM",
-           "TrackResult", "is_direct_torque", "motorize", "torque_limits"]
+__all__ = ["LOCK_SOLIMP", "LOCK_TIMECONST_STEPS", "MOTOR_ARMATURE", "MSG_NO_TORQUE_LIMITS", "STATE_SPEC", "Simulator",
+           "StepRecord", "TORQUE_LIMITS_NM", "TrackResult", "is_direct_torque", "motorize", "summarize_track",
+           "torque_limits"]
