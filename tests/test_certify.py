@@ -141,3 +141,43 @@ def test_step_clearances_equals_every_row(scene):
     for stride in (1, 8, 31):
         c_min, n_neg, c_last = step_clearances(scene, Q, stride)
         assert c_min == c.min() and n_neg == int((c < 0).sum()) and c_last == c[-1]
+
+
+def test_per_geom_certificates_hold_and_dominate(scene):
+    """Per-geom bound (Scene.clearance_geoms, Scene.geom_lipschitz): every geom's clearance
+    column keeps the margin on dense samples of each segment / triangle it certifies, it
+    certifies everything the whole-robot bound does, and strictly more at the bound."""
+    robot = scene.robot
+    W = scene.geom_lipschitz
+    assert np.all(W <= robot.lipschitz[None] + 1e-12) and np.all(W[-1] == 0)
+    rng = np.random.default_rng(5)
+    A, _ = _free_configs(scene, rng, 60)
+    CA = scene.clearance_geoms(A)
+    np.testing.assert_array_equal(CA.min(axis=1), scene.clearance_many(A))
+    extra = 0
+    for a, ca in zip(A, CA):
+        # 1-3x what the whole-robot bound could accept
+        b = _toward(robot, a, 2.0 * (ca.min() - MARGIN) * rng.uniform(1.0, 3.0), rng)
+        cb = scene.clearance_geoms(b[None])[0]
+        w_g = np.abs(a - b) @ W.T
+        ok = bool(segment_certified(w_g[None], ca[None], cb[None], MARGIN)[0])
+        old = bool(segment_certified(np.array([robot.joint_distance(a, b)]), np.array([ca.min()]),
+                                     np.array([cb.min()]), MARGIN)[0])
+        assert ok or not old
+        if ok:
+            extra += not old
+            s = np.linspace(0.0, 1.0, DENSE)[:, None]
+            dense = scene.clearance_geoms(a + s * (b - a))
+            assert dense.min() >= MARGIN
+    assert extra >= 5  # the per-geom bound certifies segments the whole-robot one cannot
+    # triangles
+    n_ok = 0
+    bary = np.array([(i, j) for i in range(9) for j in range(9 - i)], dtype=float) / 8
+    bary = np.column_stack([1 - bary.sum(1), bary])
+    for a, ca in zip(A[:30], CA[:30]):
+        P = np.array([a] + [_toward(robot, a, (ca.min() - MARGIN) * rng.uniform(0.5, 2.0), rng) for _ in range(2)])
+        C = scene.clearance_geoms(P)
+        if hull_certified(P[None], C[None], W, MARGIN)[0]:
+            n_ok += 1
+            assert scene.clearance_many(bary @ P).min() >= MARGIN
+    assert n_ok >= 5
