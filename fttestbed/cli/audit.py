@@ -8,17 +8,7 @@ from __future__ import annotations
 
 import argparse
 
-from .common import EXIT_OK, finite_float, nonneg_int
-
-
-def _pos_int(text: str) -> int:
-    try:
-        value = int(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"expected an integer >= 1, got {text!r}") from None
-    if value < 1:
-        raise argparse.ArgumentTypeError(f"expected an integer >= 1, got {text!r}")
-    return value
+from .common import EXIT_OK, finite_float, nonneg_int, positive_int
 
 
 def _joint_list(text: str) -> list[int]:
@@ -46,7 +36,7 @@ def _setup_audit(sub: argparse._SubParsersAction) -> None:
     src.add_argument("--path", metavar="FILE",
                      help="audit a path file: .npz with array 'qpos' or .csv rows, (T, dof) joint positions "
                           f"[rad]; first row on the start pose, last on the goal pose (within {PATH_POSE_TOL:g})")
-    p.add_argument("--instants", type=_pos_int, default=None, metavar="N",
+    p.add_argument("--instants", type=positive_int, default=None, metavar="N",
                    help="instants along the path, >= 2 (default: one per path row)")
     p.add_argument("--joints", type=_joint_list, default=None, metavar="J,J,...",
                    help="1-based joints to audit (default: all)")
@@ -56,7 +46,7 @@ def _setup_audit(sub: argparse._SubParsersAction) -> None:
                    help=f"OMPL planner: {', '.join(PLANNERS)} (default: {DEFAULT_PLANNER})")
     p.add_argument("--seed", type=nonneg_int, default=None,
                    help="random seed, integer >= 0 (goal manifolds and OMPL; default: the scenario's planner.seed)")
-    p.add_argument("--workers", type=_pos_int, default=1, help="processes for the OMPL cells (default: 1)")
+    p.add_argument("--workers", type=positive_int, default=1, help="processes for the OMPL cells (default: 1)")
     p.add_argument("-o", "--output", metavar="FILE", required=True, help="output audit JSON")
     p.add_argument("--plot", metavar="FILE", default=None, help="also draw the map (.png, .pdf, .svg)")
     p.set_defaults(func=_cmd_audit)

@@ -9,22 +9,11 @@ in the file; ``--resume`` continues).
 
 from __future__ import annotations
 
-import argparse
 
-from .common import EXIT_FAILED, EXIT_OK, seed_int
+from .common import EXIT_FAILED, EXIT_OK, positive_int, seed_int
 
 #: Failed expected-tolerant trials listed with their replay command (the count is always printed).
 MAX_LISTED = 20
-
-
-def _pos_int(text: str) -> int:
-    try:
-        value = int(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"expected an integer >= 1, got {text!r}") from None
-    if value < 1:
-        raise argparse.ArgumentTypeError(f"expected an integer >= 1, got {text!r}")
-    return value
 
 
 def _setup_campaign(sub) -> None:
@@ -35,21 +24,21 @@ def _setup_campaign(sub) -> None:
                     "trial after a header line. Exit 0: every expected-tolerant trial reached the goal without "
                     "contact; 1: some did not (listed with replay commands); 2: bad input; 130: interrupted.")
     p.add_argument("scenarios", nargs="+", metavar="SCENARIO", help="scenario TOML files (unique names)")
-    p.add_argument("--trials", type=_pos_int, required=True, help="trials per scenario (>= 1; streamed lazily)")
+    p.add_argument("--trials", type=positive_int, required=True, help="trials per scenario (>= 1; streamed lazily)")
     p.add_argument("--seed", type=seed_int, default=0, help="campaign seed, integer >= 0 (default: 0)")
     p.add_argument("--joints", choices=("tolerant", "all"), default="tolerant",
                    help="pool the failed joint is drawn from (default: tolerant)")
     p.add_argument("--mode", choices=("dynamic", "kinematic"), default="dynamic",
                    help="simulation mode (default: dynamic)")
-    p.add_argument("--workers", type=_pos_int, default=2,
+    p.add_argument("--workers", type=positive_int, default=2,
                    help="local worker processes, or LocalCluster workers with --scheduler local (default: 2; "
                         "ignored with a scheduler address)")
     p.add_argument("--scheduler", default=None, metavar="ADDRESS",
                    help="run on Dask: 'local' starts a LocalCluster of --workers processes; tcp://HOST:PORT uses "
                         "a running scheduler (default: a local process pool)")
-    p.add_argument("--batch", type=_pos_int, default=None,
+    p.add_argument("--batch", type=positive_int, default=None,
                    help="trials per task (default: 1 on the local pool, 8 on Dask)")
-    p.add_argument("--limit", type=_pos_int, default=None,
+    p.add_argument("--limit", type=positive_int, default=None,
                    help="stop after this many new trials (continue later with --resume)")
     p.add_argument("--timing", action="store_true",
                    help="keep each trial's wall_time_s [s] in its line (lines are then not byte-reproducible)")

@@ -42,14 +42,25 @@ def error_message(exc: BaseException) -> str:
     return _one_line(str(exc) or type(exc).__name__)
 
 
-def nonneg_int(text: str) -> int:
+def _int_at_least(text: str, low: int, what: str) -> int:
+    """``int(text)`` if it is >= ``low``, else an argparse error ``expected <what>, got '<text>'``."""
     try:
         value = int(text)
     except ValueError:
-        raise argparse.ArgumentTypeError(f"expected an integer >= 0, got {text!r}") from None
-    if value < 0:
-        raise argparse.ArgumentTypeError(f"expected an integer >= 0, got {text!r}")
+        raise argparse.ArgumentTypeError(f"expected {what}, got {text!r}") from None
+    if value < low:
+        raise argparse.ArgumentTypeError(f"expected {what}, got {text!r}")
     return value
+
+
+def nonneg_int(text: str) -> int:
+    """An integer >= 0."""
+    return _int_at_least(text, 0, "an integer >= 0")
+
+
+def positive_int(text: str) -> int:
+    """An integer >= 1 (counts: trials, instants, workers, batch sizes)."""
+    return _int_at_least(text, 1, "an integer >= 1")
 
 
 def write_or_print(text: str, output: str | None) -> None:
@@ -87,13 +98,7 @@ def trial_exit(out) -> int:
 
 def seed_int(text: str) -> int:
     """A random seed: an integer >= 0 (numpy.random.default_rng refuses negative seeds)."""
-    try:
-        value = int(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"expected a seed (integer >= 0), got {text!r}") from None
-    if value < 0:
-        raise argparse.ArgumentTypeError(f"expected a seed (integer >= 0), got {text!r}")
-    return value
+    return _int_at_least(text, 0, "a seed (integer >= 0)")
 
 
 def print_warning(text: str) -> None:
@@ -106,6 +111,6 @@ def print_error(exc: BaseException) -> None:
     print(f"{PROG}: error: {error_message(exc)}", file=sys.stderr)
 
 
-__all__ = ["error_message", "EXIT_ERROR", "EXIT_FAILED", "EXIT_INTERRUPT", "EXIT_OK", "finite_float", "joint_pair",
+__all__ = ["error_message", "EXIT_ERROR", "EXIT_FAILED", "EXIT_INTERRUPT", "EXIT_OK", "finite_float", "joint_pair", "positive_int",
            "nonneg_int", "Parser", "print_error", "print_warning", "PROG", "seed_int", "trial_exit", "UsageError",
            "write_or_print"]
