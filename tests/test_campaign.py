@@ -45,7 +45,7 @@ def test_header_and_byte_identical_reruns(tmp_path):
     assert a.read_bytes() == b.read_bytes()
     lines = _lines(a)
     head = lines[0]
-    assert head["format"] == cfile.FORMAT and head["seed"] == 11 and head["trials"] == 5
+    assert head["format"] == cfile.CAMPAIGN_FORMAT and head["seed"] == 11 and head["trials"] == 5
     assert head["mode"] == "dynamic" and head["joints"] == "tolerant"
     assert [s["name"] for s in head["scenarios"]] == ["planar3r_a", "planar3r_b"]
     assert all(s["plan_digest"].startswith("sha256:") and s["scenario_digest"].startswith("sha256:")

@@ -3,9 +3,9 @@
 from __future__ import annotations
 
 from .campaign_file import (
+    CAMPAIGN_FORMAT,
     check_header,
     digest,
-    FORMAT,
     FSYNC_INTERVAL_S,
     iter_records,
     LineWriter,
@@ -19,7 +19,6 @@ from .campaign_file import (
     plan_digest,
     Scan,
     scan,
-    scenario_digest,
 )
 from .campaign import (
     CampaignResult,
@@ -54,26 +53,25 @@ from .dask_backend import (
 )
 from .audit import (
     audit,
+    AUDIT_FORMAT,
     AuditResult,
     check_path,
     configs_at,
     DEFAULT_PLANNER,
     DEFAULT_TIME_LIMIT,
-    FORMAT,
     goal_targets,
     instants_of,
     load_path,
     parse_joints,
     path_digest,
     PATH_POSE_TOL,
-    scenario_digest,
     STATUSES,
 )
 
 __all__ = [
+    "CAMPAIGN_FORMAT",
     "check_header",
     "digest",
-    "FORMAT",
     "FSYNC_INTERVAL_S",
     "iter_records",
     "LineWriter",
@@ -87,7 +85,6 @@ __all__ = [
     "plan_digest",
     "Scan",
     "scan",
-    "scenario_digest",
     "CampaignResult",
     "done_keys",
     "Executor",
@@ -116,18 +113,17 @@ __all__ = [
     "MSG_LOST",
     "start_local_cluster",
     "audit",
+    "AUDIT_FORMAT",
     "AuditResult",
     "check_path",
     "configs_at",
     "DEFAULT_PLANNER",
     "DEFAULT_TIME_LIMIT",
-    "FORMAT",
     "goal_targets",
     "instants_of",
     "load_path",
     "parse_joints",
     "path_digest",
     "PATH_POSE_TOL",
-    "scenario_digest",
     "STATUSES",
 ]

@@ -40,10 +40,11 @@ import numpy as np
 from ..errors import InputError
 from ..kinematics.angles import TWO_PI
 from ..kinematics.ik import newton_project
+from ..planning.binding import scenario_digest
 from .audit_ompl import OUTPUT_STEP_RAD, PLANNERS, plan_escape
 
 #: Format tag of audit.json.
-FORMAT = "fttestbed.audit/1"
+AUDIT_FORMAT = "fttestbed.audit/1"
 #: Cell statuses, in map order.
 STATUSES = ("reachable", "no_goal", "not_found")
 #: Default OMPL budget per cell [s].
@@ -140,7 +141,7 @@ class AuditResult:
     def to_dict(self) -> dict:
         """audit.json content (format ``fttestbed.audit/1``)."""
         return {
-            "format": FORMAT,
+            "format": AUDIT_FORMAT,
             "joints": list(self.joints),
             "instants": self.instants.tolist(),
             "configs": self.configs.tolist(),
@@ -156,8 +157,8 @@ class AuditResult:
     @classmethod
     def from_dict(cls, d: dict, where: str = "audit") -> "AuditResult":
         """Parse ``to_dict`` output (InputError naming the field on bad data)."""
-        if not isinstance(d, dict) or d.get("format") != FORMAT:
-            raise InputError(MSG_AUDIT_FORMAT.format(where=where, fmt=FORMAT))
+        if not isinstance(d, dict) or d.get("format") != AUDIT_FORMAT:
+            raise InputError(MSG_AUDIT_FORMAT.format(where=where, fmt=AUDIT_FORMAT))
         field = "joints"
         try:
             joints = tuple(int(j) for j in d["joints"])
@@ -255,12 +256,6 @@ def _cell_edges(t: np.ndarray) -> np.ndarray:
 
 
 # ----------------------------------------------------------------------------- inputs
-def scenario_digest(scenario) -> str:
-    """sha256 (hex) of the scenario's canonical JSON (``Scenario.to_dict``, sorted keys)."""
-    text = json.dumps(scenario.to_dict(), sort_keys=True, separators=(",", ":"))
-    return hashlib.sha256(text.encode()).hexdigest()
-
-
 def path_digest(Q: np.ndarray) -> str:
     """sha256 (hex) of a path: its shape ``"T,dof;"`` then its float64 little-endian bytes."""
     Q = np.ascontiguousarray(Q, dtype="<f8")
@@ -603,9 +598,8 @@ __all__ = [
     "configs_at",
     "instants_of",
     "parse_joints",
-    "scenario_digest",
     "path_digest",
-    "FORMAT",
+    "AUDIT_FORMAT",
     "STATUSES",
     "PATH_POSE_TOL",
     "DEFAULT_TIME_LIMIT",

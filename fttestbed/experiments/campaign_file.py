@@ -14,7 +14,6 @@ No line holds wall-clock times unless asked for, so equal runs give equal bytes.
 from __future__ import annotations
 
 import fcntl
-import hashlib
 import json
 import os
 import time
@@ -23,9 +22,10 @@ from pathlib import Path
 from typing import Any, Callable, Iterator
 
 from ..errors import InputError
+from ..planning.binding import content_digest, scenario_digest, sha256_of  # noqa: F401 (scenario_digest: campaign.py)
 
 #: The header's ``format`` value; a file whose first line lacks it is not a campaign file.
-FORMAT = "fttestbed.campaign/1"
+CAMPAIGN_FORMAT = "fttestbed.campaign/1"
 
 MSG_NOT_CAMPAIGN = "resume: {path!r} is not a campaign file ({why}); choose another output file"
 MSG_HEADER_MISMATCH = (
@@ -41,30 +41,19 @@ MSG_LOCKED = "output: {path!r} is being written by another campaign process"
 FSYNC_INTERVAL_S = 1.0
 
 
-def digest(obj: Any) -> str:
-    """``sha256:<hex>`` of the canonical JSON of ``obj`` (sorted keys, no spaces)."""
-    text = json.dumps(obj, sort_keys=True, separators=(",", ":"), allow_nan=True)
-    return "sha256:" + hashlib.sha256(text.encode("utf-8")).hexdigest()
+#: ``sha256:<hex>`` of canonical JSON (planning/binding.py: the digests of plans and scenarios).
+digest = sha256_of
 
 
 def plan_digest(plan_dict: dict) -> str:
-    """Digest of a plan's JSON content, wall-clock timings excluded."""
-    return digest({k: v for k, v in plan_dict.items() if "timing" not in k and k != "digest"})
-
-
-def scenario_digest(scenario: Any) -> str:
-    """Digest of a scenario's content (its file-format dict and its robot's MJCF bytes)."""
-    try:
-        model = hashlib.sha256(Path(scenario.robot.path).read_bytes()).hexdigest()
-    except OSError:
-        model = None
-    return digest({"scenario": scenario.to_dict(), "model_sha256": model})
+    """Digest of a plan's JSON content (binding.content_digest; plan.json holds no wall-clock time)."""
+    return content_digest({k: v for k, v in plan_dict.items() if "timing" not in k})
 
 
 def make_header(version: str, seed: int, joints: str, mode: str, trials: int, scenarios: list[dict]) -> dict:
     """The header record. ``scenarios``: ``[{name, path, scenario_digest, plan_digest}, ...]``."""
     return {
-        "format": FORMAT,
+        "format": CAMPAIGN_FORMAT,
         "fttestbed_version": version,
         "seed": int(seed),
         "joints": joints,
@@ -139,8 +128,8 @@ def scan(path: str | Path, on_record: Callable[[dict], None] | None = None) -> S
         if not first:
             raise InputError(MSG_NOT_CAMPAIGN.format(path=str(path), why="empty file"))
         h = _parse(first)
-        if not isinstance(h, dict) or h.get("format") != FORMAT:
-            why = "first line is not JSON" if h is None else f"first line has no \"format\": \"{FORMAT}\""
+        if not isinstance(h, dict) or h.get("format") != CAMPAIGN_FORMAT:
+            why = "first line is not JSON" if h is None else f"first line has no \"format\": \"{CAMPAIGN_FORMAT}\""
             if first.endswith(b"\n") or h is not None:
                 raise InputError(MSG_NOT_CAMPAIGN.format(path=str(path), why=why))
             raise InputError(MSG_NOT_CAMPAIGN.format(path=str(path), why="no complete header line"))
@@ -260,7 +249,7 @@ class LineWriter:
 
 
 __all__ = [
-    "FORMAT",
+    "CAMPAIGN_FORMAT",
     "MSG_NOT_CAMPAIGN",
     "MSG_HEADER_MISMATCH",
     "MSG_BAD_LINE",
@@ -270,7 +259,6 @@ __all__ = [
     "FSYNC_INTERVAL_S",
     "digest",
     "plan_digest",
-    "scenario_digest",
     "make_header",
     "check_header",
     "Scan",

@@ -129,6 +129,12 @@ def inputs_digest(digests: Mapping[str, str]) -> str:
     return sha256_of({k: digests[k] for k in INPUT_FIELDS})
 
 
+def scenario_digest(scenario: "Scenario") -> str:
+    """The one digest of a scenario's inputs (:func:`inputs_digest` of its :func:`field_digests`):
+    what campaign headers and audit files record."""
+    return inputs_digest(field_digests(scenario))
+
+
 def content_digest(plan_dict: Mapping[str, Any]) -> str:
     """sha256 over a plan.json dict without its ``content_digest`` key."""
     return sha256_of({k: v for k, v in plan_dict.items() if k != "content_digest"})
@@ -237,4 +243,4 @@ def verify_plan(record: "PlanRecord", plan_dict: Mapping[str, Any], scenario: "S
 
 
 __all__ = ["canonical_json", "check_consistency", "content_digest", "field_digests", "file_sha256", "INPUT_FIELDS",
-           "inputs_digest", "scenario_inputs", "sha256_of", "verify_plan", "POSE_TOL", "CONFIG_TOL"]
+           "inputs_digest", "scenario_digest", "scenario_inputs", "sha256_of", "verify_plan", "POSE_TOL", "CONFIG_TOL"]
