@@ -379,16 +379,52 @@ def test_simulator_reuse_equals_fresh_trials(free_scene, plan):
         ft.simulate(sim, plan)
 
 
-def test_reused_simulator_resumes_the_nominal_run_exactly():
+@pytest.fixture(scope="module")
+def paper_b_plan():
+    from fttestbed.resources import SCENARIOS_DIR
+
+    return ft.plan(ft.load_scenario(SCENARIOS_DIR / "paper_b.toml"))
+
+
+def test_escape_walk_reproduces_the_level_set_tracer(paper_b_plan):
+    """planning.escape walks level sets on an array form of the surface mesh: the same start
+    crossings, the same nearest starts and the same traces as LevelSetTracer, bit for bit."""
+    from fttestbed.planning.escape import START_CANDIDATES, _walk
+    from fttestbed.sim.timing import nominal_trajectory
+
+    p = paper_b_plan
+    tracer, walk = p.tracer, _walk(p.tracer)
+    nom = nominal_trajectory(p)
+    n = 0
+    for t in np.linspace(0.0, nom.duration, 9):
+        q = nom.sample(t)[0]
+        for j in p.tolerant_joints:
+            i, c = j - 1, float(q[j - 1])
+            old = tracer.start_points(i, c)
+            ids, pts = walk.start_points(i, c)
+            assert [e for e, _ in old] == list(zip(walk.E0[ids].tolist(), walk.E1[ids].tolist()))
+            assert all(np.array_equal(a, b) for (_, a), b in zip(old, pts))
+            near = sorted(old, key=lambda e: float(p.robot.joint_distance(e[1], q)))[:START_CANDIDATES]
+            mine = walk.nearest(p.robot, ids, pts, q, START_CANDIDATES)
+            assert [e for e, _ in near] == [(int(walk.E0[k]), int(walk.E1[k])) for k in mine]
+            for (edge, _), k in zip(near, mine):
+                a, b = tracer.trace(i, c, edge), walk.trace(i, c, k)
+                assert len(a) == len(b)
+                for (pa, fa), (pb, rb) in zip(a, b):
+                    assert np.array_equal(np.array(pa), pb) and (fa is not None) == rb
+                    n += 1
+    assert n > 50
+
+
+def test_reused_simulator_resumes_the_nominal_run_exactly(paper_b_plan):
     """On a reused Simulator the nominal phase is simulated (and its clearances evaluated) once
     and each trial resumes it at its lock step: every outcome equals the trial on a fresh
     model, in both modes, for locks at the start, inside and at the end of the motion, in any
     order."""
-    from fttestbed.resources import SCENARIOS_DIR
     from fttestbed.sim.simulator import Simulator
     from fttestbed.sim.timing import nominal_duration
 
-    p = ft.plan(ft.load_scenario(SCENARIOS_DIR / "paper_b.toml"))
+    p = paper_b_plan
     T = nominal_duration(p)
     j = p.tolerant_joints
     failures = [LockedJointFailure(j[0], 0.6 * T), LockedJointFailure(j[-1], 0.0), None,

@@ -11,6 +11,7 @@ runtime with zero margin.
 
 from __future__ import annotations
 
+import weakref
 from typing import TYPE_CHECKING
 
 import numpy as np
@@ -22,6 +23,7 @@ from .options import EXACT_TOL
 
 if TYPE_CHECKING:
     from .plan import Plan
+    from .surface import LevelSetTracer
 
 #: Nearest level-set start crossings tried before giving up on the surface.
 START_CANDIDATES = 6
@@ -45,15 +47,14 @@ def escape_path(plan: "Plan", joint: int, q_now: np.ndarray) -> np.ndarray:
     if joint not in plan.tolerant_joints:
         raise PlanningError(MSG_ESCAPE_CRITICAL.format(joint=joint, tolerant=", ".join(map(str, plan.tolerant_joints))))
     c = float(q_now[i])
-    tracer = plan.tracer
+    walk = _walk(plan.tracer)
     best = None
-    starts = tracer.start_points(i, c)
-    starts.sort(key=lambda e: float(robot.joint_distance(e[1], q_now)))
-    for edge, p0 in starts[:START_CANDIDATES]:
-        for pts, final in tracer.trace(i, c, edge):
-            if final is None:
+    edges, points = walk.start_points(i, c)
+    for e in walk.nearest(robot, edges, points, q_now, START_CANDIDATES):
+        for pts, reached in walk.trace(i, c, e):
+            if not reached:
                 continue
-            line = np.vstack([q_now[None], np.array(pts)])
+            line = np.vstack([q_now[None], pts])
             length = robot.path_length(line)
             if best is None or length < best[0]:
                 best = (length, line)
@@ -90,11 +91,131 @@ def _hit_path_escape(plan: "Plan", i: int, c: float, q_now: np.ndarray) -> np.nd
 
 
 def _check_ends(plan: "Plan", line: np.ndarray, joint: int) -> None:
-    """Certify the runtime pieces (q_now -> surface, correction) with zero margin."""
-    for seg in (line[:2], line[-2:]):
-        _, ok, cl = certified_polyline(plan.scene, seg, 0.0, max_depth=12)
+    """Certify the runtime pieces (q_now -> surface, correction) with zero margin (their four
+    end points evaluated in one batch)."""
+    ends = np.vstack([line[:2], line[-2:]])
+    clear = plan.scene.clearance_geoms(ends)
+    for seg, cl in ((ends[:2], clear[:2]), (ends[2:], clear[2:])):
+        _, ok, cmin = certified_polyline(plan.scene, seg, 0.0, max_depth=12, clear=cl)
         if len(ok) and not ok.all():
-            raise PlanningError(MSG_ESCAPE_BLOCKED.format(joint=joint, c=cl.min()))
+            raise PlanningError(MSG_ESCAPE_BLOCKED.format(joint=joint, c=cmin.min()))
+
+
+class _LevelSetWalk:
+    """Array form of a :class:`~fttestbed.planning.surface.LevelSetTracer`'s mesh for walking
+    level sets: edge ids of each triangle, the triangles of each edge, the γ_g (top-row) edges.
+
+    Its :meth:`start_points` and :meth:`trace` give the tracer's crossings and walks (the same
+    points, bit for bit: the same formula per crossing, evaluated for all crossings at once);
+    only the triangle-to-triangle walk is a loop, over integers.
+    """
+
+    def __init__(self, tracer: "LevelSetTracer"):
+        E = tracer.edges
+        self.V = tracer.V
+        self.E0, self.E1 = E[:, 0], E[:, 1]
+        nv = len(tracer.V)
+        code = E[:, 0] * nv + E[:, 1]  # sorted, as tracer.edges is
+
+        def edge_id(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+            return np.searchsorted(code, np.minimum(a, b) * nv + np.maximum(a, b))
+
+        t = tracer.tris
+        # the tracer's edge order within a triangle: (a, b), (b, c), (c, a)
+        self.tri_edges = np.stack([edge_id(t[:, 0], t[:, 1]), edge_id(t[:, 1], t[:, 2]),
+                                   edge_id(t[:, 2], t[:, 0])], axis=1).tolist()
+        adj = [[-1, -1] for _ in range(len(E))]
+        for n, (e0, e1, e2) in enumerate(self.tri_edges):  # increasing n: the tracer's list order
+            for e in (e0, e1, e2):
+                row = adj[e]
+                row[0 if row[0] < 0 else 1] = n
+        self.edge_tris = adj
+        T = tracer.T
+        self.top = ((E[:, 0] % T == T - 1) & (E[:, 1] % T == T - 1)).tolist()
+        self.max_steps = len(t) + 1
+
+    def crossings(self, ids: np.ndarray, i: int, c: float) -> np.ndarray:
+        """(n, dof) points where θ_i = c crosses edges ``ids`` (LevelSetTracer._crossing)."""
+        a, b = self.E0[ids], self.E1[ids]
+        F = self.V[:, i]
+        fa, fb = F[a], F[b]
+        same = fb == fa
+        with np.errstate(divide="ignore", invalid="ignore"):
+            s = (c - fa) / np.where(same, 1.0, fb - fa)
+        s = np.where(s > 0.0, s, 0.0)  # max(0.0, s)
+        s = np.where(s < 1.0, s, 1.0)  # min(1.0, s)
+        s = np.where(same, 0.0, s)
+        Va = self.V[a]
+        P = Va + s[:, None] * (self.V[b] - Va)
+        P[:, i] = c
+        return P
+
+    def start_points(self, i: int, c: float) -> tuple[np.ndarray, np.ndarray]:
+        """(edge ids (n,), crossing points (n, dof)) of θ_i = c on every mesh edge, in the
+        tracer's edge order."""
+        pos = self.V[:, i] >= c
+        ids = np.flatnonzero(pos[self.E0] != pos[self.E1])
+        return ids, self.crossings(ids, i, c)
+
+    @staticmethod
+    def nearest(robot, ids: np.ndarray, points: np.ndarray, q_now: np.ndarray, k: int) -> list[int]:
+        """The ``k`` edge ids whose crossing is nearest to ``q_now`` by ``robot.joint_distance``,
+        nearest first (ties in edge order): the tracer's sort of its start points. The distances
+        of all points screen the candidates; the order is that of the row-by-row distances."""
+        if len(ids) == 0:
+            return []
+        d = robot.joint_distance(points, q_now)
+        if len(ids) > k:
+            cut = float(np.partition(d, k - 1)[k - 1])
+            cand = np.flatnonzero(d <= cut * (1.0 + 1e-9) + 1e-12)
+        else:
+            cand = np.arange(len(ids))
+        keyed = sorted(cand.tolist(), key=lambda n: float(robot.joint_distance(points[n], q_now)))
+        return [int(ids[n]) for n in keyed[:k]]
+
+    def trace(self, i: int, c: float, e0: int) -> list[tuple[np.ndarray, bool]]:
+        """Follow θ_i = c from edge ``e0`` into each adjacent triangle (LevelSetTracer.trace):
+        per direction, (crossing points (n, dof), reached the γ_g edge)."""
+        pos = self.V[:, i] >= c
+        crossed = (pos[self.E0] != pos[self.E1]).tolist()
+        tri_edges, edge_tris, top = self.tri_edges, self.edge_tris, self.top
+        out = []
+        for tri0 in edge_tris[e0]:
+            if tri0 < 0:
+                continue
+            seq = [e0]
+            tri, key = tri0, e0
+            reached = False
+            for _ in range(self.max_steps):
+                nxt = -1
+                for e in tri_edges[tri]:
+                    if e != key and crossed[e]:
+                        nxt = e
+                        break
+                if nxt < 0:
+                    break
+                seq.append(nxt)
+                if top[nxt]:
+                    reached = True
+                    break
+                t0, t1 = edge_tris[nxt]
+                other = t1 if t0 == tri else t0
+                if other < 0:
+                    break  # a side boundary or the θ_s row
+                tri, key = other, nxt
+            out.append((self.crossings(np.array(seq), i, c), reached))
+        return out
+
+
+_WALKS: "weakref.WeakKeyDictionary[LevelSetTracer, _LevelSetWalk]" = weakref.WeakKeyDictionary()
+
+
+def _walk(tracer: "LevelSetTracer") -> _LevelSetWalk:
+    """The walk structure of ``tracer`` (built once per tracer, i.e. per plan)."""
+    w = _WALKS.get(tracer)
+    if w is None:
+        w = _WALKS[tracer] = _LevelSetWalk(tracer)
+    return w
 
 
 __all__ = ["escape_path", "START_CANDIDATES"]
