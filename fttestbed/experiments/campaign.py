@@ -38,6 +38,8 @@ from . import campaign_file as cfile
 MODES = ("dynamic", "kinematic")
 JOINT_POOLS = ("tolerant", "all")
 
+#: Trials per task of the local pool and of Dask when ``batch`` is not given.
+POOL_BATCH = 8
 #: Chunks in flight (submitted or finished but not yet written) per worker slot.
 WINDOW_PER_SLOT = 4
 #: Outcome fields of a record (null in the record of a trial that raised).
@@ -453,8 +455,9 @@ def run_campaign(
     Executor: ``client`` (a ``dask.distributed.Client``), else ``scheduler`` (``"local"``
     starts a ``LocalCluster`` of ``workers`` processes; any other value is a scheduler
     address such as ``tcp://10.0.0.5:8786``), else a local pool of ``workers`` processes
-    (in process for ``workers=1``). ``batch`` trials go in one task (default 1 locally, 8 on
-    Dask). ``limit`` stops after that many new trials (resume continues). ``timing`` keeps
+    (in process for ``workers=1``). ``batch`` trials go in one task (default 1 in process,
+    :data:`POOL_BATCH` = 8 in the local pool and on Dask: a task's round trip costs about a
+    kinematic trial). ``limit`` stops after that many new trials (resume continues). ``timing`` keeps
     each trial's ``wall_time_s`` in its line (then lines are not byte-reproducible).
     The results do not depend on the executor or the worker count.
     """
@@ -516,11 +519,11 @@ def run_campaign(
         from .dask_backend import DaskExecutor
 
         executor: Executor = DaskExecutor(payload, client=client, scheduler=scheduler, workers=workers)
-        size = batch or 8
+        size = batch or POOL_BATCH
     elif workers == 1 or todo <= 1:
         executor, size = InlineExecutor(payload), batch or 1
     else:
-        executor, size = PoolExecutor(payload, workers), batch or 1
+        executor, size = PoolExecutor(payload, workers), batch or POOL_BATCH
     torn = 0
     try:
         if old is not None:
@@ -628,6 +631,7 @@ __all__ = [
     "MODES",
     "JOINT_POOLS",
     "WINDOW_PER_SLOT",
+    "POOL_BATCH",
     "POOL_PRELOAD",
     "OUTCOME_FIELDS",
     "MAX_FAILURES_KEPT",
