@@ -57,22 +57,9 @@ class PairSearch(NamedTuple):
 
 
 def shift_arc(robot: Robot, arc: np.ndarray, ts: np.ndarray, critical: set[int] | frozenset[int]) -> np.ndarray:
-    """Shift each wrapping joint of ``arc`` (N, dof) by 2 pi m so that θ_si falls inside its range."""
-    out = arc.copy()
-    for i in range(robot.dof):
-        lo, hi = arc[:, i].min(), arc[:, i].max()
-        if not robot.wraps[i]:
-            continue
-        if i in critical:
-            m = np.round((ts[i] - arc[0, i]) / TWO_PI)
-        else:
-            ms = np.arange(np.ceil((ts[i] - hi) / TWO_PI - 1e-12), np.floor((ts[i] - lo) / TWO_PI + 1e-12) + 1)
-            if len(ms) == 0:
-                m = np.round((ts[i] - 0.5 * (lo + hi)) / TWO_PI)
-            else:
-                m = ms[np.argmin(np.abs(0.5 * (lo + hi) + TWO_PI * ms - ts[i]))]
-        out[:, i] += TWO_PI * m
-    return out
+    """Shift each wrapping joint of ``arc`` (N, dof) by 2 pi m so that θ_si falls inside its range
+    (the m nearest the range's middle; critical joints: the m nearest the arc's start)."""
+    return arc + TWO_PI * shift_multiples(robot, joint_ranges(robot, arc), ts, critical, arc[0])[0]
 
 
 def crossings(arc: np.ndarray, ts: np.ndarray, i: int) -> list[float]:
@@ -88,30 +75,49 @@ def crossings(arc: np.ndarray, ts: np.ndarray, i: int) -> list[float]:
 
 
 def windows(hits: dict[int, list[float]], limit: int) -> list[tuple[float, float, dict[int, float]]]:
-    """Shortest index windows holding one hit of every joint: [(lo, hi, chosen hit per joint)]."""
-    events = sorted((h, i) for i, hs in hits.items() for h in hs)
-    out = []
-    for lo, _ in events:
-        chosen: dict[int, float] | None = {}
-        for i, hs in hits.items():
-            later = [h for h in hs if h >= lo]
-            if not later:
-                chosen = None
-                break
-            chosen[i] = min(later)
-        if chosen is None:
+    """Shortest index windows holding one hit of every joint: [(lo, hi, chosen hit per joint)].
+
+    For each hit value e (ascending), every joint takes its first hit >= e; the window spans
+    those choices. Windows are ordered by length (stable), duplicates dropped, at most ``limit``.
+    """
+    keys = list(hits)
+    H = [np.sort(np.asarray(hits[i], dtype=float)) for i in keys]
+    if not H or any(len(h) == 0 for h in H):
+        return []
+    events = np.unique(np.concatenate(H))
+    idx = [np.searchsorted(h, events, side="left") for h in H]
+    ok = np.all([k < len(h) for k, h in zip(idx, H)], axis=0)
+    if not ok.any():
+        return []
+    ch = np.array([h[np.minimum(k, len(h) - 1)] for k, h in zip(idx, H)])[:, ok]  # (J, E)
+    lo, hi = ch.min(axis=0), ch.max(axis=0)
+    order = np.argsort(hi - lo, kind="stable")
+    out, seen = [], set()
+    for e in order:
+        key = (round(float(lo[e]), 6), round(float(hi[e]), 6))
+        if key in seen:
             continue
-        hi = max(chosen.values())
-        lo_eff = min(chosen.values())
-        out.append((lo_eff, hi, chosen))
-    out.sort(key=lambda w: w[1] - w[0])
-    uniq, seen = [], set()
-    for w in out:
-        key = (round(w[0], 6), round(w[1], 6))
-        if key not in seen:
-            seen.add(key)
-            uniq.append(w)
-    return uniq[:limit]
+        seen.add(key)
+        out.append((float(lo[e]), float(hi[e]), {i: float(ch[j, e]) for j, i in enumerate(keys)}))
+        if len(out) == limit:
+            break
+    return out
+
+
+def shift_multiples(robot: Robot, r: "JointRanges", ts: np.ndarray, critical: set[int] | frozenset[int],
+                    arc0: np.ndarray) -> np.ndarray:
+    """(n, dof) the 2 pi multiples ``shift_arc`` applies for each θ_s row of ``ts`` (n, dof)
+    to an arc of ranges ``r`` whose first sample is ``arc0`` (dof,)."""
+    ts = np.atleast_2d(ts)
+    mid = 0.5 * (r.lo + r.hi)
+    m_lo = np.ceil((ts - r.hi) / TWO_PI - 1e-12)
+    m_hi = np.floor((ts - r.lo) / TWO_PI + 1e-12)
+    near = np.round((ts - mid) / TWO_PI)
+    m = np.where(m_lo <= m_hi, np.clip(near, m_lo, m_hi), near)
+    crit = np.zeros(robot.dof, dtype=bool)
+    crit[list(critical)] = True
+    m = np.where(crit, np.round((ts - arc0) / TWO_PI), m)
+    return np.where(np.asarray(robot.wraps, dtype=bool), m, 0.0)
 
 
 def exact_hit(robot: Robot, pose: Pose, arc: np.ndarray, x: float, i: int, value: float) -> np.ndarray | None:
@@ -274,13 +280,15 @@ def hyperplane_slack(r: JointRanges, X: np.ndarray) -> np.ndarray:
     return np.where(r.full, np.inf, s)
 
 
-def feasible_intervals(r: JointRanges, S: np.ndarray, joints: Sequence[int]) -> list[tuple[float, float]]:
+def feasible_intervals(r: JointRanges, S: np.ndarray, joints: Sequence[int],
+                       breaks: np.ndarray | None = None) -> list[tuple[float, float]]:
     """Maximal intervals [t0, t1] of the polyline parameter t (fractional sample index of
     ``S`` (K, dof), a start arc of M_s) on which every H_i(θ_s(t)), i in ``joints``, meets the
     goal arc of ranges ``r`` (eq. 6 per joint: θ_si(t) in [lo_i, hi_i] mod 2 pi).
 
     Exact for the polyline when a chord crosses at most one range end per joint (chords are
-    at most the manifold gap long, so this holds unless a range is narrower than a chord)."""
+    at most the manifold gap long, so this holds unless a range is narrower than a chord).
+    ``breaks`` (K-1,) bool marks chords that are not part of the curve (between stacked arcs)."""
     J = list(joints)
     K = len(S)
     if K == 0:
@@ -309,9 +317,16 @@ def feasible_intervals(r: JointRanges, S: np.ndarray, joints: Sequence[int]) -> 
     s1 = np.where(b_in, 1.0, np.where(a_in, s_exit, -1.0))
     s0 = np.clip(np.nan_to_num(s0, nan=0.0), 0.0, 2.0).max(axis=1)
     s1 = np.clip(np.nan_to_num(s1, nan=1.0), -1.0, 1.0).min(axis=1)
+    if breaks is not None:
+        s0[breaks], s1[breaks] = 2.0, -1.0
+    singles = np.zeros(K, dtype=bool)  # feasible samples with no feasible chord on either side
+    if breaks is not None:
+        alone = np.concatenate([[True], breaks]) & np.concatenate([breaks, [True]])
+        singles = alone & ins.all(axis=1)
     out: list[tuple[float, float]] = []
-    for k in np.flatnonzero(s0 <= s1):
-        t0, t1 = k + float(s0[k]), k + float(s1[k])
+    ks = sorted([(float(k), float(k)) for k in np.flatnonzero(singles)]
+                + [(k + float(s0[k]), k + float(s1[k])) for k in np.flatnonzero(s0 <= s1)])
+    for t0, t1 in ks:
         if out and t0 <= out[-1][1] + 1e-12:
             out[-1] = (out[-1][0], t1)
         else:
@@ -366,23 +381,28 @@ def start_candidates(
     firsts: list[StartCandidate] = []
     pool_q: list[np.ndarray] = []
     pool_s: list[np.ndarray] = []
-    for S in start_arcs:
-        for t0, t1 in feasible_intervals(r, S, J):
-            k0, k1 = int(np.ceil(t0 - 1e-9)), int(np.floor(t1 + 1e-9))
-            if k1 >= k0:
-                Q = S[k0 : k1 + 1]
-                sl = hyperplane_slack(r, Q)[:, J].min(axis=1) if J else np.full(len(Q), np.inf)
-                b = int(np.argmax(sl))
-                firsts.append(StartCandidate(Q[b].copy(), float(sl[b])))
-                pool_q.append(Q)
-                pool_s.append(sl)
-            elif pose_project is not None:
-                t = 0.5 * (t0 + t1)
-                k = min(int(t), len(S) - 2)
-                q = pose_project(S[k] + (t - k) * (S[k + 1] - S[k]))
-                sl = float(hyperplane_slack(r, q)[J].min()) if J else np.inf
-                if q is not None and sl >= 0.0 and (clear_ok is None or clear_ok(q)):
-                    firsts.append(StartCandidate(q, sl))
+    S = np.vstack(start_arcs)  # one pass over every start arc: chords between arcs are breaks
+    ends = np.cumsum([len(x) for x in start_arcs])[:-1]
+    breaks = np.zeros(max(len(S) - 1, 0), dtype=bool)
+    breaks[ends - 1] = True
+    for t0, t1 in feasible_intervals(r, S, J, breaks):
+        k0, k1 = int(np.ceil(t0 - 1e-9)), int(np.floor(t1 + 1e-9))
+        if k1 >= k0:
+            Q = S[k0 : k1 + 1]
+            sl = hyperplane_slack(r, Q)[:, J].min(axis=1) if J else np.full(len(Q), np.inf)
+            b = int(np.argmax(sl))
+            firsts.append(StartCandidate(Q[b].copy(), float(sl[b])))
+            pool_q.append(Q)
+            pool_s.append(sl)
+        elif pose_project is not None:
+            t = 0.5 * (t0 + t1)
+            k = min(int(t), len(S) - 2)
+            q = pose_project(S[k] + (t - k) * (S[k + 1] - S[k]))
+            if q is None:
+                continue
+            sl = float(hyperplane_slack(r, q)[J].min()) if J else np.inf
+            if sl >= 0.0 and (clear_ok is None or clear_ok(q)):
+                firsts.append(StartCandidate(q, sl))
     if not firsts:
         return [], shortfall(r, start_arcs, J)
     firsts.sort(key=lambda c: -c.slack)
@@ -425,6 +445,7 @@ __all__ = [
     "make_pairs",
     "candidate_pairs",
     "WINDOWS_PER_ARC",
+    "shift_multiples",
     "window_pair",
     "window_score",
     "JointRanges",

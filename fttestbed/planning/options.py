@@ -79,7 +79,8 @@ class PlannerOptions:
     """Samples [count] stored per surface path from theta_s to gamma_g (>= 2)."""
 
     start_candidates: int = _opt(24, "", 1)
-    """Start configurations theta_s [count] tried from M_s when the start is a pose."""
+    """Cap [count] on the start configurations theta_s taken per goal arc from the exact
+    feasible set of eq. 6 on M_s (best hyperplane slack first, then spread over the set)."""
 
     max_pairs: int = _opt(40, "", 1)
     """(theta_s, gamma_g) pairs [count] tried before the planner gives up."""

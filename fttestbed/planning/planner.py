@@ -39,6 +39,7 @@ import numpy as np
 
 from ..collision.scene import Scene
 from ..errors import InputError, PlanningError, UnreachableError
+from ..kinematics.angles import TWO_PI
 from ..kinematics.ik import newton_project
 from ..kinematics.pose import Pose
 from ..kinematics.robot import Robot
@@ -50,7 +51,8 @@ from .necessary import (
     Shortfall,
     coincident_joints,
     crossings,
-    shift_arc,
+    joint_ranges,
+    shift_multiples,
     start_candidates,
     window_pair,
     window_score,
@@ -80,6 +82,10 @@ WHY_NECESSARY = ("necessary condition (eq. 6): no θ_s on M_s has H_{joint}(θ_s
                  "together with the other tolerated joints (closest: {deg:.2f}° outside the arc's θ_{joint} range)")
 #: A plan runs this long [s] before a progress bar appears on stderr (terminals only).
 PROGRESS_DELAY_S = 1.0
+#: (goal arc, θ_s) combinations expanded into windows at a time, nearest first (_PairQueue).
+EXPAND_BATCH = 16
+#: Every PROXY_STRIDE-th arc sample is used for the θ_s-to-arc distance that ranks them.
+PROXY_STRIDE = 4
 
 
 def _manifolds_named(
@@ -96,6 +102,56 @@ def _manifolds_named(
 def _best_shortfall(shorts: list[Shortfall]) -> Shortfall:
     """The goal arc closest to meeting eq. 6: fewest violated joints, then smallest deficit."""
     return min(shorts, key=lambda sf: (len(sf.violated), sf.deficit))
+
+
+class _PairQueue:
+    """(θ_s, γ_g) windows, tried best estimated score (``necessary.window_score``) first within
+    batches of θ_s candidates: the (goal arc, θ_s) combinations are ranked by the weighted,
+    wrap-aware distance from θ_s to the arc (a lower bound of their windows' scores) and
+    expanded into windows EXPAND_BATCH at a time, when the windows expanded so far are used up.
+    Each window is made exact (``window_pair``) only when popped."""
+
+    def __init__(self, robot: Robot, arcs: list[np.ndarray], per_arc: list, tolerant: list[int],
+                 critical_all: set[int], requested: frozenset[int]):
+        self.robot, self.tolerant, self.critical_all, self.requested = robot, tolerant, critical_all, requested
+        self.heap: list = []
+        self.count = 0
+        #: windows handed out so far
+        self.popped = 0
+        todo = []
+        for ia, (a, cands) in enumerate(zip(arcs, per_arc)):
+            if not cands:
+                continue
+            C = np.array([c.theta_s for c in cands])
+            sub = a[::PROXY_STRIDE]
+            D = np.abs(robot.wrap_delta(C[:, None, :] - sub[None])) @ robot.lipschitz
+            todo += [(float(d), ia, k) for k, d in enumerate(D.min(axis=1))]
+        todo.sort()
+        ranges = {ia: joint_ranges(robot, arcs[ia]) for ia in {e[1] for e in todo}}
+        self.todo = [(arcs[ia], per_arc[ia][k].theta_s, ranges[ia]) for _, ia, k in todo]
+
+    def _expand(self) -> None:
+        robot = self.robot
+        batch, self.todo = self.todo[:EXPAND_BATCH], self.todo[EXPAND_BATCH:]
+        for a, th, r in batch:
+            coinc = coincident_joints(robot, th, a, self.critical_all) & self.requested
+            shifted = a + TWO_PI * shift_multiples(robot, r, th, self.critical_all - coinc, a[0])[0]
+            hits = {i: crossings(shifted, th, i) for i in self.tolerant}
+            if any(not h for h in hits.values()):
+                continue
+            for win in windows(hits, WINDOWS_PER_ARC):
+                heapq.heappush(self.heap, (window_score(robot, th, shifted, win), self.count,
+                                           (th, shifted, hits, win, coinc)))
+                self.count += 1
+
+    def pop(self) -> tuple | None:
+        """The next (θ_s, shifted arc, hits, window, coincident joints), or None when exhausted."""
+        while not self.heap and self.todo:
+            self._expand()
+        if not self.heap:
+            return None
+        self.popped += 1
+        return heapq.heappop(self.heap)[2]
 
 
 class _Progress:
@@ -231,42 +287,36 @@ def _search(scenario, opts, rng, deadline, status, robot, scene, checks0, timing
         viol = sorted(best.violated, key=lambda i: -best.deficits[i])
         detail = ", ".join(f"θ_s{i + 1} is {np.degrees(best.deficits[i]):.2f}° outside the arc's θ_{i + 1} range"
                            for i in viol)
+        if not viol:  # feasible only between samples of M_s, and the projection failed there
+            raise PlanningError(MSG_NECESSARY.format(
+                joint=best.joint + 1, detail="feasible θ_s only between samples of M_s, not projectable onto the start"))
         if not opts.fallback or len(viol) >= len(tolerant):
             raise PlanningError(MSG_NECESSARY.format(joint=viol[0] + 1, detail=detail))
         for i in viol:
             dropped[i] = WHY_NECESSARY.format(joint=i + 1, deg=float(np.degrees(best.deficits[i])))
         tolerant = [i for i in tolerant if i not in viol]
-    # windows of every (candidate, arc), ranked by their estimated score; made exact lazily
-    queue: list = []
-    n_starts = 0
-    for a, cands in zip(arcs, per_arc):
-        n_starts += len(cands)
-        for cand in cands:
-            th = cand.theta_s
-            coinc = coincident_joints(robot, th, a, critical_all) & frozenset(requested)
-            shifted = shift_arc(robot, a, th, critical_all - coinc)
-            hits = {i: crossings(shifted, th, i) for i in tolerant}
-            if any(not h for h in hits.values()):
-                continue
-            for win in windows(hits, WINDOWS_PER_ARC):
-                queue.append((window_score(robot, th, shifted, win), len(queue), th, shifted, hits, win, coinc))
-    heapq.heapify(queue)
+    # windows of the (candidate, arc) combinations, best estimated score first (lazily expanded)
+    queue = _PairQueue(robot, arcs, per_arc, tolerant, critical_all, frozenset(requested))
     timing["necessary"] = time.perf_counter() - t2
-    if not queue:
-        raise PlanningError(MSG_NECESSARY.format(
-            joint=tolerant[0] + 1 if tolerant else 1,
-            detail=f"{n_starts} feasible θ_s gave no usable window"))
     # step 4: failure surface
     t3 = time.perf_counter()
     status["stage"] = "surface"
     builder = SurfaceBuilder(scene, opts, rng, deadline=deadline)
     reasons = []
-    n_pairs = min(len(queue), opts.max_pairs)
+    n_pairs = opts.max_pairs
     bar = _Progress(n_pairs, "surface")
     n_try = 0
+    built = None
     try:
-        while queue and n_try < opts.max_pairs:
-            _, _, th, shifted, hits, win, coinc = heapq.heappop(queue)
+        while n_try < opts.max_pairs:
+            item = queue.pop()
+            if item is None:
+                if queue.popped == 0:
+                    raise PlanningError(MSG_NECESSARY.format(
+                        joint=tolerant[0] + 1 if tolerant else 1,
+                        detail=f"{sum(map(len, per_arc))} feasible θ_s gave no usable window"))
+                break
+            th, shifted, hits, win, coinc = item
             pair = window_pair(robot, goal, th, shifted, hits, win, coinc)
             if pair is None:
                 continue
@@ -281,8 +331,6 @@ def _search(scenario, opts, rng, deadline, status, robot, scene, checks0, timing
                 reasons.append(why)
                 continue
             break
-        else:
-            built = None
     finally:
         bar.close()
     if built is None:
