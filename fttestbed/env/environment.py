@@ -106,7 +106,9 @@ def load(
         plan = make_plan(scenario)
     elif getattr(plan.robot, "name", None) != robot.name or int(plan.dof) != robot.dof:
         raise InputError(ERR_PLAN_ROBOT.format(plan_robot=getattr(plan.robot, "name", "?"), robot=robot.name))
-    sim = Simulator(plan.scene)
+    # ft.simulate's Simulator, with the scene's geomdist sensors kept: they feed the clearance
+    # observation and change nothing in the dynamics (tests/test_env.py: identical trials)
+    sim = Simulator(plan.scene, sensors=True)
     dt = float(sim.model.opt.timestep)
     if not _positive(control_timestep) or float(control_timestep) < dt * (1 - 1e-9) or \
             abs(control_timestep / dt - round(control_timestep / dt)) > 1e-6:
