@@ -261,6 +261,7 @@ class _Result:
     failure: dict | None  # the FailureRecord fields measured by the run
     bound: np.ndarray  # (dof,) per-joint tracking-error bound [rad] (controller.tracking_error_bound)
     escape_rows: np.ndarray | None = None  # (n2, dof) reference after the lock (dynamic mode)
+    escape_clear_lb: float = -math.inf  # lower bound [m] on the clearance of every escape row
 
 
 class _NominalRun(NamedTuple):
@@ -392,9 +393,15 @@ class _Trial:
             min_clear = min(prefix_clear, step_clearances(self.scene, Q2)[0]) if len(Q2) else prefix_clear
         else:
             min_clear = step_clearances(self.scene, Q)[0] if len(Q) else float("inf")
-        clear0 = self.scene.clearance(self.nom.path[0])  # includes the static (base) geoms
+        clear0 = sim.memo(("clearance0",), lambda: self.scene.clearance(self.nom.path[0]))  # with the base
+        escape_lb = -math.inf
+        if escape_rows is not None and len(escape_rows):
+            # every executed row k keeps min_clear, and clearance is 1-Lipschitz in joint_distance
+            # (collision.certify): reference row k keeps min_clear - w(E_k, Q_k)
+            gap = float(self.robot.joint_distance(escape_rows, runs[-1].qpos).max())
+            escape_lb = float(min_clear) - gap
         return _Result(Q, Qd, final, sum(r.contact_steps for r in runs), min(min_clear, clear0),
-                       sum(r.saturated_steps for r in runs), self.lock_step, finfo, bound, escape_rows)
+                       sum(r.saturated_steps for r in runs), self.lock_step, finfo, bound, escape_rows, escape_lb)
 
     # ------------------------------------------------------------- kinematic
     def run_kinematic(self, sim: Simulator | None = None) -> _Result:
@@ -444,6 +451,8 @@ class _Trial:
                 len(self.scene.obstacle_geom_ids) or self.scene.floor):
             E = res.escape_rows
             step = float(self.robot.joint_distance(E[1:], E[:-1]).max())
+            if res.escape_clear_lb - 0.5 * step >= margin:
+                return None  # the executed rows' clearance already bounds the reference's
             c = step_clearances(self.scene, E)[0]
             if c - 0.5 * step < margin:
                 return (f"the reference after the lock comes within {c - 0.5 * step:.4g} m of an obstacle, "
