@@ -473,3 +473,23 @@ def test_draw_failure_order_is_joint_then_time(plan):
     assert g == f
     with pytest.raises(ft.SimulationError, match="no tolerant joints"):
         draw_failure(np.random.default_rng(0), (), 1.0)
+
+
+def test_time_scaling_pchip_is_scipys_bit_for_bit():
+    """timing's PCHIP coefficients are those of scipy's PchipInterpolator, bit for bit (flat
+    runs, sign changes, two points, uneven knots)."""
+    from scipy.interpolate import PchipInterpolator
+
+    from fttestbed.sim.timing import _pchip_coefficients
+
+    rng = np.random.default_rng(3)
+    for trial in range(400):
+        n, dof = int(rng.integers(2, 40)), int(rng.integers(1, 8))
+        Y = np.cumsum(rng.normal(size=(n, dof)), axis=0)
+        if trial % 3 == 1:
+            Y = np.round(Y, 1)
+        if trial % 3 == 2:
+            Y[:, 0] = 0.0
+        x = np.concatenate([[0.0], np.cumsum(rng.uniform(1e-6, 1.0, n - 1))])
+        a, b = PchipInterpolator(x, Y, axis=0).c, _pchip_coefficients(x, Y)
+        assert a.shape == b.shape and np.array_equal(a, b) and np.array_equal(np.signbit(a), np.signbit(b))

@@ -42,7 +42,6 @@ from dataclasses import dataclass
 from typing import Any
 
 import numpy as np
-from scipy.interpolate import PchipInterpolator
 
 from ..errors import InputError, SimulationError
 
@@ -188,6 +187,46 @@ def _dedupe(P: np.ndarray) -> np.ndarray:
     return P[keep]
 
 
+def _pchip_edge(h0: np.ndarray, h1: np.ndarray, m0: np.ndarray, m1: np.ndarray) -> np.ndarray:
+    """One-sided three-point end derivative of PCHIP (scipy's ``PchipInterpolator._edge_case``)."""
+    d = ((2 * h0 + h1) * m0 - h0 * m1) / (h0 + h1)
+    mask = np.sign(d) != np.sign(m0)
+    mask2 = (np.sign(m0) != np.sign(m1)) & (np.abs(d) > 3.0 * np.abs(m0))
+    mmm = (~mask) & mask2
+    d[mask] = 0.0
+    d[mmm] = 3.0 * m0[mmm]
+    return d
+
+
+def _pchip_coefficients(x: np.ndarray, y: np.ndarray) -> np.ndarray:
+    """(4, n-1, dof) cubic coefficients (highest power first, local to each interval) of the
+    monotone piecewise-cubic Hermite interpolant of ``y`` (n, dof) at increasing knots ``x``
+    (n,): the arithmetic of ``scipy.interpolate.PchipInterpolator(x, y, axis=0).c`` (Fritsch-
+    Carlson derivatives, Moler's end conditions), without its per-call overhead."""
+    xv = x[:, None]
+    hk = xv[1:] - xv[:-1]
+    mk = (y[1:] - y[:-1]) / hk
+    dk = np.zeros_like(y)
+    if len(y) == 2:
+        dk[0] = mk
+        dk[1] = mk
+    else:
+        smk = np.sign(mk)
+        condition = (smk[1:] != smk[:-1]) | (mk[1:] == 0) | (mk[:-1] == 0)
+        w1 = 2 * hk[1:] + hk[:-1]
+        w2 = hk[1:] + 2 * hk[:-1]
+        with np.errstate(divide="ignore", invalid="ignore"):
+            whmean = (w1 / mk[:-1] + w2 / mk[1:]) / (w1 + w2)
+        inner = dk[1:-1]
+        inner[~condition] = 1.0 / whmean[~condition]
+        dk[0] = _pchip_edge(hk[0], hk[1], mk[0], mk[1])
+        dk[-1] = _pchip_edge(hk[-1], hk[-2], mk[-1], mk[-2])
+    dxr = np.diff(x)[:, None]
+    slope = np.diff(y, axis=0) / dxr
+    t = (dk[:-1] + dk[1:] - 2 * slope) / dxr
+    return np.stack((t / dxr, (slope - dk[:-1]) / dxr - t, dk[:-1], y[:-1]))
+
+
 def time_parameterize(
     path: object,
     vmax: object = DEFAULT_VMAX,
@@ -224,7 +263,7 @@ def time_parameterize(
                           np.zeros(0, dtype=int), one, one, np.zeros(0))
     knots = np.concatenate([[0.0], np.cumsum(np.linalg.norm(np.diff(Q, axis=0), axis=1))])
     length = float(knots[-1])
-    coef = PchipInterpolator(knots, Q, axis=0).c  # (4, K, dof)
+    coef = _pchip_coefficients(knots, Q)  # (4, K, dof), PchipInterpolator(knots, Q, axis=0).c
     # ---------------------------------------------------------------- phase-plane grid
     h = np.diff(knots)
     step = min(GRID_STEP, length / MIN_GRID)
