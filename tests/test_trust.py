@@ -372,3 +372,17 @@ def test_interrupted_simulate_exit_130_no_outputs(plans, tmp_path, capsys, monke
                           "--trajectory", tmp_path / "o.npz"], capsys)
     assert code == 130 and err.strip() == "fttestbed: interrupted"
     assert list(tmp_path.iterdir()) == []
+
+
+def test_binding_ignores_the_time_budget_but_not_the_tool_site(tmp_path):
+    """A plan stays valid whatever budget found it; another tool site is another problem."""
+    import dataclasses
+
+    s = load_scenario(SCENARIOS_DIR / "paper_a.toml")
+    longer = dataclasses.replace(s, planner=dataclasses.replace(s.planner, time_budget_s=5.0))
+    assert binding.field_digests(longer) == binding.field_digests(s)
+    other = tmp_path / "other.toml"
+    other.write_text((SCENARIOS_DIR / "paper_a.toml").read_text().replace(
+        'robot = "pa10"', '[robot]\nname = "pa10"\ntool_site = "tool"', 1))
+    assert binding.field_digests(load_scenario(other)) == binding.field_digests(s)
+    assert binding.scenario_inputs(s)["robot"]["tool_site"] == "tool"

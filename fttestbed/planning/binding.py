@@ -94,16 +94,16 @@ def _pose(p) -> dict:
 def scenario_inputs(scenario: "Scenario") -> dict[str, Any]:
     """The canonical data of each :data:`INPUT_FIELDS` entry of ``scenario``."""
     from .. import __version__
-    from ..kinematics.robot import TOOL_SITE
 
     r = scenario.robot
     planner = scenario.planner.to_dict()
     planner.pop("seed", None)  # recorded as planner_seed; not part of the binding
     planner.pop("margin_m", None)  # its own field
+    planner.pop("time_budget_s", None)  # how long the search may run does not change what a plan is
     start = ({"configuration_rad": np.asarray(scenario.start_config, dtype=float).tolist()}
              if scenario.start_config is not None else {"pose": _pose(scenario.start_pose)})
     return {
-        "robot": {"name": r.name, "dof": int(r.dof), "task": r.task, "tool_site": TOOL_SITE,
+        "robot": {"name": r.name, "dof": int(r.dof), "task": r.task, "tool_site": r.tool_site,
                   "joint_limits": bool(r.joint_limits), "limits_rad": np.asarray(r.limits).tolist(),
                   "limited": np.asarray(r.limited).tolist(), "wraps": np.asarray(r.wraps).tolist()},
         "model": file_sha256(r.path),
