@@ -9,7 +9,8 @@ import numpy as np
 import pytest
 
 import fttestbed as ft
-from fttestbed.collision.scene import BATCH_SIZE
+from fttestbed.collision.scene import BATCH_SIZE, SMALL_QUERY, batch_threads
+from fttestbed.errors import InputError
 
 OBSTACLE_RADIUS = 0.254 / 2  # the paper's 10 in spheres
 #: Box the obstacle centres are drawn from, per robot [m].
@@ -120,6 +121,28 @@ def test_batched_queries_equal_single_queries():
     assert 0 < hits.sum() < len(Q)
     np.testing.assert_allclose(scene.clearance_many(Q), [scene.clearance(q) for q in Q], rtol=0, atol=1e-12)
     assert scene.in_collision_many(np.zeros((0, 7))).shape == (0,)
+
+
+def test_small_queries_and_thread_counts_give_the_same_numbers():
+    """Queries below SMALL_QUERY rows (one MjData loop) and batches on 1 or 2 threads give the
+    batched per-geom clearances bit for bit; a thread count below 1 is refused."""
+    rng = np.random.default_rng(21)
+    scene = ft.Scene(ft.load_robot("pa10"), random_spheres("pa10", rng, clear_base=True))
+    Q = rng.uniform(-np.pi, np.pi, (600, 7))
+    full = scene.clearance_geoms(Q)  # batched (600 >= SMALL_QUERY), default threads
+    assert np.all(np.isfinite(full))
+    for n in (1, 2, SMALL_QUERY - 1):
+        np.testing.assert_array_equal(scene.clearance_geoms(Q[:n]), full[:n])
+        np.testing.assert_array_equal(scene.clearance_many(Q[:n]), full[:n].min(axis=1))
+    assert scene.clearance_geoms(Q[:0]).shape == (0, full.shape[1])
+    with batch_threads(1):
+        np.testing.assert_array_equal(scene.clearance_geoms(Q), full)
+        np.testing.assert_array_equal(scene.in_collision_many(Q[:40]), [scene.in_collision(q) for q in Q[:40]])
+    np.testing.assert_array_equal([scene.clearance(q) for q in Q[:SMALL_QUERY]], full[:SMALL_QUERY].min(axis=1))
+    with pytest.raises(InputError, match="batch_threads: must be >= 1, got 0"):
+        with batch_threads(0):
+            pass
+    scene.close()
 
 
 def test_self_collision_and_floor():

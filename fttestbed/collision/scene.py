@@ -12,16 +12,22 @@ Clearances are exact, never capped: the sensors' cutoff (:attr:`Scene.cutoff`) e
 distance possible in the scene (the robot's reach bound plus the farthest obstacle point, see
 ``probe.model_reach``). A scene without obstacles has clearance +inf.
 
-Batched queries run ``mujoco.batch.Batch.forward(stage=mjSTAGE_POS)`` on two threads; the
-thread pools are released by ``close()`` (or by using the scene as a context manager).
+Batched queries run ``mujoco.batch.Batch.forward(stage=mjSTAGE_POS)`` on ``BATCH_THREADS``
+threads (``batch_threads(n)`` sets another count within a block, e.g. 1 in campaign workers,
+which already run one trial per core); clearance queries of fewer than ``SMALL_QUERY`` rows
+skip the batch and loop over one MjData (the same numbers: the same kinematics and sensors,
+without the batch's per-call thread overhead). The thread pools are released by ``close()``
+(or by using the scene as a context manager).
 The geoms fixed to the world (the base) are measured once, with ``SphereProbe``.
 """
 
 from __future__ import annotations
 
 import math
+from contextlib import contextmanager
+from contextvars import ContextVar
 from dataclasses import dataclass
-from typing import Iterable, Sequence
+from typing import Iterable, Iterator, Sequence
 
 import mujoco
 import mujoco.batch
@@ -37,6 +43,29 @@ from .probe import CUTOFF_SLACK, SphereProbe, fixed_to_world, model_reach
 CLEARANCE_CAP = 1.0
 #: Configurations per batched call.
 BATCH_SIZE = 512
+#: Default threads of a batched call (``batch_threads`` overrides it within a block).
+BATCH_THREADS = 2
+#: Clearance queries with fewer rows than this loop over one MjData instead of a batch: a
+#: batched call costs ~15-20 us of thread hand-off, more than such a query's kinematics.
+SMALL_QUERY = 16
+
+_THREADS: ContextVar[int] = ContextVar("fttestbed_batch_threads", default=BATCH_THREADS)
+
+
+@contextmanager
+def batch_threads(n: int) -> Iterator[None]:
+    """Within the block (this thread/context), batched scene queries run on ``n`` >= 1 threads.
+
+    Campaign workers use 1: each worker already occupies a core, and extra batch threads only
+    contend with the other workers. Results do not depend on the thread count."""
+    n = int(n)
+    if n < 1:
+        raise InputError(f"batch_threads: must be >= 1, got {n!r}")
+    token = _THREADS.set(n)
+    try:
+        yield
+    finally:
+        _THREADS.reset(token)
 OBSTACLE_RGBA = (0.85, 0.35, 0.2, 0.9)
 ROBOT_BIT = 1
 OBSTACLE_BIT = 1
@@ -149,7 +178,7 @@ class Scene:
         }
         self._dist_data = mujoco.MjData(self._dist_model)
         self._static = self._static_clearance()
-        self._batches: dict[str, mujoco.batch.Batch] = {}
+        self._batches: dict[tuple[str, int], mujoco.batch.Batch] = {}
         self.obstacle_geom_ids = np.array(
             [mujoco.mj_name2id(self.model, mujoco.mjtObj.mjOBJ_GEOM, f"obstacle{k}") for k in range(len(self.obstacles))],
             dtype=int,
@@ -277,11 +306,12 @@ class Scene:
         return bool(d.ncon > 0)
 
     def _batch(self, kind: str) -> mujoco.batch.Batch:
-        b = self._batches.get(kind)
+        nthread = _THREADS.get()
+        b = self._batches.get((kind, nthread))
         if b is None:
             model = self._check_model if kind == "check" else self._dist_model
-            b = mujoco.batch.Batch(model, nsim=BATCH_SIZE, nthread=2)
-            self._batches[kind] = b
+            b = mujoco.batch.Batch(model, nsim=BATCH_SIZE, nthread=nthread)
+            self._batches[(kind, nthread)] = b
         return b
 
     def _run_batch(self, kind: str, Q: np.ndarray, field: str) -> list[np.ndarray]:
@@ -341,6 +371,17 @@ class Scene:
         if self._dist_model.nsensordata == 0:
             self.checks += len(Q)
             out[:, :G] = math.inf
+            return out
+        if len(Q) < SMALL_QUERY:  # one MjData: what ``clearance`` computes, row by row
+            m, d = self._dist_model, self._dist_data
+            raw = np.empty((len(Q), m.nsensordata))
+            for k, q in enumerate(Q):
+                d.qpos[:] = q
+                mujoco.mj_kinematics(m, d)
+                mujoco.mj_sensorPos(m, d)
+                raw[k] = d.sensordata
+            self.checks += len(Q)
+            out[:, :G] = raw.reshape(len(Q), G, nob).min(axis=2)
             return out
         parts = self._run_batch("dist", Q, "sensordata")
         out[:, :G] = np.concatenate([p.reshape(len(p), G, nob).min(axis=2) for p in parts])
