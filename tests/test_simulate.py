@@ -265,6 +265,10 @@ def test_kinematic_clearance_refinement_is_exact(pa10, plan):
         full = scene.clearance_many(Q)
         c_min, n_neg, c_last = step_clearances(scene, Q)
         assert c_min == full.min() and n_neg == int(np.count_nonzero(full < 0)) and c_last == full[-1]
+        # a known minimum from elsewhere (below, between and above the rows' own): min of both, exact
+        for known in (full.min() - 0.05, float(np.median(full)), full.max() + 1.0, -0.01):
+            c_min, n_neg, c_last = step_clearances(scene, Q, known_min=known)
+            assert c_min == min(known, full.min()) and n_neg == int(np.count_nonzero(full < 0)) and c_last == full[-1]
 
 
 def test_same_seed_same_outcome(free_scene, plan):

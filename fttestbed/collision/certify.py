@@ -173,31 +173,56 @@ def certified_polyline(
     return np.array(out_q), np.array(out_ok, dtype=bool), np.array(out_c)
 
 
-def step_clearances(scene, Q: np.ndarray, stride: int = STEP_STRIDE) -> tuple[float, int, float]:
+def step_clearances(
+    scene, Q: np.ndarray, stride: int = STEP_STRIDE, known_min: float = np.inf
+) -> tuple[float, int, float]:
     """(min clearance [m], number of rows with clearance < 0, clearance of the last row [m]) of
     a dense sequence of configurations ``Q`` (n, dof) [rad], exactly as if every row were evaluated.
 
-    Clearance is evaluated (batched) at every ``stride``-th row and the last; a row ``k``
-    between evaluated rows ``a`` and ``b`` has ``c_k >= max(c_a - w(a, k), c_b - w(b, k))``.
-    Every row whose bound is below ``max(min so far, 0)`` is then evaluated too: the rows
-    skipped can neither be in contact nor hold the minimum.
+    ``known_min`` [m]: the caller's smallest clearance elsewhere (e.g. the rows before ``Q``);
+    the first value returned is then ``min(known_min, min over Q)``, exact, and rows that
+    cannot go below it need not be evaluated.
+
+    Clearance is evaluated per geom (batched, ``Scene.clearance_geoms``) at every ``stride``-th
+    row and the last, then refined level by level: a row ``k`` between evaluated neighbours
+    ``a`` and ``b`` has ``c_k >= min_g max(c_ag - w_g(a, k), c_bg - w_g(b, k))`` (per-geom
+    bound, module docstring); a row whose bound is at least ``max(min so far, 0)`` is settled
+    (it can neither be in contact nor hold the minimum, and the minimum only decreases), and
+    each interval still holding unsettled rows has its midpoint evaluated (all its unsettled
+    rows once it has at most two), until every row is evaluated or settled.
     """
+    Q = np.asarray(Q, dtype=float)
     n = len(Q)
-    coarse = np.unique(np.concatenate([np.arange(0, n, stride), [n - 1]]))
-    c = np.full(n, np.nan)
-    c[coarse] = scene.clearance_many(Q[coarse])
-    if len(coarse) < n:
-        robot = scene.robot
-        seg = np.searchsorted(coarse, np.arange(n), side="right") - 1
-        seg = np.minimum(seg, len(coarse) - 2)
-        a, b = coarse[seg], coarse[seg + 1]
-        lb = np.maximum(c[a] - robot.joint_distance(Q, Q[a]), c[b] - robot.joint_distance(Q, Q[b]))
-        threshold = max(float(np.min(c[coarse])), 0.0)
-        todo = np.flatnonzero(np.isnan(c) & (lb < threshold))
-        if len(todo):
-            c[todo] = scene.clearance_many(Q[todo])
-    evaluated = ~np.isnan(c)
-    return float(np.min(c[evaluated])), int(np.count_nonzero(c[evaluated] < 0.0)), float(c[-1])
+    W = np.asarray(scene.geom_lipschitz).T  # (dof, G)
+    coarse = np.unique(np.concatenate([np.arange(0, n, max(1, int(stride))), [n - 1]]))
+    C = np.empty((n, W.shape[1]))
+    C[coarse] = scene.clearance_geoms(Q[coarse])
+    known = np.zeros(n, dtype=bool)
+    known[coarse] = True
+    best = min(float(known_min), float(C[coarse].min()))
+    unsettled = ~known
+    while True:
+        rows = np.flatnonzero(unsettled)
+        if not len(rows):
+            break
+        idx = np.flatnonzero(known)
+        pos = np.searchsorted(idx, rows)  # rows lie strictly between idx[pos - 1] and idx[pos]
+        a, b = idx[pos - 1], idx[pos]
+        D = Q[rows]
+        lb = np.maximum(C[a] - np.abs(D - Q[a]) @ W, C[b] - np.abs(D - Q[b]) @ W).min(axis=1)
+        need = lb < max(best, 0.0)
+        unsettled[rows[~need]] = False
+        rows, a, b = rows[need], a[need], b[need]
+        if not len(rows):
+            break
+        short = b - a <= 3
+        new = np.unique(np.concatenate([rows[short], (a[~short] + b[~short]) // 2]))
+        C[new] = scene.clearance_geoms(Q[new])
+        known[new] = True
+        unsettled[new] = False
+        best = min(best, float(C[new].min()))
+    low = C[known].min(axis=1)
+    return min(float(known_min), float(low.min())), int(np.count_nonzero(low < 0.0)), float(C[-1].min())
 
 
 __all__ = ["budget_check", "tick", "CHECK_EVERY", "segment_certified", "segment_weights", "hull_certified", "certified_polyline", "step_clearances", "STEP_STRIDE"]

@@ -19,7 +19,7 @@ Modes (:class:`~fttestbed.sim.outcome.Mode`)
     directly to the time-parameterized path (no dynamics, tracking error 0, the locked joint
     exactly frozen). The clearance of every step comes from ``Scene.clearance_many`` (batched
     ``geomdist`` sensors) through :func:`~fttestbed.collision.certify.step_clearances`, which evaluates every 8th step and
-    then, exactly, every step the Lipschitz bound cannot rule out; a step counts as an obstacle
+    then, level by level and exactly, the steps the per-geom Lipschitz bound cannot rule out; a step counts as an obstacle
     contact when the clearance is negative (the same test as the contacts of dynamic mode).
     Fast: meant for campaigns.
 
@@ -390,7 +390,7 @@ class _Trial:
         Qd = np.vstack(desired)
         if prefix_clear is not None:  # rows before the lock: known exactly; the rest as usual
             Q2 = runs[-1].qpos
-            min_clear = min(prefix_clear, step_clearances(self.scene, Q2)[0]) if len(Q2) else prefix_clear
+            min_clear = step_clearances(self.scene, Q2, known_min=prefix_clear)[0] if len(Q2) else prefix_clear
         else:
             min_clear = step_clearances(self.scene, Q)[0] if len(Q) else float("inf")
         clear0 = sim.memo(("clearance0",), lambda: self.scene.clearance(self.nom.path[0]))  # with the base
@@ -427,9 +427,10 @@ class _Trial:
             final = self.nom.path[-1].copy()  # the end point, at rest
             held = self.settle_steps + 1
         if rows is not None:  # rows before the lock: known exactly; the escape as usual
-            c_min, n_contact, c_end = step_clearances(self.scene, Qd2)  # Qd2 = escape rows + final
+            # Qd2 = escape rows + final; with the prefix's exact minimum as the known minimum
+            c_min, n_contact, c_end = step_clearances(self.scene, Qd2, known_min=float(rows[1][L - 1]) if L else math.inf)
             if L:
-                c_min, n_contact = min(c_min, float(rows[1][L - 1])), n_contact + int(rows[2][L - 1])
+                n_contact += int(rows[2][L - 1])
         else:
             c_min, n_contact, c_end = step_clearances(self.scene, np.vstack([moving, final[None]]))
         contact = n_contact - int(c_end < 0.0) + (held - 1) * int(c_end < 0.0)
