@@ -32,6 +32,7 @@ from typing import Any, Iterable, Iterator, Sequence
 
 import numpy as np
 
+from ..collision.scene import batch_threads
 from ..errors import InputError, SimulationError
 from . import campaign_file as cfile
 
@@ -178,7 +179,15 @@ def _run_trial(plan: Any, sim: Any, t: Trial, path: str, timing: bool) -> dict:
 
 
 def run_chunk(payload: Payload, trials: Sequence[Trial]) -> list[dict]:
-    """Run ``trials`` with the payload's plans; one record per trial, never raises for a trial."""
+    """Run ``trials`` with the payload's plans; one record per trial, never raises for a trial.
+
+    Batched clearance queries run on one thread here (:func:`~fttestbed.collision.scene.batch_threads`):
+    a campaign already runs one trial per worker and core (same numbers on any thread count)."""
+    with batch_threads(1):
+        return _run_chunk(payload, trials)
+
+
+def _run_chunk(payload: Payload, trials: Sequence[Trial]) -> list[dict]:
     plans, _ = _plans(payload)
     out = []
     for t in trials:
