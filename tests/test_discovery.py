@@ -164,3 +164,33 @@ def test_sample_budget_ends_trace(pa10):
     m = trace_manifold(pa10, pa10.forward(q), q, max_samples=30)
     assert m.end_reasons == ("samples", "samples") and not m.closed
     assert len(m.configs) == 61
+
+
+def _same_manifolds(a, b) -> bool:
+    return len(a) == len(b) and all(
+        np.array_equal(x.configs, y.configs) and np.array_equal(x.wrap, y.wrap) and x.end_reasons == y.end_reasons
+        for x, y in zip(a, b))
+
+
+@pytest.mark.parametrize("which", ["pa10", "iiwa", "panda"])
+def test_lockstep_discovery_equals_serial(pa10, which):
+    """self_motion_manifolds_many: the manifolds of each pose bit for bit as discovered one pose
+    after the other, and the generator left in the same state (its next draws equal)."""
+    if which == "pa10":
+        robot, poses = pa10, [p for _, p in _pose_cases(pa10)]
+    else:
+        robot = (ft.load_robot(str(DATA / "iiwa14.xml"), tool_site="attachment_site") if which == "iiwa"
+                 else ft.load_robot("panda", joint_limits=False))
+        poses = [robot.forward(q) for q in random_configuration(robot, np.random.default_rng(2), 2)]
+    rng_a, rng_b = np.random.default_rng(11), np.random.default_rng(11)
+    many = ft.planning.self_motion_manifolds_many(robot, poses, rng_a)
+    serial = [self_motion_manifolds(robot, p, rng_b) for p in poses]
+    assert all(_same_manifolds(a, b) for a, b in zip(many, serial))
+    assert rng_a.uniform() == rng_b.uniform()
+
+
+def test_lockstep_discovery_names_unreachable_pose(pa10):
+    ok = pa10.forward(np.array([0.3, 0.6, -0.4, 1.0, 0.7, 1.1, -0.5]))
+    far = ft.Pose(np.array([3.0, 0.0, 0.5]))
+    with pytest.raises(ft.UnreachableError, match=r"^start: position \[3\.0, 0\.0, 0\.5\] \[m\] is unreachable"):
+        ft.planning.self_motion_manifolds_many(pa10, [ok, far], np.random.default_rng(0), names=["goal", "start"])

@@ -11,6 +11,7 @@ from .manifolds import (
     DEFAULT_GAP,
     EndReason,
     self_motion_manifolds,
+    self_motion_manifolds_many,
     SelfMotionManifold,
     trace_manifold,
 )
@@ -97,6 +98,7 @@ __all__ = [
     "DEFAULT_GAP",
     "EndReason",
     "self_motion_manifolds",
+    "self_motion_manifolds_many",
     "SelfMotionManifold",
     "trace_manifold",
     "CRITICAL_EXCURSION",

@@ -27,9 +27,11 @@ Discovery (``self_motion_manifolds``) of every disjoint manifold of a pose:
    Exact flips (checked numerically) map a solution onto a solution of another (or the same)
    manifold, so they are starts; the inexact ones, applied to samples of each new manifold,
    are IK seeds for the next round. Repeat 1-2 until a round finds nothing new.
-3. Confirmation: ``CONFIRM`` more uniform seeds must all converge to known manifolds (or
-   fail); if one does not, its manifold is traced and 2-3 repeat. At most ``MAX_SEEDS`` IK
-   solves in all.
+3. Confirmation: every round after the first also holds ``CONFIRM`` fresh uniform seeds, and
+   discovery stops after such a round finds nothing new: all of its uniform seeds (and the
+   flip seeds) converged to known manifolds or failed. At most ``MAX_SEEDS`` IK solves in all.
+   ``self_motion_manifolds_many`` runs the rounds of several poses in lockstep (one IK batch
+   and one stitched trace per round for all of them), each pose getting what it gets alone.
 
 Why this stops with every manifold for S-R-S arms (PA-10, iiwa): a generic pose has 2 elbow
 branches x 2 shoulder x 2 wrist = 8 loops, and the three exact flips map any one of them
@@ -45,7 +47,7 @@ from __future__ import annotations
 
 from dataclasses import dataclass, field
 from enum import StrEnum
-from typing import Sequence
+from typing import Callable, Sequence
 
 import mujoco
 import numpy as np
@@ -62,8 +64,8 @@ from .tracing import (CLOSED, LIMIT, MAX_TURN, SAMPLES, SINGULAR, TRACE_TOL, TRA
 
 #: Default max ∞-norm joint gap between consecutive samples [rad].
 DEFAULT_GAP = 0.02
-#: Uniform IK seeds of a confirmation round (discovery step 3), all of which must converge to
-#: known manifolds (or fail) for discovery to stop.
+#: Uniform IK seeds of every discovery round after the first (step 3); discovery stops after a
+#: round in which all of them (and the flip seeds) converged to known manifolds (or failed).
 CONFIRM = 64
 #: Most IK solves of one discovery.
 MAX_SEEDS = 2048
@@ -325,62 +327,183 @@ def self_motion_manifolds(
     n_seeds: int = 32,
     gap: float = DEFAULT_GAP,
     seeds: np.ndarray | None = None,
+    check: Callable[[], None] | None = None,
 ) -> list[SelfMotionManifold]:
     """All disjoint self-motion manifolds of ``pose`` (paper eq. 1): discovery in the module docstring.
 
     ``scene`` is accepted for symmetry with the planner; obstacle-free parts come from
     ``SelfMotionManifold.free_arcs(scene)``. ``seeds`` (k, dof) are tried before random ones.
-    Deterministic for a given ``rng`` state. Raises UnreachableError if no seed reaches the pose.
+    ``check``: called after every IK round and every tracing iteration (a time budget raises
+    from it). Deterministic for a given ``rng`` state. Raises UnreachableError if no seed
+    reaches the pose.
     """
     if not isinstance(rng, np.random.Generator):
         raise InputError(f"rng: expected numpy.random.Generator, got {type(rng).__name__}")
     _check_trace_args(robot, gap)
+    out = _discover(robot, [pose], [lambda n: random_configuration(robot, rng, n)], n_seeds, gap, [seeds], check)[0]
+    if isinstance(out, UnreachableError):
+        raise out
+    return out
+
+
+class _Feed:
+    """Uniform IK seeds of one pose's discovery taken from rows drawn ahead (``ahead`` (K, dof));
+    past them (or for a request that does not fit) drawn from ``rng`` and marked a deviation."""
+
+    def __init__(self, robot: Robot, ahead: np.ndarray, rng: np.random.Generator):
+        self.robot, self.ahead, self.rng = robot, ahead, rng
+        self.pos, self.deviated = 0, False
+
+    def take(self, n: int) -> np.ndarray:
+        if self.pos + n <= len(self.ahead):
+            self.pos += n
+            return self.ahead[self.pos - n : self.pos]
+        self.deviated = True
+        return random_configuration(self.robot, self.rng, n)
+
+    def exact(self) -> bool:
+        """True if the discovery took exactly the rows drawn ahead."""
+        return not self.deviated and self.pos == len(self.ahead)
+
+
+def self_motion_manifolds_many(
+    robot: Robot,
+    poses: Sequence[Pose],
+    rng: np.random.Generator,
+    n_seeds: int = 32,
+    gap: float = DEFAULT_GAP,
+    names: Sequence[str] | None = None,
+    check: Callable[[], None] | None = None,
+) -> list[list[SelfMotionManifold]]:
+    """``self_motion_manifolds`` of each pose, discovered in lockstep: one batched IK solve and
+    one stitched trace per round for all poses (the Python overhead of one discovery).
+
+    The same manifolds, and the same draws from ``rng``, as calling ``self_motion_manifolds``
+    on each pose in turn: each pose's uniform seeds are drawn ahead in that serial order,
+    assuming ``n_seeds`` plus one confirmation round (``CONFIRM``) per pose (the usual case);
+    a discovery that needs another number of seeds is redone pose by pose from the saved
+    generator state. An unreachable pose raises UnreachableError for the first one in order,
+    its message starting with ``names[k]`` (default ``pose``).
+    """
+    if not isinstance(rng, np.random.Generator):
+        raise InputError(f"rng: expected numpy.random.Generator, got {type(rng).__name__}")
+    _check_trace_args(robot, gap)
+    poses = list(poses)
+    names = ["pose"] * len(poses) if names is None else list(names)
+    state = rng.bit_generator.state
+    feeds = [_Feed(robot, random_configuration(robot, rng, int(n_seeds) + CONFIRM), rng) for _ in poses]
+    out = _discover(robot, poses, [f.take for f in feeds], n_seeds, gap, [None] * len(poses), check)
+    if not all(f.exact() for f in feeds):
+        rng.bit_generator.state = state
+        live = [lambda n: random_configuration(robot, rng, n)]
+        out = [_discover(robot, [p], live, n_seeds, gap, [None], check)[0] for p in poses]
+    for name, res in zip(names, out):
+        if isinstance(res, UnreachableError):
+            raise UnreachableError(f"{name}: {str(res).removeprefix('pose: ')}")
+    return out
+
+
+def _discover(
+    robot: Robot,
+    poses: list[Pose],
+    draws: list[Callable[[int], np.ndarray]],
+    n_seeds: int,
+    gap: float,
+    seeds: list[np.ndarray | None],
+    check: Callable[[], None] | None,
+) -> list[list[SelfMotionManifold] | UnreachableError]:
+    """Discovery (module docstring) of every pose at once; ``draws[k](n)``: n uniform seeds of pose k.
+
+    Per pose the rounds are those of a discovery on its own: the IK solves of all poses' seeds
+    are one batch (per-lane targets) and their new lane starts one ``trace_stitched`` (a group
+    per pose, so lanes of different poses never meet); every lane's arithmetic is its own, so
+    each pose gets the manifolds it gets alone."""
     kin = BatchKinematics(robot)
     flips = branch_flips(robot, kin)
     group = _flip_group(robot, flips)
     inexact = [f for f in flips if not f[2]]
-    manifolds: list[SelfMotionManifold] = []
-    samples = np.zeros((0, robot.dof))
-    pending = [] if seeds is None else [np.atleast_2d(np.asarray(seeds, dtype=float))]
-    pending.append(random_configuration(robot, rng, int(n_seeds)))
-    tried, best_res, confirming = 0, np.inf, False
-    while tried < MAX_SEEDS:
-        if not pending:
-            if confirming:
-                break
-            pending, confirming = [random_configuration(robot, rng, CONFIRM)], True
-        S = np.vstack(pending)[: MAX_SEEDS - tried]
-        pending = []
-        tried += len(S)
-        Q, ok, res = solve_ik_batch(kin, pose, S)
-        best_res = min(best_res, float(res.min()))
-        sols = Q[ok]
-        sols = sols[_distance_to_samples(robot, sols, samples, 2 * gap) >= 2 * gap]
-        if not len(sols):
+    P, dof = len(poses), robot.dof
+    found: list[list[SelfMotionManifold]] = [[] for _ in range(P)]
+    samples = [np.zeros((0, dof)) for _ in range(P)]
+    pending = [([] if s is None else [np.atleast_2d(np.asarray(s, dtype=float))]) + [draws[k](int(n_seeds))]
+               for k, s in enumerate(seeds)]
+    tried, best_res = [0] * P, [np.inf] * P
+    confirming, done = [False] * P, [False] * P
+
+    def next_round(k: int, flip_seeds: list[np.ndarray]) -> None:
+        # every round after the first holds CONFIRM fresh uniform seeds (step 3); stop after a
+        # confirming round that found nothing new, or when the seed budget is spent
+        if tried[k] >= MAX_SEEDS:
+            done[k] = True
+            return
+        pending[k] = flip_seeds + [draws[k](CONFIRM)]
+        confirming[k] = True
+
+    while not all(done):
+        act = [k for k in range(P) if not done[k]]
+        S_list = []
+        for k in act:
+            S = np.vstack(pending[k])[: MAX_SEEDS - tried[k]]
+            pending[k] = []
+            tried[k] += len(S)
+            S_list.append(S)
+        lane = np.concatenate([np.full(len(S), k) for k, S in zip(act, S_list)])
+        target = poses[act[0]] if len(act) == 1 else [poses[k] for k in lane]
+        Q, ok, res = solve_ik_batch(kin, target, np.vstack(S_list))
+        if check is not None:
+            check()
+        new_starts, new_group = [], []
+        for k in act:
+            sel = lane == k
+            if sel.any():
+                best_res[k] = min(best_res[k], float(res[sel].min()))
+            sols = Q[sel & ok]
+            sols = sols[_distance_to_samples(robot, sols, samples[k], 2 * gap) >= 2 * gap]
+            if not len(sols):
+                if confirming[k]:
+                    done[k] = True
+                else:
+                    next_round(k, [])
+                continue
+            # the new solutions and their flip-group images (identity first, in seed order) start the lanes
+            starts = np.vstack([wrap_to_pi(sols * sg + sh, robot.wraps) for sg, sh in group])
+            starts = starts[_distance_to_samples(robot, starts, samples[k], 2 * gap) >= 2 * gap]
+            starts = starts[spread(starts, 2 * gap, robot.wraps)][:MAX_STARTS]
+            new_starts.append(starts)
+            new_group.append(np.full(len(starts), k))
+        if not new_starts:
             continue
-        confirming = False
-        # the new solutions and their flip-group images (identity first, in seed order) start the lanes
-        starts = np.vstack([wrap_to_pi(sols * sg + sh, robot.wraps) for sg, sh in group])
-        starts = starts[_distance_to_samples(robot, starts, samples, 2 * gap) >= 2 * gap]
-        starts = starts[spread(starts, 2 * gap, robot.wraps)][:MAX_STARTS]
-        n = len(starts)
-        tp, tR = np.broadcast_to(pose.position, (n, 3)), np.broadcast_to(pose.rotation, (n, 3, 3))
+        starts, g = np.vstack(new_starts), np.concatenate(new_group)
+        if len(new_starts) == 1:
+            n, pose = len(starts), poses[int(g[0])]
+            tp, tR = np.broadcast_to(pose.position, (n, 3)), np.broadcast_to(pose.rotation, (n, 3, 3))
+        else:
+            tp = np.stack([poses[k].position for k in g])
+            tR = np.stack([poses[k].rotation for k in g])
         starts, res, J0 = correct_batch(kin, starts, tp, tR, max_iter=30)
         on = res <= 1e-9
-        comps = trace_stitched(kin, starts[on], J0[on], tp[on], tR[on], np.zeros(int(on.sum()), dtype=int),
-                               gap, MAX_SAMPLES)
-        traced = [_manifold(c, gap, pose) for c in comps]
-        samples = np.vstack([samples] + [m.configs for m in traced])
-        pending += [_flip_seeds(m, inexact) for m in traced if inexact]
-        manifolds += traced
-    if not manifolds:
+        comps = trace_stitched(kin, starts[on], J0[on], tp[on], tR[on], g[on], gap, MAX_SAMPLES, check=check)
+        traced: dict[int, list[SelfMotionManifold]] = {int(k): [] for k in np.unique(g)}
+        for c in comps:
+            k = int(g[on][c.starts[0]])
+            traced[k].append(_manifold(c, gap, poses[k]))
+        for k, ms in traced.items():
+            samples[k] = np.vstack([samples[k]] + [m.configs for m in ms])
+            found[k] += ms
+            next_round(k, [_flip_seeds(m, inexact) for m in ms] if inexact else [])
+    out: list[list[SelfMotionManifold] | UnreachableError] = []
+    for k, pose in enumerate(poses):
+        if found[k]:
+            out.append(found[k])
+            continue
         pos = np.round(pose.position, 4).tolist()
-        raise UnreachableError(
+        out.append(UnreachableError(
             f"pose: position {pos} [m] is unreachable by robot {robot.name!r} "
-            f"(best task residual {best_res:.3g} after {tried} IK seeds)"
-        )
-    return manifolds
+            f"(best task residual {best_res[k]:.3g} after {tried[k]} IK seeds)"
+        ))
+    return out
 
 
-__all__ = ["EndReason", "SelfMotionManifold", "trace_manifold", "trace_many", "self_motion_manifolds", "branch_flips",
+__all__ = ["EndReason", "SelfMotionManifold", "trace_manifold", "trace_many", "self_motion_manifolds",
+           "self_motion_manifolds_many", "branch_flips",
            "DEFAULT_GAP", "MAX_TURN", "TRACE_TOL", "CONFIRM", "MAX_SEEDS", "MAX_SAMPLES", "TRAVEL_TURNS"]

@@ -38,14 +38,14 @@ from typing import TYPE_CHECKING
 import numpy as np
 
 from ..collision.scene import Scene
-from ..errors import InputError, PlanningError, UnreachableError
+from ..errors import InputError, PlanningError
 from ..kinematics.angles import TWO_PI
 from ..kinematics.ik import newton_project
 from ..kinematics.pose import Pose
 from ..kinematics.robot import Robot
 from ..collision.certify import budget_check
 from .builder import SurfaceBuilder
-from .manifolds import SelfMotionManifold, self_motion_manifolds, trace_manifold
+from .manifolds import self_motion_manifolds_many, trace_manifold
 from .measures import tolerance_measures
 from .necessary import (
     Shortfall,
@@ -86,17 +86,6 @@ PROGRESS_DELAY_S = 1.0
 EXPAND_BATCH = 16
 #: Every PROXY_STRIDE-th arc sample is used for the θ_s-to-arc distance that ranks them.
 PROXY_STRIDE = 4
-
-
-def _manifolds_named(
-    robot: Robot, pose: Pose, rng: np.random.Generator, n_seeds: int, gap: float, what: str
-) -> list[SelfMotionManifold]:
-    """self_motion_manifolds, with an UnreachableError naming ``what`` ("goal: position ...")."""
-    try:
-        return self_motion_manifolds(robot, pose, rng, n_seeds=n_seeds, gap=gap)
-    except UnreachableError as exc:
-        msg = str(exc)
-        raise UnreachableError(f"{what}: {msg.removeprefix('pose: ')}") from None
 
 
 def _best_shortfall(shorts: list[Shortfall]) -> Shortfall:
@@ -197,17 +186,22 @@ def plan(scenario: "Scenario", rng: np.random.Generator | None = None, time_budg
     timing = {}
     gap = opts.manifold_gap_rad
     goal = scenario.goal_pose
-    # step 1: manifolds
-    mg = _manifolds_named(robot, goal, rng, opts.ik_seeds, gap, "goal")
-    deadline.check("manifolds", f"{len(mg)} goal manifolds traced")
+    # step 1: manifolds (goal and start pose discovered in lockstep, as one after the other)
     ts = None
-    if scenario.start_config is not None:
+    pinned = scenario.start_config is not None
+    if pinned:
         ts = robot.check_q(scenario.start_config, "start.configuration")
         start_pose = robot.forward(ts)
-        ms = [trace_manifold(robot, start_pose, ts, gap)]  # only θ_s's own manifold is needed
     else:
         start_pose = scenario.start_pose
-        ms = _manifolds_named(robot, start_pose, rng, opts.ik_seeds, gap, "start")
+    what = "goal manifolds" if pinned else "goal and start manifolds"
+    tick = lambda: deadline.check("manifolds", f"discovering the {what}")  # noqa: E731
+    found = self_motion_manifolds_many(robot, [goal] if pinned else [goal, start_pose], rng, opts.ik_seeds, gap,
+                                       names=["goal", "start"], check=tick)
+    mg = found[0]
+    deadline.check("manifolds", f"{len(mg)} goal manifolds traced")
+    # with θ_s pinned, only θ_s's own manifold is needed
+    ms = [trace_manifold(robot, start_pose, ts, gap)] if pinned else found[1]
     timing["manifolds"] = time.perf_counter() - t0
     deadline.check("manifolds", f"{len(mg)} goal and {len(ms)} start manifolds traced")
     meas_g = tolerance_measures(mg)

@@ -23,6 +23,7 @@ summed), whichever comes first.
 from __future__ import annotations
 
 from dataclasses import dataclass
+from typing import Callable
 
 import mujoco
 import numpy as np
@@ -433,6 +434,7 @@ def trace_stitched(
     group: np.ndarray,
     gap: float,
     max_samples: int,
+    check: Callable[[], None] | None = None,
 ) -> list[Component]:
     """Trace from starts (S, dof) (on their poses, Jacobians J0 (S, m, dof)) in lockstep, stitching lanes.
 
@@ -449,7 +451,8 @@ def trace_stitched(
     Returns the connected components in order of their first start: a loop starts at that
     start; an arc runs from its backward end to its forward end. Every lane ends by meeting,
     an enforced limit, a singularity or its budget (``max_samples`` samples or a travel of
-    dof * 2 pi * TRAVEL_TURNS [rad]).
+    dof * 2 pi * TRAVEL_TURNS [rad]). ``check`` is called once per lockstep iteration (a time
+    budget raises from it).
     """
     robot = kin.robot
     S, dof = starts.shape
@@ -480,6 +483,8 @@ def trace_stitched(
         act = end == ACTIVE
         if not act.any():
             break
+        if check is not None:
+            check()
         wait = np.zeros(L, dtype=bool)
         cand = np.flatnonzero(act | ((end == SINGULAR) & (partner < 0)))
         ia, ib = near_pairs(q[cand], 4 * gap, wraps)
