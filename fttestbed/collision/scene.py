@@ -14,9 +14,10 @@ distance possible in the scene (the robot's reach bound plus the farthest obstac
 
 Batched queries run ``mujoco.batch.Batch.forward(stage=mjSTAGE_POS)`` on ``BATCH_THREADS``
 threads (``batch_threads(n)`` sets another count within a block, e.g. 1 in campaign workers,
-which already run one trial per core); clearance queries of fewer than ``SMALL_QUERY`` rows
-skip the batch and loop over one MjData (the same numbers: the same kinematics and sensors,
-without the batch's per-call thread overhead). The thread pools are released by ``close()``
+which already run one trial per core). Clearance queries of fewer than ``SMALL_QUERY`` rows,
+or on one thread, skip the batch and loop over one MjData with ``mj_kinematics`` +
+``mj_sensorPos`` (the same numbers): a batch pays ~15-20 us of thread hand-off per call and
+runs the whole position stage (~5.4 us per configuration on one thread against ~4.2 us). The thread pools are released by ``close()``
 (or by using the scene as a context manager).
 The geoms fixed to the world (the base) are measured once, with ``SphereProbe``.
 """
@@ -45,8 +46,9 @@ CLEARANCE_CAP = 1.0
 BATCH_SIZE = 512
 #: Default threads of a batched call (``batch_threads`` overrides it within a block).
 BATCH_THREADS = 2
-#: Clearance queries with fewer rows than this loop over one MjData instead of a batch: a
-#: batched call costs ~15-20 us of thread hand-off, more than such a query's kinematics.
+#: Clearance queries with fewer rows than this (or any, on one thread) loop over one MjData
+#: instead of a batch: a batched call costs ~15-20 us of thread hand-off, more than such a
+#: query's kinematics.
 SMALL_QUERY = 16
 
 _THREADS: ContextVar[int] = ContextVar("fttestbed_batch_threads", default=BATCH_THREADS)
@@ -372,7 +374,7 @@ class Scene:
             self.checks += len(Q)
             out[:, :G] = math.inf
             return out
-        if len(Q) < SMALL_QUERY:  # one MjData: what ``clearance`` computes, row by row
+        if len(Q) < SMALL_QUERY or _THREADS.get() == 1:  # one MjData: ``clearance``'s calls, row by row
             m, d = self._dist_model, self._dist_data
             raw = np.empty((len(Q), m.nsensordata))
             for k, q in enumerate(Q):

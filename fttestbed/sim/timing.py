@@ -269,7 +269,8 @@ def time_parameterize(
     step = min(GRID_STEP, length / MIN_GRID)
     nsub = np.maximum(1, np.ceil(h / step - 1e-9).astype(int))
     knot_of = np.repeat(np.arange(len(h)), nsub)
-    frac = np.concatenate([np.arange(n) / n for n in nsub])
+    first = np.repeat(np.cumsum(nsub) - nsub, nsub)  # (G,) first grid interval of each knot interval
+    frac = (np.arange(len(knot_of)) - first) / nsub[knot_of]  # i / n for i < n sub-intervals, as arange(n) / n
     s = np.concatenate([knots[knot_of] + frac * h[knot_of], [length]])
     G = len(knot_of)
     ds = np.diff(s)
