@@ -233,3 +233,30 @@ def test_rng_must_be_generator(pa10, planar3r):
         self_motion_manifolds(pa10, pose, 0)
     with pytest.raises(ft.InputError, match="rng"):
         estimate_robot_measures(planar3r, 2, np.random.RandomState(0), progress=False)
+
+
+def test_free_arcs_many_equals_certification_of_every_sample(pa10):
+    """free_arcs_many skips samples whose chords an anchor's clearance certifies; the arcs must be
+    those of certified_polyline on all samples with their clearances (the unbatched definition)."""
+    from fttestbed.collision.certify import certified_polyline
+    from fttestbed.planning.manifolds import _arcs, _project, free_arcs_many
+
+    compared = blocked = 0
+    for seed in (1000, 1003, 1011):
+        sc = ft.random_scenario(seed)
+        ms = self_motion_manifolds(pa10, sc.goal_pose, np.random.default_rng(seed))
+        # the scenario's spheres, and small ones on the elbow / wrist at samples of three manifolds
+        near = [ft.Sphere(tuple(_body_point(pa10, ms[k].configs[len(ms[k].configs) // 3], body)), 0.05)
+                for k, body in ((0, "link4"), (3, "link4"), (5, "link6"))]
+        scene = ft.Scene(pa10, list(sc.obstacles) + near, margin=0.01)
+        got = free_arcs_many(ms, scene)
+        for m, arcs in zip(ms, got):
+            P = m.loop()
+            ref = _arcs(m, *certified_polyline(scene, P, scene.margin, project=lambda q: _project(pa10, q, m.pose),
+                                               max_depth=8), scene.margin)
+            assert len(arcs) == len(ref)
+            for a, b in zip(arcs, ref):
+                assert np.array_equal(a, b)
+            compared += 1
+            blocked += len(arcs) != 1 or len(arcs[0]) != len(P)  # cut by obstacles or refined
+    assert compared >= 24 and blocked >= 3  # obstacles cut or refine some of the manifolds

@@ -139,39 +139,138 @@ class SelfMotionManifold:
         For a closed loop, the arcs that meet at the seam are joined; a loop free all around
         comes back as one array ending with its closing point.
         """
-        from ..collision.certify import certified_polyline
+        return free_arcs_many([self], scene, max_depth)[0]
 
-        pts = self.loop()
-        refined, free_seg, clear = certified_polyline(
-            scene, pts, scene.margin, project=lambda q: _project(scene.robot, q, self.pose), max_depth=max_depth
-        )
-        arcs: list[list[int]] = []
-        cur: list[int] = []
-        for k in range(len(refined)):
-            if clear[k] < scene.margin:
-                if len(cur) > 1:
-                    arcs.append(cur)
-                cur = []
-                continue
-            if not cur:
-                cur = [k]
-            elif free_seg[k - 1]:
-                cur.append(k)
-            else:
-                if len(cur) > 1:
-                    arcs.append(cur)
-                cur = [k]
-        if len(cur) > 1:
-            arcs.append(cur)
-        out = [refined[a] for a in arcs]
-        if self.closed and len(arcs) >= 1:
-            whole = len(arcs) == 1 and arcs[0][0] == 0 and arcs[0][-1] == len(refined) - 1
-            if not whole and len(arcs) >= 2 and arcs[0][0] == 0 and arcs[-1][-1] == len(refined) - 1:
-                # join the arc through the seam: last arc + first arc shifted by 2 pi wrap
-                first = refined[arcs[0]] + TWO_PI * self.wrap
-                joined = np.vstack([refined[arcs[-1]], first[1:]])
-                out = [joined] + out[1:-1]
-        return out
+
+#: Samples per stretch of a manifold whose interior samples free_arcs_many may skip (every
+#: STRETCH-th sample's clearance is evaluated first).
+STRETCH = 4
+
+
+def _stretches_free(P: np.ndarray, C: np.ndarray, W: np.ndarray, margin: float, s: int) -> np.ndarray:
+    """(T,) bool per stretch of s segments of the polyline P (N, dof), T = ceil((N-1)/s): every
+    chord in it passes ``segment_certified`` at the true clearances, known from its two end
+    anchors' per-geom clearances C (T+1, G) [m] alone.
+
+    Per geom g and anchor a (either end): the clearance is 1-Lipschitz in w_g, so a chord u-v
+    has c_u + c_v - w(u, v) >= 2 c_a - (w(u, a) + w(v, a) + w(u, v)) >= 2 margin when
+    c_a - margin >= (w(u, a) + w(v, a) + w(u, v)) / 2 (which also gives c_u, c_v >= margin)."""
+    N = len(P)
+    k = np.arange(N - 1)
+    a = (k // s) * s
+    b = np.minimum(a + s, N - 1)
+    Wt = np.asarray(W).T
+    w_uv = np.abs(P[1:] - P[:-1]) @ Wt
+    first = np.arange(0, N - 1, s)
+    good = []
+    for end, Ce in ((a, C[:-1]), (b, C[1:])):
+        need = 0.5 * (np.abs(P[:-1] - P[end]) @ Wt + np.abs(P[1:] - P[end]) @ Wt + w_uv)
+        good.append(Ce - margin >= np.maximum.reduceat(need, first, axis=0))  # (T, G)
+    return np.all(good[0] | good[1], axis=1)
+
+
+def free_arcs_many(manifolds: Sequence[SelfMotionManifold], scene, max_depth: int = 8) -> list[list[np.ndarray]]:
+    """``SelfMotionManifold.free_arcs`` of each manifold, with batched clearance evaluations.
+
+    Only every STRETCH-th sample's per-geom clearance is evaluated first (one batch for all
+    manifolds); a stretch between two of them whose every chord is certified by an end's
+    clearance and the per-geom Lipschitz bound (``_stretches_free``) needs no more, the other
+    samples are evaluated in a second batch. The certification then runs as on all samples
+    (``certified_polyline``, the skipped samples given clearance +inf, which certifies their
+    chords, as their true clearances do): the same refined samples and arcs.
+    """
+    m = scene.margin
+    W = scene.geom_lipschitz
+    s = STRETCH
+    loops = [mf.loop() for mf in manifolds]
+    anchors = [np.unique(np.append(np.arange(0, len(P), s), len(P) - 1)) for P in loops]
+    CA = scene.clearance_geoms(np.vstack([P[i] for P, i in zip(loops, anchors)]))
+    splits = np.cumsum([len(i) for i in anchors])[:-1]
+    clears, rest = [], []
+    for P, idx, Ca in zip(loops, anchors, np.split(CA, splits)):
+        clear = np.full((len(P), CA.shape[1]), np.inf)
+        clear[idx] = Ca
+        todo = np.zeros(len(P), dtype=bool)
+        if len(P) > 1:
+            free = _stretches_free(P, Ca, W, m, s)
+            for t in np.flatnonzero(~free):
+                todo[t * s + 1 : min(t * s + s, len(P) - 1)] = True
+        clears.append(clear)
+        rest.append(np.flatnonzero(todo))
+    if any(len(r) for r in rest):
+        CR = scene.clearance_geoms(np.vstack([P[r] for P, r in zip(loops, rest)]))
+        for clear, r, Cr in zip(clears, rest, np.split(CR, np.cumsum([len(r) for r in rest])[:-1])):
+            clear[r] = Cr
+    out = []
+    for mf, pts, clear in zip(manifolds, loops, clears):
+        out.append(_arcs(mf, *_certify(scene, mf.pose, pts, clear, m, max_depth), m))
+    return out
+
+
+def _certify(scene, pose: Pose, P: np.ndarray, clear: np.ndarray, margin: float, max_depth: int):
+    """``certified_polyline`` of P (N, dof) with per-geom clearances ``clear`` (N, G), called only
+    on the runs of segments that ``segment_certified`` does not pass (it treats every segment on
+    its own, so the result is the same). Returns (refined points, free per segment, clearance per point)."""
+    from ..collision.certify import certified_polyline, segment_certified, segment_weights
+
+    low = clear.min(axis=1)
+    if len(P) < 2:
+        return P, np.zeros(0, dtype=bool), low
+    ok = segment_certified(segment_weights(P[1:], P[:-1], scene.geom_lipschitz), clear[:-1], clear[1:], margin)
+    if ok.all():
+        return P, ok, low
+    robot = scene.robot
+    bad = np.flatnonzero(~ok)
+    brk = np.flatnonzero(np.diff(bad) > 1)
+    runs = zip(bad[np.r_[0, brk + 1]], bad[np.r_[brk, len(bad) - 1]])  # (first, last) bad segment
+    q_parts, c_parts, ok_parts = [P[:1]], [low[:1]], []
+    done = 0  # segments before ``done`` are assembled
+    for i, j in runs:
+        q_parts.append(P[done + 1 : i + 1])
+        c_parts.append(low[done + 1 : i + 1])
+        ok_parts.append(ok[done:i])
+        rq, rok, rc = certified_polyline(scene, P[i : j + 2], margin, project=lambda q: _project(robot, q, pose),
+                                         max_depth=max_depth, clear=clear[i : j + 2])
+        q_parts.append(rq[1:])
+        c_parts.append(rc[1:])
+        ok_parts.append(rok)
+        done = j + 1
+    q_parts.append(P[done + 1 :])
+    c_parts.append(low[done + 1 :])
+    ok_parts.append(ok[done:])
+    return np.vstack(q_parts), np.concatenate(ok_parts), np.concatenate(c_parts)
+
+
+def _arcs(mf: SelfMotionManifold, refined: np.ndarray, free_seg: np.ndarray, clear: np.ndarray,
+          margin: float) -> list[np.ndarray]:
+    """The maximal free arcs of a certified polyline of ``mf`` (free_arcs)."""
+    arcs: list[list[int]] = []
+    cur: list[int] = []
+    for k in range(len(refined)):
+        if clear[k] < margin:
+            if len(cur) > 1:
+                arcs.append(cur)
+            cur = []
+            continue
+        if not cur:
+            cur = [k]
+        elif free_seg[k - 1]:
+            cur.append(k)
+        else:
+            if len(cur) > 1:
+                arcs.append(cur)
+            cur = [k]
+    if len(cur) > 1:
+        arcs.append(cur)
+    out = [refined[a] for a in arcs]
+    if mf.closed and len(arcs) >= 1:
+        whole = len(arcs) == 1 and arcs[0][0] == 0 and arcs[0][-1] == len(refined) - 1
+        if not whole and len(arcs) >= 2 and arcs[0][0] == 0 and arcs[-1][-1] == len(refined) - 1:
+            # join the arc through the seam: last arc + first arc shifted by 2 pi wrap
+            first = refined[arcs[0]] + TWO_PI * mf.wrap
+            joined = np.vstack([refined[arcs[-1]], first[1:]])
+            out = [joined] + out[1:-1]
+    return out
 
 
 def _project(robot: Robot, q: np.ndarray, pose: Pose) -> np.ndarray:
@@ -505,5 +604,5 @@ def _discover(
 
 
 __all__ = ["EndReason", "SelfMotionManifold", "trace_manifold", "trace_many", "self_motion_manifolds",
-           "self_motion_manifolds_many", "branch_flips",
+           "self_motion_manifolds_many", "free_arcs_many", "branch_flips",
            "DEFAULT_GAP", "MAX_TURN", "TRACE_TOL", "CONFIRM", "MAX_SEEDS", "MAX_SAMPLES", "TRAVEL_TURNS"]

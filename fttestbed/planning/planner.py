@@ -45,7 +45,7 @@ from ..kinematics.pose import Pose
 from ..kinematics.robot import Robot
 from ..collision.certify import budget_check
 from .builder import SurfaceBuilder
-from .manifolds import self_motion_manifolds_many, trace_manifold
+from .manifolds import free_arcs_many, self_motion_manifolds_many, trace_manifold
 from .measures import tolerance_measures
 from .necessary import (
     Shortfall,
@@ -225,23 +225,20 @@ def plan(scenario: "Scenario", rng: np.random.Generator | None = None, time_budg
 def _search(scenario, opts, rng, deadline, status, robot, scene, checks0, timing, goal, mg, ms, start_pose, ts,
             requested, dropped, tolerant, critical_all, meas_g, meas_s, t0, t1) -> Plan:
     """Steps 2-4 of ``plan`` (inside its time-budget scope)."""
-    goal_free = []
-    for k, m in enumerate(mg):
-        status["tried"] = f"obstacle-free arcs of {k} of {len(mg)} goal manifolds certified"
-        goal_free += m.free_arcs(scene)
-    deadline.check("candidates", f"obstacle-free arcs of {len(mg)} goal manifolds")
     if ts is not None:
         c = scene.clearance(ts)
         if c < scene.margin:
             raise PlanningError(MSG_START_COLLIDES.format(c=c, m=scene.margin))
+    # the obstacle-free arcs of all goal (and start) manifolds, clearances evaluated in batches
+    status["tried"] = f"certifying the obstacle-free arcs of {len(mg)} goal" + (
+        "" if ts is not None else f" and {len(ms)} start") + " manifolds"
+    per_manifold = free_arcs_many(mg if ts is not None else mg + ms, scene)
+    goal_free = [a for arcs in per_manifold[: len(mg)] for a in arcs]
+    if ts is not None:
         start_free = [m.configs for m in ms]
         start_arcs = [ts[None]]
     else:
-        start_free = []
-        for k, m in enumerate(ms):
-            status["tried"] = (f"obstacle-free arcs of {len(mg)} goal manifolds and {k} of {len(ms)} "
-                               "start manifolds certified")
-            start_free += m.free_arcs(scene)
+        start_free = [a for arcs in per_manifold[len(mg):] for a in arcs]
         if not start_free:
             raise PlanningError(MSG_NO_FREE_START)
         start_arcs = start_free
