@@ -46,6 +46,8 @@ TRAVEL_TURNS = 4.0
 JUMPS = 16
 #: ∞-norm length of one jump [rad].
 JUMP_RAD = 0.3
+#: Lockstep iterations between two k-d tree searches for lane pairs in trace_stitched.
+PAIR_REFRESH = 4
 #: End codes of a lane (``manifolds.EndReason`` names them).
 ACTIVE, CLOSED, SINGULAR, LIMIT, SAMPLES, KILLED = 0, 1, 2, 3, 4, 5
 
@@ -479,6 +481,8 @@ def trace_stitched(
     has_limits = bool(en.any())
     travel_budget = dof * TWO_PI * TRAVEL_TURNS
     cos_turn = np.cos(MAX_TURN)
+    it = 0
+    near_a = near_b = np.zeros(0, dtype=int)
     while True:
         act = end == ACTIVE
         if not act.any():
@@ -486,10 +490,24 @@ def trace_stitched(
         if check is not None:
             check()
         wait = np.zeros(L, dtype=bool)
-        cand = np.flatnonzero(act | ((end == SINGULAR) & (partner < 0)))
-        ia, ib = near_pairs(q[cand], 4 * gap, wraps)
-        if len(ia):
-            a, b = cand[ia], cand[ib]  # a < b
+        is_cand = act | ((end == SINGULAR) & (partner < 0))
+        if it % PAIR_REFRESH == 0:
+            # lane pairs within 4 gap for the next PAIR_REFRESH iterations: each lane moves at most
+            # gap (1 + 1e-9) per iteration and the candidates only drop out, so they are among
+            # the pairs within 4 gap + 2 (PAIR_REFRESH - 1) gap (1 + 1e-6) now
+            cand = np.flatnonzero(is_cand)
+            ia, ib = near_pairs(q[cand], (4 + 2 * (PAIR_REFRESH - 1) * (1 + 1e-6)) * gap, wraps)
+            near_a, near_b = cand[ia], cand[ib]
+        it += 1
+        keep = is_cand[near_a] & is_cand[near_b]
+        a, b = near_a[keep], near_b[keep]
+        d = np.abs(q[b] - q[a])
+        if wraps.any():
+            dw = d[:, wraps] % TWO_PI
+            d[:, wraps] = np.minimum(dw, TWO_PI - dw)
+        keep = d.max(axis=1) <= 4 * gap * (1 + 1e-12)
+        a, b = a[keep], b[keep]  # a < b, within 4 gap (wrap-aware ∞-norm)
+        if len(a):
             same = man[a] == man[b]
             ok = (grp[a] == grp[b]) & (act[a] | act[b])
             ok &= ~same | ((travelled[a] + travelled[b] > 3 * gap) & (count[a] + count[b] > 4))
