@@ -66,6 +66,26 @@ def _skew(a: np.ndarray) -> np.ndarray:
     return np.array([[0.0, -a[2], a[1]], [a[2], 0.0, -a[0]], [-a[1], a[0], 0.0]])
 
 
+def _lane_first(R: np.ndarray) -> np.ndarray:
+    """(B, 3, 3) contiguous copy of lane-last rotations R (3, 3, B)."""
+    return np.ascontiguousarray(R.transpose(2, 0, 1))
+
+
+def _lane_last(R: np.ndarray) -> np.ndarray:
+    """(3, 3, B) contiguous copy of lane-first rotations R (B, 3, 3)."""
+    return np.ascontiguousarray(R.transpose(1, 2, 0))
+
+
+def _mulv(R: np.ndarray, v: np.ndarray) -> np.ndarray:
+    """(3, B) R @ v for lane-last rotations R (3, 3, B) and v (3,), as lane-first ``R @ v`` bit for bit."""
+    nz = np.flatnonzero(v)
+    if len(nz) == 0:
+        return np.zeros((3, R.shape[2]))
+    if len(nz) == 1:
+        return R[:, nz[0]] * v[nz[0]]  # the other products are exact zeros
+    return (_lane_first(R) @ v).T
+
+
 class BatchKinematics:
     """Tool frame, task error and task Jacobian of B configurations (B, dof), vectorized."""
 
@@ -103,37 +123,47 @@ class BatchKinematics:
         self.site_rot = None if np.allclose(srot, np.eye(3), atol=0.0) else srot
 
     def frames(self, Q: np.ndarray):
-        """(tool position (B, 3) [m], tool rotation (B, 3, 3), joint axes (B, dof, 3), anchors (B, dof, 3))."""
+        """(tool position (B, 3) [m], tool rotation (B, 3, 3), joint axes (B, dof, 3), anchors (B, dof, 3)).
+
+        Computed lane-last ((3, B) positions, (3, 3, B) rotations: contiguous rows for every
+        elementwise step); a product with an offset vector of one nonzero component is a
+        scaled column (exact), other products go through ``matmul`` in the lane-first layout,
+        so the results are those of the lane-first recursion bit for bit."""
         B = len(Q)
-        p = np.zeros((B, 3))
-        R = np.broadcast_to(np.eye(3), (B, 3, 3)).copy()
+        p = np.zeros((3, B))
+        R = np.zeros((3, 3, B))
+        R[0, 0] = R[1, 1] = R[2, 2] = 1.0
         axes = np.empty((B, self.dof, 3))
         anchors = np.empty((B, self.dof, 3))
+        QT = Q.T
         for pos, rot, joints in self.chain:
-            p = p + R @ pos
+            p = p + _mulv(R, pos)
             if rot is not None:
-                R = R @ rot
+                R = _lane_last(_lane_first(R) @ rot)
             for adr, hinge, jpos, axis, K, K2, q0, k, sgn, zero_pos in joints:
-                anc = p if zero_pos else p + R @ jpos
-                ax = sgn * R[:, :, k] if k >= 0 else R @ axis
-                axes[:, adr] = ax
-                anchors[:, adr] = anc
-                t = Q[:, adr] - q0
+                anc = p if zero_pos else p + _mulv(R, jpos)
+                ax = sgn * R[:, k] if k >= 0 else _mulv(R, axis)
+                axes[:, adr] = ax.T
+                anchors[:, adr] = anc.T
+                t = QT[adr] - q0
                 if hinge:
                     s, c = np.sin(t), np.cos(t)
                     if k >= 0:  # rotation about a coordinate axis: mix the other two columns
                         i, j = _OTHER[k]
                         s = sgn * s
-                        Ri, Rj = R[:, :, i].copy(), R[:, :, j]
-                        R[:, :, i] = c[:, None] * Ri + s[:, None] * Rj
-                        R[:, :, j] = c[:, None] * Rj - s[:, None] * Ri
+                        Ri, Rj = R[:, i].copy(), R[:, j]
+                        R[:, i] = c * Ri + s * Rj
+                        R[:, j] = c * Rj - s * Ri
                     else:
-                        R = R + s[:, None, None] * (R @ K) + (1.0 - c)[:, None, None] * (R @ K2)
-                    p = anc if zero_pos else anc - R @ jpos
+                        Rf = _lane_first(R)
+                        R = _lane_last(Rf + s[:, None, None] * (Rf @ K) + (1.0 - c)[:, None, None] * (Rf @ K2))
+                    p = anc if zero_pos else anc - _mulv(R, jpos)
                 else:
-                    p = p + ax * t[:, None]
-        tool_p = p + R @ self.site_pos
-        tool_R = R if self.site_rot is None else R @ self.site_rot
+                    p = p + ax * t
+        tool_p = (p + _mulv(R, self.site_pos)).T
+        tool_R = _lane_first(R)
+        if self.site_rot is not None:
+            tool_R = tool_R @ self.site_rot
         return tool_p, tool_R, axes, anchors
 
     def error_jacobian(self, Q: np.ndarray, target_p: np.ndarray, target_R: np.ndarray):
