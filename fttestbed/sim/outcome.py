@@ -152,6 +152,8 @@ class Outcome:
     """Lock time [s] (NaN for none)."""
     final_qpos: np.ndarray = field(default=None, repr=False)  # type: ignore[assignment]
     """(dof,) configuration at the end of the settle time [rad]."""
+    tolerant_joints: tuple[int, ...] = ()
+    """The plan's tolerated joints (1-based): a lock of any other joint is a negative control."""
 
     def to_dict(self, timing: bool = False) -> dict:
         """JSON-ready summary (no trajectory arrays). Same inputs and seed give the same dict
@@ -164,6 +166,7 @@ class Outcome:
             "min_clearance_m": None if self.min_clearance_m is None else float(self.min_clearance_m),
             "failure": None if self.failure is None else self.failure.to_dict(),
             "expected_tolerant": bool(self.expected_tolerant),
+            "tolerant_joints": [int(j) for j in self.tolerant_joints],
             "max_tracking_error_rad": float(self.max_tracking_error_rad),
             "tracking_error_bound_rad": float(self.tracking_error_bound_rad),
             "tracking_margin_m": float(self.tracking_margin_m),

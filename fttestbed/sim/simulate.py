@@ -513,6 +513,7 @@ class _Trial:
             fail_joint=int(fail_joint),
             fail_time=float(fail_time),
             final_qpos=res.final.copy(),
+            tolerant_joints=tuple(int(j) for j in self.tolerant),
         )
 
 
