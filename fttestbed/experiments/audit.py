@@ -584,7 +584,10 @@ def _run_jobs(scenario, scene, jobs: list, workers: int):
             res = plan_escape(scene, q0, i, targets, seed, tl, planner)
             yield key, res.path, res.time_s
         return
-    ctx = mp.get_context("fork")
+    # a forkserver, not fork: forking the caller can deadlock a child on a lock held by one of
+    # MuJoCo's batch threads (as in the campaign pool)
+    ctx = mp.get_context("forkserver")
+    ctx.set_forkserver_preload(["fttestbed.experiments.audit"])
     with ctx.Pool(min(workers, len(jobs)), initializer=_init_worker, initargs=(scenario.to_dict(),)) as pool:
         yield from pool.imap_unordered(_run_cell, jobs, chunksize=max(1, len(jobs) // (8 * workers)))
 
