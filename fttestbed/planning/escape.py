@@ -50,8 +50,9 @@ def escape_path(plan: "Plan", joint: int, q_now: np.ndarray) -> np.ndarray:
     walk = _walk(plan.tracer)
     best = None
     edges, points = walk.start_points(i, c)
+    crossed = set(edges.tolist())  # the edges θ_i = c crosses (what trace would recompute)
     for e in walk.nearest(robot, edges, points, q_now, START_CANDIDATES):
-        for pts, reached in walk.trace(i, c, e):
+        for pts, reached in walk.trace(i, c, e, crossed):
             if not reached:
                 continue
             line = np.vstack([q_now[None], pts])
@@ -173,11 +174,12 @@ class _LevelSetWalk:
         keyed = sorted(cand.tolist(), key=lambda n: float(robot.joint_distance(points[n], q_now)))
         return [int(ids[n]) for n in keyed[:k]]
 
-    def trace(self, i: int, c: float, e0: int) -> list[tuple[np.ndarray, bool]]:
+    def trace(self, i: int, c: float, e0: int, crossed: "set[int] | None" = None) -> list[tuple[np.ndarray, bool]]:
         """Follow θ_i = c from edge ``e0`` into each adjacent triangle (LevelSetTracer.trace):
-        per direction, (crossing points (n, dof), reached the γ_g edge)."""
-        pos = self.V[:, i] >= c
-        crossed = (pos[self.E0] != pos[self.E1]).tolist()
+        per direction, (crossing points (n, dof), reached the γ_g edge). ``crossed``: the ids of
+        the edges θ_i = c crosses (``start_points(i, c)[0]``), computed here if not given."""
+        if crossed is None:
+            crossed = set(self.start_points(i, c)[0].tolist())
         tri_edges, edge_tris, top = self.tri_edges, self.edge_tris, self.top
         out = []
         for tri0 in edge_tris[e0]:
@@ -189,7 +191,7 @@ class _LevelSetWalk:
             for _ in range(self.max_steps):
                 nxt = -1
                 for e in tri_edges[tri]:
-                    if e != key and crossed[e]:
+                    if e != key and e in crossed:
                         nxt = e
                         break
                 if nxt < 0:

@@ -58,11 +58,12 @@ class PostLockReference:
 
     q: np.ndarray
     """(n, dof) desired positions [rad]; the locked joint at its locked value."""
-    qd: np.ndarray
+    qd: np.ndarray | None
     """(n, dof) desired velocities fed to the controller [rad/s] (dynamic mode: row 0 is the
     measured velocity, the brake's jump being in ``qdd[0]``); 0 on the locked joint."""
-    qdd: np.ndarray
-    """(n, dof) desired accelerations [rad/s^2]; 0 on the locked joint."""
+    qdd: np.ndarray | None
+    """(n, dof) desired accelerations [rad/s^2]; 0 on the locked joint (``qd``, ``qdd``: None
+    when made with ``derivatives=False``)."""
     joint: int
     """Locked joint (1-based)."""
     locked_value_rad: float
@@ -127,6 +128,7 @@ def post_lock_reference(
     vmax: object = DEFAULT_VMAX,
     amax: object = DEFAULT_AMAX,
     escape_start: str = "velocity",
+    derivatives: bool = True,
 ) -> PostLockReference:
     """The reference after joint ``joint`` (1-based) locked at ``q_now`` (dof,) [rad] while
     moving at ``qd_now`` (dof,) [rad/s] (module docstring).
@@ -142,6 +144,8 @@ def post_lock_reference(
         lock (the blend's torque check; zeros when the lock is at step 0).
       vmax, amax: limits of the time scaling [rad/s], [rad/s^2].
       escape_start: ``"velocity"`` or ``"rest"``.
+      derivatives: kinematic mode: False leaves ``qd`` and ``qdd`` out (None), for callers that
+        only read the positions.
     """
     j = joint - 1
     q_now = np.array(q_now, dtype=float)
@@ -149,10 +153,11 @@ def post_lock_reference(
     rec = recovery_path(plan, plan.robot, joint, q_now)
     if sim is None:  # kinematic: the arm follows the time-scaled escape exactly
         traj = _scale(rec, qd_now, j, vmax, amax, escape_start)
-        Q, V, A = traj.sample_steps(dt, steps_for(traj.duration, dt) + 1)
+        Q, V, A = traj.sample_steps(dt, steps_for(traj.duration, dt) + 1, derivatives)
         Q[:, j] = q_now[j]  # physically locked
-        V[:, j] = 0.0
-        A[:, j] = 0.0
+        if derivatives:
+            V[:, j] = 0.0
+            A[:, j] = 0.0
         return PostLockReference(Q, V, A, joint, float(q_now[j]), rec, traj, None, None, None, 0.0, 0.0)
     if controller is None or bias is None:
         raise TypeError("post_lock_reference: dynamic mode (sim given) needs controller and bias")

@@ -313,18 +313,18 @@ class _Trial:
 
         return sim.memo(("dynamic", float(wn), self.n_nom + self.settle_steps), build)
 
-    def _kinematic_rows(self, sim: Simulator | None) -> tuple[np.ndarray, np.ndarray, np.ndarray] | None:
-        """(rows (n_nom, dof) [rad], prefix min clearance (n_nom,) [m], prefix count of rows in
-        contact (n_nom,)) of the nominal motion, evaluated once per Simulator and nominal
-        trajectory; None without a Simulator."""
+    def _kinematic_rows(self, sim: Simulator | None) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray] | None:
+        """(rows (n_nom + 1, dof) [rad], prefix min clearance (n_nom,) [m], prefix count of rows in
+        contact (n_nom,), velocities (n_nom + 1, dof) [rad/s]) of the nominal motion at steps
+        0..n_nom, evaluated once per Simulator and nominal trajectory; None without a Simulator."""
         if sim is None:
             return None
 
         def build() -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-            Q = self.nom.sample_steps(self.dt, self.n_nom)[0]
-            c = self.scene.clearance_many(Q) if len(Q) else np.zeros(0)
+            Q, V, _ = self.nom.sample_steps(self.dt, self.n_nom + 1)
+            c = self.scene.clearance_many(Q[:-1]) if self.n_nom else np.zeros(0)
             low = np.minimum.accumulate(c) if len(c) else c
-            return Q, low, np.cumsum(c < 0.0)
+            return Q, low, np.cumsum(c < 0.0), V
 
         return sim.memo(("kinematic", self.n_nom), build)
 
@@ -407,14 +407,17 @@ class _Trial:
     def run_kinematic(self, sim: Simulator | None = None) -> _Result:
         rows = self._kinematic_rows(sim) if self.fail is not None else None
         L = self.lock_step
-        Qd1 = rows[0][:L] if rows is not None else self._segments()[0]
+        Qd1 = rows[0][:min(L, self.n_nom)] if rows is not None else self._segments()[0]
         finfo = None
         parts = [Qd1]
         if self.fail is not None:
-            q_now, qd_now, _ = self.nom.sample(self.lock_step * self.dt)
-            ref = post_lock_reference(self.plan, self.fail.joint, np.array(q_now), np.array(qd_now), dt=self.dt,
+            if rows is not None and L <= self.n_nom:  # the same numbers as nom.sample(L * dt) (elementwise arithmetic)
+                q_now, qd_now = rows[0][L], rows[3][L]
+            else:
+                q_now, qd_now, _ = self.nom.sample(self.lock_step * self.dt)
+            ref = post_lock_reference(self.plan, self.fail.joint, q_now, qd_now, dt=self.dt,
                                       settle_steps=self.settle_steps, vmax=self.vmax, amax=self.amax,
-                                      escape_start=str(self.escape_start))
+                                      escape_start=str(self.escape_start), derivatives=False)
             Qd2 = ref.q
             finfo = ref.failure_fields()
             finfo["max_drift_rad"] = 0.0

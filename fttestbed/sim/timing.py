@@ -109,8 +109,9 @@ class Trajectory:
     def dof(self) -> int:
         return int(self.path.shape[1])
 
-    def sample(self, t: object) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-        """(q_d, qd_d, qdd_d) at time(s) ``t`` [s]: each (dof,) for a scalar, else (len(t), dof)."""
+    def sample(self, t: object, derivatives: bool = True) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """(q_d, qd_d, qdd_d) at time(s) ``t`` [s]: each (dof,) for a scalar, else (len(t), dof).
+        ``derivatives=False``: q_d only (qd_d, qdd_d returned as None; q_d the same numbers)."""
         t_arr = np.asarray(t, dtype=float)
         scalar = t_arr.ndim == 0
         tt = np.atleast_1d(t_arr).ravel()
@@ -133,6 +134,14 @@ class Trajectory:
         x = (s - self._knots[k])[:, None]
         c0, c1, c2, c3 = self._coef[0, k], self._coef[1, k], self._coef[2, k], self._coef[3, k]
         q = ((c0 * x + c1) * x + c2) * x + c3
+        if not derivatives:
+            end = tt >= self.duration
+            if np.any(end):
+                q[end] = self.path[-1]
+            start = tt <= 0.0
+            if np.any(start):
+                q[start] = self.path[0]
+            return (q[0], None, None) if scalar else (q, None, None)  # type: ignore[return-value]
         dq = (3.0 * c0 * x + 2.0 * c1) * x + c2
         ddq = 6.0 * c0 * x + 2.0 * c1
         qd = dq * sd[:, None]
@@ -153,11 +162,13 @@ class Trajectory:
         """q_d(t) [rad]."""
         return self.sample(t)[0]
 
-    def sample_steps(self, dt: float, n: int | None = None) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-        """Samples at t = k dt for k = 0..n-1 (default n = steps to reach the end, inclusive)."""
+    def sample_steps(self, dt: float, n: int | None = None,
+                     derivatives: bool = True) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """Samples at t = k dt for k = 0..n-1 (default n = steps to reach the end, inclusive);
+        ``derivatives`` as in :meth:`sample`."""
         if n is None:
             n = steps_for(self.duration, dt) + 1
-        return self.sample(np.arange(n) * dt)
+        return self.sample(np.arange(n) * dt, derivatives)
 
 
 def steps_for(duration: float, dt: float) -> int:
