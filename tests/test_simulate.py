@@ -393,11 +393,11 @@ def paper_b_plan():
 def test_escape_walk_reproduces_the_level_set_tracer(paper_b_plan):
     """planning.escape walks level sets on an array form of the surface mesh: the same start
     crossings, the same nearest starts and the same traces as LevelSetTracer, bit for bit."""
-    from fttestbed.planning.escape import START_CANDIDATES, _walk
+    from fttestbed.planning.escape import START_CANDIDATES
     from fttestbed.sim.timing import nominal_trajectory
 
     p = paper_b_plan
-    tracer, walk = p.tracer, _walk(p.tracer)
+    tracer, walk = p.tracer, p.walk
     nom = nominal_trajectory(p)
     n = 0
     for t in np.linspace(0.0, nom.duration, 9):

@@ -11,7 +11,6 @@ runtime with zero margin.
 
 from __future__ import annotations
 
-import weakref
 from typing import TYPE_CHECKING
 
 import numpy as np
@@ -47,7 +46,7 @@ def escape_path(plan: "Plan", joint: int, q_now: np.ndarray) -> np.ndarray:
     if joint not in plan.tolerant_joints:
         raise PlanningError(MSG_ESCAPE_CRITICAL.format(joint=joint, tolerant=", ".join(map(str, plan.tolerant_joints))))
     c = float(q_now[i])
-    walk = _walk(plan.tracer)
+    walk = plan.walk
     best = None
     edges, points = walk.start_points(i, c)
     crossed = set(edges.tolist())  # the edges θ_i = c crosses (what trace would recompute)
@@ -102,7 +101,7 @@ def _check_ends(plan: "Plan", line: np.ndarray, joint: int) -> None:
             raise PlanningError(MSG_ESCAPE_BLOCKED.format(joint=joint, c=cmin.min()))
 
 
-class _LevelSetWalk:
+class LevelSetWalk:
     """Array form of a :class:`~fttestbed.planning.surface.LevelSetTracer`'s mesh for walking
     level sets: edge ids of each triangle, the triangles of each edge, the γ_g (top-row) edges.
 
@@ -209,15 +208,4 @@ class _LevelSetWalk:
         return out
 
 
-_WALKS: "weakref.WeakKeyDictionary[LevelSetTracer, _LevelSetWalk]" = weakref.WeakKeyDictionary()
-
-
-def _walk(tracer: "LevelSetTracer") -> _LevelSetWalk:
-    """The walk structure of ``tracer`` (built once per tracer, i.e. per plan)."""
-    w = _WALKS.get(tracer)
-    if w is None:
-        w = _WALKS[tracer] = _LevelSetWalk(tracer)
-    return w
-
-
-__all__ = ["escape_path", "START_CANDIDATES"]
+__all__ = ["escape_path", "LevelSetWalk", "START_CANDIDATES"]

@@ -14,7 +14,7 @@ import math
 from dataclasses import dataclass, fields, replace
 from functools import cached_property
 from pathlib import Path
-from typing import Any, Mapping
+from typing import TYPE_CHECKING, Any, Mapping
 
 import numpy as np
 
@@ -23,6 +23,9 @@ from ..errors import InputError
 from ..kinematics.pose import Pose
 from ..kinematics.robot import ROBOTS, Robot, RobotSpec, check_joint_limits, load_robot
 from .surface import LevelSetTracer
+
+if TYPE_CHECKING:
+    from .escape import LevelSetWalk
 
 #: The ``format`` field of plan.json.
 PLAN_FORMAT = "fttestbed.plan/1"
@@ -433,6 +436,13 @@ class Plan(PlanRecord):
     def tracer(self) -> LevelSetTracer:
         """Level sets of the triangulated surface (built on first use)."""
         return LevelSetTracer(self.surface_paths)
+
+    @cached_property
+    def walk(self) -> "LevelSetWalk":
+        """The tracer's mesh in array form, for fast escapes (built on first use, once per plan)."""
+        from .escape import LevelSetWalk
+
+        return LevelSetWalk(self.tracer)
 
     def escape_path(self, joint: int, q_now: np.ndarray) -> np.ndarray:
         """(N, dof) on-surface path keeping ``joint`` (1-based) at q_now's value, ending on M_g.
