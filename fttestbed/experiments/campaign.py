@@ -34,6 +34,8 @@ import numpy as np
 
 from ..collision.scene import batch_threads
 from ..errors import InputError, SimulationError
+from ..sim.failure import LockedJointFailure
+from ..sim.simulate import simulate
 from . import campaign_file as cfile
 
 MODES = ("dynamic", "kinematic")
@@ -167,12 +169,9 @@ def failed_record(t: Trial, path: str, error: str) -> dict:
 
 
 def _run_trial(plan: Any, sim: Any, t: Trial, path: str, timing: bool) -> dict:
-    from ..sim import LockedJointFailure, simulate
-
     out = simulate(sim, plan, failure=LockedJointFailure(t.joint, t.time), mode=t.mode)
     rec = _base_record(t, path)
-    rec.update(out.to_dict(timing=timing))
-    rec.pop("final_qpos", None)
+    rec.update(out.to_dict(timing=timing, final_qpos=False))
     rec["error"] = None
     rec["replay"] = _replay(t, path)
     return rec

@@ -69,11 +69,11 @@ class FailureRecord:
     def to_dict(self) -> dict[str, Any]:
         """JSON-ready dict (recovery as its string value; None fields omitted)."""
         out: dict[str, Any] = {}
-        for f in fields(self):
-            v = getattr(self, f.name)
+        for name in _FAILURE_FIELDS:
+            v = getattr(self, name)
             if v is None:
                 continue
-            out[f.name] = str(v) if isinstance(v, Recovery) else v
+            out[name] = str(v) if isinstance(v, Recovery) else v
         return out
 
     # Mapping-style read access, as for the dict this record replaces: record["max_drift_rad"].
@@ -89,6 +89,10 @@ class FailureRecord:
 
     def keys(self):
         return self.to_dict().keys()
+
+
+#: FailureRecord's field names in order (what :meth:`FailureRecord.to_dict` writes).
+_FAILURE_FIELDS = tuple(f.name for f in fields(FailureRecord))
 
 
 @dataclass(frozen=True, eq=False)
@@ -155,9 +159,10 @@ class Outcome:
     tolerant_joints: tuple[int, ...] = ()
     """The plan's tolerated joints (1-based): a lock of any other joint is a negative control."""
 
-    def to_dict(self, timing: bool = False) -> dict:
+    def to_dict(self, timing: bool = False, *, final_qpos: bool = True) -> dict:
         """JSON-ready summary (no trajectory arrays). Same inputs and seed give the same dict
-        (and JSON bytes); ``timing=True`` adds the wall-clock ``wall_time_s``, which does not."""
+        (and JSON bytes); ``timing=True`` adds the wall-clock ``wall_time_s``, which does not;
+        ``final_qpos=False`` leaves out ``final_qpos`` (the last key; campaign records)."""
         out = {
             "reached": bool(self.reached),
             "position_error_m": float(self.position_error_m),
@@ -179,8 +184,9 @@ class Outcome:
             "timestep_s": float(self.timestep_s),
             "nominal_duration_s": float(self.nominal_duration_s),
             "saturated_steps": int(self.saturated_steps),
-            "final_qpos": [float(x) for x in self.final_qpos],
         }
+        if final_qpos:
+            out["final_qpos"] = [float(x) for x in self.final_qpos]
         if timing:
             out["wall_time_s"] = float(self.wall_time_s)
         return out

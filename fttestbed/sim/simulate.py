@@ -36,6 +36,10 @@ with a lock at step L > 0 resumes that run at step L (``mj_setState``) instead o
 it, and its clearance over the steps before the lock is the recorded prefix minimum. The
 kinematic mode keeps the nominal rows and their clearances the same way. Outcomes are those
 of a fresh Simulator, bit for bit (the rows are the same and ``step_clearances`` is exact).
+The checks of a :class:`~fttestbed.planning.plan.Plan`'s arrays (nominal path, ``theta_s``, the
+gap between them) are remembered the same way for that Plan object and those limits: a Plan is a
+frozen dataclass with read-only arrays, so a repeated trial cannot see them change (a plan of
+another type, or whose arrays were made writeable again, is checked on every trial).
 
 Failure injection
 -----------------
@@ -73,6 +77,7 @@ from ..collision.scene import Scene
 from ..errors import InputError, SimulationError
 from ..kinematics.pose import Pose
 from ..kinematics.robot import Robot
+from ..planning.plan import Plan
 from .controller import (
     NATURAL_FREQUENCY,
     REFERENCE_ROUNDING_RAD,
@@ -87,7 +92,7 @@ from .failure import LockedJointFailure as LockedJointFailure  # re-exported (``
 from .outcome import FailureRecord, Mode, Recovery
 from .outcome import Outcome as Outcome  # re-exported
 from .reference import mass_matrix, post_lock_reference
-from .simulator import Simulator, StepRecord, summarize_track
+from .simulator import Simulator, StepRecord, _limit_key, summarize_track
 from .timing import (
     DEFAULT_AMAX,
     DEFAULT_VMAX,
@@ -184,15 +189,11 @@ def simulate(
     goal = plan.goal_pose
     if not isinstance(goal, Pose):
         raise SimulationError(f"plan.goal_pose: expected a fttestbed.Pose, got {type(goal).__name__}")
-    nom = given.nominal_trajectory(plan, vmax, amax) if given is not None else nominal_trajectory(plan, vmax, amax)
-    theta_s = robot.check_q(plan.theta_s, "plan.theta_s")
-    if np.abs(nom.path[0] - theta_s).max() > 1e-9:
-        raise SimulationError("plan.nominal_path: does not start at plan.theta_s "
-                              f"(gap {np.abs(nom.path[0] - theta_s).max():.3g} rad)")
+    nom, tolerant = _checked_plan(given, scene, plan, vmax, amax)
     fail = _as_failure(failure, plan, rng, nom.duration)
     if fail is not None:
-        _check_failure(fail, plan, robot, nom.duration)
-    trial = _Trial(scene, plan, nom, fail, vmax, amax, settle_time, EscapeStart(escape_start))
+        _check_failure(fail, tolerant, robot, nom.duration)
+    trial = _Trial(scene, plan, nom, tolerant, fail, vmax, amax, settle_time, EscapeStart(escape_start))
     if mode == Mode.KINEMATIC:  # no dynamics: the compiled simulation model is not needed
         res = trial.run_kinematic(given)
     elif given is not None:
@@ -201,6 +202,48 @@ def simulate(
         with Simulator(scene, sensors=False) as sim:
             res = trial.run_dynamic(sim, float(natural_frequency))
     return trial.outcome(res, Mode(mode), float(record_hz), wall0)
+
+
+class _CheckedPlan(NamedTuple):
+    """A frozen plan whose arrays :func:`_checked_plan` validated on a Simulator (its memo entry)."""
+
+    plan: Plan
+    scene: Scene
+    limits: tuple  # (vmax, amax) as compared by Simulator.nominal_trajectory
+    nom: Trajectory
+    tolerant: tuple[int, ...]
+
+
+def _frozen(plan: Any) -> bool:
+    """``plan`` cannot change between trials: exactly a :class:`~fttestbed.planning.plan.Plan`
+    (a frozen dataclass: ``nominal_path`` is a row of ``surface_paths``) whose arrays are read-only."""
+    return type(plan) is Plan and not (plan.surface_paths.flags.writeable or plan.theta_s.flags.writeable)
+
+
+def _checked_plan(given: Simulator | None, scene: Scene, plan: Any, vmax: object,
+                  amax: object) -> tuple[Trajectory, tuple[int, ...]]:
+    """(nominal trajectory, tolerant joints (1-based)) of ``plan`` after checking its nominal
+    path, ``theta_s`` and that the path starts there.
+
+    On a Simulator, a frozen plan (:func:`_frozen`) that passed these checks is remembered with
+    the limits for the current nominal trajectory (:meth:`Simulator.memo`): the same plan object
+    with the same limits is not checked again (nothing those checks read can have changed)."""
+    key = None
+    if given is not None and _frozen(plan):
+        key = ("checked plan", id(plan))  # the entry holds the plan: its id is not reused meanwhile
+        limits = (_limit_key(vmax), _limit_key(amax))
+        hit = given.recall(key)
+        if hit is not None and hit.plan is plan and hit.scene is scene and hit.limits == limits:
+            return hit.nom, hit.tolerant
+    nom = given.nominal_trajectory(plan, vmax, amax) if given is not None else nominal_trajectory(plan, vmax, amax)
+    theta_s = scene.robot.check_q(plan.theta_s, "plan.theta_s")
+    if np.abs(nom.path[0] - theta_s).max() > 1e-9:
+        raise SimulationError("plan.nominal_path: does not start at plan.theta_s "
+                              f"(gap {np.abs(nom.path[0] - theta_s).max():.3g} rad)")
+    tolerant = tuple(int(j) for j in plan.tolerant_joints)
+    if key is not None:  # after nominal_trajectory: an entry lives as long as this nominal trajectory
+        given.memo(key, lambda: _CheckedPlan(plan, scene, limits, nom, tolerant))
+    return nom, tolerant
 
 
 def _as_scene(obj: Any) -> Scene:
@@ -234,10 +277,10 @@ def _as_failure(failure: Any, plan: Any, rng: Any, duration: float) -> LockedJoi
                      f"got {type(failure).__name__}")
 
 
-def _check_failure(f: LockedJointFailure, plan: Any, robot: Robot, duration: float) -> None:
-    tol = tuple(int(j) for j in plan.tolerant_joints)
-    crit = tuple(j for j in range(1, robot.dof + 1) if j not in tol)
+def _check_failure(f: LockedJointFailure, tol: tuple[int, ...], robot: Robot, duration: float) -> None:
+    """``f`` locks a joint of ``robot`` within the nominal motion (``tol``: the tolerant joints)."""
     if not 1 <= f.joint <= robot.dof:
+        crit = tuple(j for j in range(1, robot.dof + 1) if j not in tol)
         raise SimulationError(
             f"failure.joint: {f.joint} is not a joint of {robot.name!r}; valid: 1..{robot.dof} "
             f"(tolerant: {', '.join(map(str, tol)) or 'none'}; critical: {', '.join(map(str, crit)) or 'none'})"
@@ -251,9 +294,11 @@ def _check_failure(f: LockedJointFailure, plan: Any, robot: Robot, duration: flo
 
 @dataclass
 class _Result:
-    Q: np.ndarray  # (n, dof) qpos at the start of each step
-    Qd: np.ndarray  # (n, dof) desired qpos
-    final: np.ndarray  # (dof,) state after the last step
+    # qpos at the start of each step (n, dof): the stacked pieces (n_i, dof), then `held` rows equal to `final`
+    rows: tuple[np.ndarray, ...]
+    held: int
+    Qd: np.ndarray | None  # (n, dof) desired qpos (dynamic mode; kinematic: the rows themselves)
+    final: np.ndarray  # (dof,) state after the last step (a fresh array, not a view)
     contact_steps: int
     min_clear: float
     saturated: int
@@ -276,15 +321,16 @@ class _NominalRun(NamedTuple):
 class _Trial:
     """One trial of a plan: the step grid, the two phases (nominal up to the lock, recovery)."""
 
-    def __init__(self, scene: Scene, plan: Any, nom: Trajectory, fail: LockedJointFailure | None,
-                 vmax: object, amax: object, settle_time: float, escape_start: EscapeStart):
+    def __init__(self, scene: Scene, plan: Any, nom: Trajectory, tolerant: tuple[int, ...],
+                 fail: LockedJointFailure | None, vmax: object, amax: object, settle_time: float,
+                 escape_start: EscapeStart):
         self.scene, self.robot, self.plan = scene, scene.robot, plan
         self.nom, self.fail = nom, fail
         self.vmax, self.amax = vmax, amax
         self.dt = float(scene.model.opt.timestep)
         self.settle_steps = steps_for(float(settle_time), self.dt)
         self.escape_start = escape_start
-        self.tolerant = tuple(int(j) for j in plan.tolerant_joints)
+        self.tolerant = tolerant
         self.lock_step = None if fail is None else steps_for(fail.time, self.dt)
         self.n_nom = steps_for(nom.duration, self.dt)
 
@@ -400,7 +446,7 @@ class _Trial:
             # (collision.certify): reference row k keeps min_clear - w(E_k, Q_k)
             gap = float(self.robot.joint_distance(escape_rows, runs[-1].qpos).max())
             escape_lb = float(min_clear) - gap
-        return _Result(Q, Qd, final, sum(r.contact_steps for r in runs), min(min_clear, clear0),
+        return _Result((Q,), 0, Qd, final, sum(r.contact_steps for r in runs), min(min_clear, clear0),
                        sum(r.saturated_steps for r in runs), self.lock_step, finfo, bound, escape_rows, escape_lb)
 
     # ------------------------------------------------------------- kinematic
@@ -409,7 +455,7 @@ class _Trial:
         L = self.lock_step
         Qd1 = rows[0][:min(L, self.n_nom)] if rows is not None else self._segments()[0]
         finfo = None
-        parts = [Qd1]
+        held = self.settle_steps + 1
         if self.fail is not None:
             if rows is not None and L <= self.n_nom:  # the same numbers as nom.sample(L * dt) (elementwise arithmetic)
                 q_now, qd_now = rows[0][L], rows[3][L]
@@ -421,25 +467,21 @@ class _Trial:
             Qd2 = ref.q
             finfo = ref.failure_fields()
             finfo["max_drift_rad"] = 0.0
-            parts.append(Qd2[:-1])
+            moving = (Qd1, Qd2[:-1])
             final = Qd2[-1].copy()
-            moving = np.vstack(parts)
-            held = self.settle_steps + 1
         else:
-            moving = Qd1[: self.n_nom]
+            moving = (Qd1[: self.n_nom],)
             final = self.nom.path[-1].copy()  # the end point, at rest
-            held = self.settle_steps + 1
         if rows is not None:  # rows before the lock: known exactly; the escape as usual
             # Qd2 = escape rows + final; with the prefix's exact minimum as the known minimum
             c_min, n_contact, c_end = step_clearances(self.scene, Qd2, known_min=float(rows[1][L - 1]) if L else math.inf)
             if L:
                 n_contact += int(rows[2][L - 1])
         else:
-            c_min, n_contact, c_end = step_clearances(self.scene, np.vstack([moving, final[None]]))
+            c_min, n_contact, c_end = step_clearances(self.scene, np.vstack([*moving, final[None]]))
         contact = n_contact - int(c_end < 0.0) + (held - 1) * int(c_end < 0.0)
         # the held rows (settle) are the final point; only `held - 1` of them are steps before the end
-        Q = np.vstack([moving, np.broadcast_to(final, (held - 1, len(final)))])
-        return _Result(Q, Q, final, contact, c_min, 0, self.lock_step, finfo, np.zeros(self.robot.dof))
+        return _Result(moving, held - 1, None, final, contact, c_min, 0, self.lock_step, finfo, np.zeros(self.robot.dof))
 
     # ------------------------------------------------------------- summary
     def _certificate(self, res: _Result, record: FailureRecord | None, margin: float, cert_margin: float) -> str | None:
@@ -467,13 +509,15 @@ class _Trial:
         robot, plan = self.robot, self.plan
         pos_err, ori_err = robot.pose_errors(res.final, plan.goal_pose)
         reached = pos_err <= POSITION_TOL_M and ori_err <= ORIENTATION_TOL_RAD
-        n = len(res.Q)
+        n = sum(len(r) for r in res.rows) + res.held
         dt = self.dt
-        track = float(np.abs(res.Q - res.Qd).max()) if n and mode == Mode.DYNAMIC else 0.0
+        track = float(np.abs(res.rows[0] - res.Qd).max()) if n and mode == Mode.DYNAMIC else 0.0  # one piece
         stride = max(1, int(round(1.0 / (record_hz * dt))))
-        idx = np.arange(0, n, stride)
-        times = np.concatenate([idx * dt, [n * dt]])
-        qpos = np.vstack([res.Q[idx], res.final[None]])
+        k = len(range(0, n, stride))  # recorded steps
+        times = np.empty(k + 1)
+        np.multiply(np.arange(0, n, stride), dt, out=times[:k])  # step index x dt
+        times[k] = n * dt
+        qpos = _recorded(res.rows, res.final, stride, k)
         record = None
         fail_joint, fail_time = 0, float("nan")
         expected = True
@@ -515,9 +559,24 @@ class _Trial:
             qpos=qpos,
             fail_joint=int(fail_joint),
             fail_time=float(fail_time),
-            final_qpos=res.final.copy(),
-            tolerant_joints=tuple(int(j) for j in self.tolerant),
+            final_qpos=res.final,
+            tolerant_joints=self.tolerant,
         )
+
+
+def _recorded(pieces: tuple[np.ndarray, ...], final: np.ndarray, stride: int, k: int) -> np.ndarray:
+    """(k + 1, dof) rows 0, stride, ..., (k - 1) stride of the steps (the stacked ``pieces``,
+    (n_i, dof) each, then rows equal to ``final``), then ``final``: copied, never stacked whole."""
+    out = np.empty((k + 1, len(final)))
+    i = start = 0  # rows written; index in the next piece of its first row to keep
+    for P in pieces:
+        if start < len(P):
+            kept = P[start::stride]
+            out[i:i + len(kept)] = kept
+            i += len(kept)
+        start = (start - len(P)) % stride
+    out[i:] = final  # the held rows kept, and the final point
+    return out
 
 
 __all__ = [

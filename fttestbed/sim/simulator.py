@@ -353,6 +353,12 @@ class Simulator:
             hit = self._memo[key] = build()
         return hit
 
+    def recall(self, key: tuple) -> Any:
+        """What :meth:`memo` remembers under ``key`` for the current nominal trajectory, or None
+        (nothing is built)."""
+        self._check_open()
+        return self._memo.get(key)
+
     # ------------------------------------------------------------------ nominal motion
     def nominal_trajectory(self, plan: Any, vmax: object = DEFAULT_VMAX, amax: object = DEFAULT_AMAX) -> Trajectory:
         """:func:`~fttestbed.sim.timing.nominal_trajectory`, remembered for the last plan path and
@@ -391,6 +397,9 @@ class Simulator:
 
 
 def _limit_key(v: object) -> tuple:
+    """A speed or acceleration limit (scalar or (dof,)) as a tuple of floats, for comparisons."""
+    if type(v) is float:  # the defaults: the same tuple without the array round trip
+        return (v,)
     return tuple(np.atleast_1d(np.asarray(v, dtype=float)).tolist())
 
 
