@@ -32,9 +32,14 @@ from typing import Callable, Iterator
 
 import numpy as np
 
+from ..errors import InputError
 
-#: Default evaluation stride of ``step_clearances`` (every 8th row, then the undecided ones).
-STEP_STRIDE = 8
+
+#: Default evaluation stride of ``step_clearances`` (every 16th row, then the undecided ones).
+STEP_STRIDE = 16
+#: ``step_clearances`` evaluates all undecided rows of an interval at most this long at once.
+REFINE_ALL = 16
+ERR_NO_ROWS = "Q: expected at least one configuration row, got none"
 #: Projected midpoints between two checks of the active time budget (``budget_check``).
 CHECK_EVERY = 128
 
@@ -173,56 +178,217 @@ def certified_polyline(
     return np.array(out_q), np.array(out_ok, dtype=bool), np.array(out_c)
 
 
+def _cross(u: np.ndarray, v: np.ndarray) -> np.ndarray:
+    """Row-wise cross product of (..., 3) arrays."""
+    return np.stack([u[..., 1] * v[..., 2] - u[..., 2] * v[..., 1],
+                     u[..., 2] * v[..., 0] - u[..., 0] * v[..., 2],
+                     u[..., 0] * v[..., 1] - u[..., 1] * v[..., 0]], axis=-1)
+
+
+def _dot(u: np.ndarray, v: np.ndarray) -> np.ndarray:
+    """Row-wise dot product of (F, k) arrays: (F,)."""
+    return np.einsum("fi,fi->f", u, v)
+
+
+class _Rows:
+    """The evaluated rows of a ``step_clearances`` call: per-pair clearances and, for
+    ``sphere_pair_motion``, the joint axes, anchors and geom frames of the same kinematics.
+    Arrays are (n, ...) for the n rows; only evaluated rows (``known``) are filled."""
+
+    def __init__(self, scene, Q: np.ndarray):
+        self.scene, self.Q = scene, Q
+        n, dof = Q.shape
+        G, K = scene.pair_geometry.segment.shape
+        self.fine = bool(scene.pair_geometry.segment.any())
+        self.known = np.zeros(n, dtype=bool)
+        self.pairs = np.empty((n, G, K))
+        self.geoms = np.empty((n, G + 1))
+        if self.fine:
+            self.axis = np.empty((n, dof, 3))
+            self.anchor = np.empty((n, dof, 3))
+            self.center = np.empty((n, G, 3))
+            self.zaxis = np.empty((n, G, 3))
+
+    def evaluate(self, rows: np.ndarray) -> float:
+        """Evaluate ``rows`` (one ``Scene.clearance_frames`` call); their smallest clearance [m]."""
+        f = self.scene.clearance_frames(self.Q[rows])
+        self.known[rows] = True
+        self.pairs[rows] = f.pairs
+        self.geoms[rows] = f.geoms
+        if self.fine:
+            self.axis[rows] = f.axis
+            self.anchor[rows] = f.anchor
+            self.center[rows] = f.center
+            self.zaxis[rows] = f.zaxis
+        return float(f.geoms.min())
+
+
+#: Slack [m] added to ``sphere_pair_motion`` for rounding (sensor values and frames agree to ~1e-16 m).
+BOUND_SLACK = 1e-10
+#: A sphere-segment pair whose centre is closer than this to the segment [m] has no usable normal.
+MIN_AXIS_DISTANCE = 1e-6
+
+
+def _pair_coefficients(ev: _Rows, s: np.ndarray, g: np.ndarray, k: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """For C pairs (evaluated row s, geom g, sphere k): the (C, 4, dof) rows ``(l, carry_g, nu, L)``
+    of ``sphere_pair_motion`` and (C,) bool, the pair has a usable normal."""
+    geo = ev.scene.pair_geometry
+    c = geo.centers[k]
+    cx = c - ev.center[s, g]
+    z = ev.zaxis[s, g]
+    t = np.clip(_dot(cx, z), -geo.half[g], geo.half[g])
+    normal = cx - t[:, None] * z  # from the closest segment point to c
+    dist = np.sqrt(_dot(normal, normal))
+    ok = dist > MIN_AXIS_DISTANCE
+    normal /= np.where(ok, dist, 1.0)[:, None]
+    axc = _cross(ev.axis[s], c[:, None, :] - ev.anchor[s])  # (C, dof, 3): a_i x (c - o_i)
+    carry = geo.carry[g].astype(float)
+    coef = np.empty((len(s), 4, carry.shape[1]))
+    coef[:, 0] = np.einsum("cdi,ci->cd", axc, normal) * carry
+    coef[:, 1] = carry
+    coef[:, 2] = np.sqrt(np.einsum("cdi,cdi->cd", axc, axc)) * carry
+    coef[:, 3] = np.sqrt(_dot(cx, cx))[:, None] * carry + ev.scene.geom_lipschitz[g]
+    return coef, ok
+
+
+def sphere_pair_motion(ev: _Rows, delta: np.ndarray, s: np.ndarray, g: np.ndarray, k: np.ndarray) -> np.ndarray:
+    r"""(F,) ``B`` [m] with ``c_gk(q_s + delta) >= c_gk(q_s) - B`` for F sphere-segment pairs
+    (``PairGeometry.segment``): geom g, sphere obstacle k, evaluated row s, joint step delta (F, dof).
+
+    Proof. Let y(q) be the sphere centre c in geom g's frame and phi(y) its distance to the geom's
+    core segment; ``c_gk = phi - r_g - r_k``. phi is convex (distance to a convex set), so with
+    its gradient n_loc at y_s: ``c_gk(q) - c_gk(q_s) >= n_loc . (y(q) - y_s)``. Let p(q) be the
+    point of g's body at c at q_s, u = p(q) - c its displacement and dR = R(q) R(q_s)^T the
+    body's rotation; then ``y(q) - y_s = -R(q)^T u`` and ``n_loc . (y - y_s) = -(dR n) . u`` with
+    n = R(q_s) n_loc, the unit vector from the closest segment point to c. ``|dR - I| <= theta``,
+    the rotation angle, so ``c_gk(q) >= c_gk(q_s) - n . u - theta |u|``.
+    Taylor along q_s + t delta, with only the joints moving g (``carry``) contributing:
+    ``u = J delta + rho``, ``J delta = sum_i delta_i a_i x (c - o_i)`` (axes a_i, anchors o_i at
+    q_s), so ``n . J delta = l . delta`` and ``|J delta| <= nu . |delta|`` with
+    ``l_i = n . (a_i x (c - o_i))`` and ``nu_i = |a_i x (c - o_i)|``. The second derivative
+    d2p / dq_i dq_j is ``a_i x (a_j x (p - o_j))`` for i <= j (dof order = chain order), of norm
+    <= |p - o_j| <= |c - x_g(q_s)| + W_gj =: L_j (x_g the geom centre, fixed in the body; W =
+    Scene.geom_lipschitz bounds |x_g - o_j| over all configurations), hence
+    ``|rho| <= 1/2 sum_ij |delta_i| |delta_j| L_max(i,j) = 1/2 psi . L`` with
+    ``psi_j = |delta_j| (|delta_j| + 2 sum_{i<j} |delta_i|)``. The angular velocity
+    ``sum_j delta_j a_j(t)`` (carrying joints) has norm <= tau = ``carry_g . |delta|`` and
+    changes at rate <= ``sum_{i<j} |delta_i| |delta_j| <= tau^2 / 2`` (d a_j / dq_i = a_i x a_j),
+    so ``theta <= tau + tau^2 / 4``. Hence
+    ``B = l . delta + |rho| + theta (nu . |delta| + |rho|)``, plus ``BOUND_SLACK`` for rounding.
+    B is first-order exact: a geom sliding past an obstacle (the arm's self-motion near an
+    obstacle) gets a bound of the clearance's own change, not of the geom's motion. Pairs whose
+    centre lies within MIN_AXIS_DISTANCE of the segment get +inf.
+    """
+    key = (s * len(ev.scene.pair_geometry.half) + g) * ev.pairs.shape[2] + k
+    uniq, first, inv = np.unique(key, return_index=True, return_inverse=True)
+    coef, ok = _pair_coefficients(ev, s[first], g[first], k[first])
+    V = coef[inv]  # (F, 4, dof)
+    ad = np.abs(delta)
+    below = np.cumsum(ad, axis=1) - ad
+    rho = 0.5 * _dot(ad * (ad + 2.0 * below), V[:, 3])
+    tau, jac = np.einsum("fd,fcd->cf", ad, V[:, 1:3])
+    B = _dot(delta, V[:, 0]) + rho + (tau + 0.25 * tau * tau) * (jac + rho) + BOUND_SLACK
+    return np.where(ok[inv], B, np.inf)
+
+
+def _undecided(ev: _Rows, rows: np.ndarray, a: np.ndarray, b: np.ndarray, floor: float) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    """Which of ``rows`` (m,), between evaluated rows a < rows < b, may have a clearance below
+    ``floor`` [m]: ``(whole, i, g, k)`` with whole (m,) bool (a fixed geom: only a whole
+    evaluation decides) and the robot-obstacle pairs (geom g[f], obstacle k[f]) of row
+    rows[i[f]] whose lower bound is below ``floor`` (i sorted). Bounds, each pass only on what
+    the previous one left open: per geom (``geom_lipschitz``), per pair, ``sphere_pair_motion``."""
+    Q, WT = ev.Q, ev.scene.geom_lipschitz.T
+    da, db = Q[rows] - Q[a], Q[rows] - Q[b]
+    wa, wb = np.abs(da) @ WT, np.abs(db) @ WT  # (m, G + 1)
+    i, g = np.nonzero(np.maximum(ev.geoms[a] - wa, ev.geoms[b] - wb) < floor)
+    whole = np.zeros(len(rows), dtype=bool)
+    G = ev.pairs.shape[1]
+    fixed = g == G
+    if fixed.any():  # the fixed geoms: constant, nothing finer to say
+        whole[i[fixed]] = True
+        i, g = i[~fixed], g[~fixed]
+    e, k = np.nonzero(np.maximum(ev.pairs[a[i], g] - wa[i, g, None], ev.pairs[b[i], g] - wb[i, g, None]) < floor)
+    i, g = i[e], g[e]
+    fine = ev.scene.pair_geometry.segment[g, k]
+    if fine.any():
+        f = np.flatnonzero(fine)
+        F = len(f)
+        fi, fg, fk = i[f], g[f], k[f]
+        s = np.concatenate([a[fi], b[fi]])  # both neighbours at once
+        gg, kk = np.concatenate([fg, fg]), np.concatenate([fk, fk])
+        B = sphere_pair_motion(ev, np.concatenate([da[fi], db[fi]]), s, gg, kk)
+        lb = ev.pairs[s, gg, kk] - np.minimum(B, np.concatenate([wa[fi, fg], wb[fi, fg]]))
+        fine[f] = np.maximum(lb[:F], lb[F:]) >= floor  # settled by the finer bound
+        keep = ~fine
+        i, g, k = i[keep], g[keep], k[keep]
+    return whole, i, g, k
+
+
 def step_clearances(
     scene, Q: np.ndarray, stride: int = STEP_STRIDE, known_min: float = np.inf
 ) -> tuple[float, int, float]:
     """(min clearance [m], number of rows with clearance < 0, clearance of the last row [m]) of
-    a dense sequence of configurations ``Q`` (n, dof) [rad], exactly as if every row were evaluated.
+    a dense sequence of configurations ``Q`` (n >= 1, dof) [rad], exactly as if every row were
+    evaluated.
 
     ``known_min`` [m]: the caller's smallest clearance elsewhere (e.g. the rows before ``Q``);
     the first value returned is then ``min(known_min, min over Q)``, exact, and rows that
     cannot go below it need not be evaluated.
 
-    Clearance is evaluated per geom (batched, ``Scene.clearance_geoms``) at every ``stride``-th
-    row and the last, then refined level by level: a row ``k`` between evaluated neighbours
-    ``a`` and ``b`` has ``c_k >= min_g max(c_ag - w_g(a, k), c_bg - w_g(b, k))`` (per-geom
-    bound, module docstring); a row whose bound is at least ``max(min so far, 0)`` is settled
-    (it can neither be in contact nor hold the minimum, and the minimum only decreases), and
-    each interval still holding unsettled rows has its midpoint evaluated (all its unsettled
-    rows once it has at most two), until every row is evaluated or settled.
+    Clearance is evaluated per robot-obstacle pair (``Scene.clearance_frames``) at every
+    ``stride``-th row and the last, then refined level by level: a row ``k`` between evaluated
+    neighbours ``a`` and ``b`` has, for every geom g and obstacle o,
+    ``c_kgo >= max(c_ago - B_a, c_bgo - B_b)`` with B the per-geom Lipschitz bound ``w_g``
+    (module docstring) or, for a sphere obstacle and a capsule, the first-order bound of
+    ``sphere_pair_motion`` if smaller. A pair whose bound is at least ``floor = max(min so far,
+    0)`` is settled: it can neither be in contact nor hold the minimum (the minimum only
+    decreases); a row whose pairs (and fixed geoms) are all settled is settled. Each interval
+    still holding unsettled rows has its midpoint evaluated, or, once it spans at most
+    ``REFINE_ALL`` rows, the unsettled pairs of its unsettled rows (``Scene.pair_clearances``;
+    the whole row if a fixed geom is unsettled), until every row is evaluated or settled. Such
+    a row's minimum over its evaluated pairs is its clearance whenever that is below ``floor``,
+    and it is negative exactly when the row's clearance is, which is all the result needs.
+    Evaluations count in ``Scene.checks`` (whole rows), ``Scene.partial_checks`` and
+    ``Scene.pair_checks`` (rows and pairs of partial evaluations).
     """
-    Q = np.asarray(Q, dtype=float)
+    Q = scene._check_many_shape(Q)
     n = len(Q)
-    W = np.asarray(scene.geom_lipschitz).T  # (dof, G)
-    coarse = np.unique(np.concatenate([np.arange(0, n, max(1, int(stride))), [n - 1]]))
-    C = np.empty((n, W.shape[1]))
-    C[coarse] = scene.clearance_geoms(Q[coarse])
-    known = np.zeros(n, dtype=bool)
-    known[coarse] = True
-    best = min(float(known_min), float(C[coarse].min()))
-    unsettled = ~known
+    if n == 0:
+        raise InputError(ERR_NO_ROWS)
+    ev = _Rows(scene, Q)
+    low = np.full(n, np.inf)  # per row: min over the evaluated values [m]
+    coarse = np.arange(0, n, max(1, int(stride)))
+    if coarse[-1] != n - 1:
+        coarse = np.append(coarse, n - 1)
+    best = min(float(known_min), ev.evaluate(coarse))
+    unsettled = ~ev.known
     while True:
         rows = np.flatnonzero(unsettled)
         if not len(rows):
             break
-        idx = np.flatnonzero(known)
+        idx = np.flatnonzero(ev.known)
         pos = np.searchsorted(idx, rows)  # rows lie strictly between idx[pos - 1] and idx[pos]
         a, b = idx[pos - 1], idx[pos]
-        D = Q[rows]
-        lb = np.maximum(C[a] - np.abs(D - Q[a]) @ W, C[b] - np.abs(D - Q[b]) @ W).min(axis=1)
-        need = lb < max(best, 0.0)
-        unsettled[rows[~need]] = False
-        rows, a, b = rows[need], a[need], b[need]
-        if not len(rows):
-            break
-        short = b - a <= 3
-        new = np.unique(np.concatenate([rows[short], (a[~short] + b[~short]) // 2]))
-        C[new] = scene.clearance_geoms(Q[new])
-        known[new] = True
-        unsettled[new] = False
-        best = min(best, float(C[new].min()))
-    low = C[known].min(axis=1)
-    return min(float(known_min), float(low.min())), int(np.count_nonzero(low < 0.0)), float(C[-1].min())
+        whole, i, g, k = _undecided(ev, rows, a, b, max(best, 0.0))
+        unsettled[rows] = False
+        short = b - a <= REFINE_ALL
+        partial = short & ~whole
+        t = partial[i]
+        if t.any():  # the open pairs of the rows in short intervals
+            it = i[t]
+            c = scene.pair_clearances(Q, rows[it], g[t], k[t])
+            np.minimum.at(low, rows[it], c)
+            best = min(best, float(c.min()))
+        # whole rows in short intervals, midpoints of the long ones that still hold open rows
+        wait = whole & ~short
+        wait[i[~short[i]]] = True
+        new = np.unique(np.concatenate([rows[whole & short], (a[wait] + b[wait]) // 2]))
+        if len(new):
+            best = min(best, ev.evaluate(new))
+            unsettled[rows[wait]] = True
+            unsettled[new] = False
+    low[ev.known] = ev.geoms[ev.known].min(axis=1)
+    return min(float(known_min), float(low.min())), int(np.count_nonzero(low < 0.0)), float(ev.geoms[-1].min())
 
 
 __all__ = ["budget_check", "tick", "CHECK_EVERY", "segment_certified", "segment_weights", "hull_certified", "certified_polyline", "step_clearances", "STEP_STRIDE"]

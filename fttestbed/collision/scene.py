@@ -28,7 +28,7 @@ import math
 from contextlib import contextmanager
 from contextvars import ContextVar
 from dataclasses import dataclass
-from typing import Iterable, Iterator, Sequence
+from typing import Iterable, Iterator, NamedTuple, Sequence
 
 import mujoco
 import mujoco.batch
@@ -119,6 +119,61 @@ def geom_lipschitz(model: mujoco.MjModel, geoms: Sequence[int]) -> np.ndarray:
     return R
 
 
+_JOINT_DOFS = {int(mujoco.mjtJoint.mjJNT_FREE): 6, int(mujoco.mjtJoint.mjJNT_BALL): 3,
+               int(mujoco.mjtJoint.mjJNT_SLIDE): 1, int(mujoco.mjtJoint.mjJNT_HINGE): 1}
+
+
+def carried_by(model: mujoco.MjModel, geoms: Sequence[int]) -> np.ndarray:
+    """(len(geoms), nv) bool: dof i moves geom g (its joint lies on the chain from g's body to
+    the world)."""
+    out = np.zeros((len(geoms), model.nv), dtype=bool)
+    for row, g in enumerate(geoms):
+        b = int(model.geom_bodyid[g])
+        while b != 0:
+            for j in range(int(model.body_jntadr[b]), int(model.body_jntadr[b] + model.body_jntnum[b])):
+                dof = int(model.jnt_dofadr[j])
+                out[row, dof : dof + _JOINT_DOFS[int(model.jnt_type[j])]] = True
+            b = int(model.body_parentid[b])
+    return out
+
+
+class PairGeometry(NamedTuple):
+    """What a robot-obstacle distance sensor measures, for bounds finer than ``geom_lipschitz``
+    (``certify.step_clearances``). G moving geoms (the ``clearance_geoms`` columns but the last),
+    K obstacles (the spheres, then the floor if counted), dof joints."""
+
+    carry: np.ndarray
+    """(G, dof) bool: joint i moves geom g."""
+    half: np.ndarray
+    """(G,) half-length [m] of each geom's core segment (along its local z axis): a capsule's
+    half-length, 0 for a sphere; NaN for other geom types."""
+    centers: np.ndarray
+    """(K, 3) obstacle sphere centres [m] (NaN for the floor)."""
+    segment: np.ndarray
+    """(G, K) bool: sensor (g, k) is ``|c_k - s_g| - r_g - r_k`` with s_g the closest point of
+    geom g's core segment to sphere k's centre c_k (a sphere obstacle and a capsule or sphere
+    geom), and every joint of the robot is a hinge (one dof each, ``xaxis`` / ``xanchor``
+    index = dof index)."""
+
+
+class ClearanceFrames(NamedTuple):
+    """Per-pair clearances of configurations with the geometry that produced them
+    (``Scene.clearance_frames``); N configurations, G moving geoms, K obstacles."""
+
+    pairs: np.ndarray
+    """(N, G, K) signed distance [m] of moving geom g to obstacle k (the geomdist sensors)."""
+    geoms: np.ndarray
+    """(N, G + 1) ``clearance_geoms`` [m]: per-geom minimum over obstacles, then the fixed geoms."""
+    axis: np.ndarray
+    """(N, njnt, 3) world joint axes (``xaxis``, unit vectors)."""
+    anchor: np.ndarray
+    """(N, njnt, 3) world joint anchors [m] (``xanchor``)."""
+    center: np.ndarray
+    """(N, G, 3) world centres of the moving geoms [m] (``geom_xpos``)."""
+    zaxis: np.ndarray
+    """(N, G, 3) world local z axes of the moving geoms (third column of ``geom_xmat``)."""
+
+
 def _collision_geoms(spec: mujoco.MjSpec) -> list:
     """Robot geoms that take part in collisions (contype or conaffinity set)."""
     return [g for g in spec.geoms if (g.contype or g.conaffinity) and g.name != "floor"]
@@ -180,13 +235,26 @@ class Scene:
         }
         self._dist_data = mujoco.MjData(self._dist_model)
         self._static = self._static_clearance()
+        dm = self._dist_model
+        self._dist_geom_ids = np.array([dm.geom(n).id for n in self._moving_geoms], dtype=int)
+        self._dist_obstacle_ids = np.array([dm.geom(n).id for n in self._obstacle_names], dtype=int)
+        #: the geomdist sensors' cutoff as the model stores it (``pair_clearances`` passes it on)
+        self._sensor_cutoff = float(dm.sensor_cutoff[0]) if dm.nsensor else self.cutoff
+        self.pair_geometry = self._pair_geometry()
         self._batches: dict[tuple[str, int], mujoco.batch.Batch] = {}
         self.obstacle_geom_ids = np.array(
             [mujoco.mj_name2id(self.model, mujoco.mjtObj.mjOBJ_GEOM, f"obstacle{k}") for k in range(len(self.obstacles))],
             dtype=int,
         )
-        #: collision checks made so far (single + batched), for statistics
+        #: collision checks made so far (single + batched), for statistics: one per configuration
+        #: with every check or distance sensor evaluated
         self.checks = 0
+        #: configurations of which only some robot-obstacle distances were evaluated
+        #: (``pair_clearances``: one ``mj_kinematics`` each), for statistics
+        self.partial_checks = 0
+        #: single robot-obstacle distances evaluated by ``pair_clearances`` (one
+        #: ``mj_geomDistance`` each, the work of one geomdist sensor), for statistics
+        self.pair_checks = 0
 
     # ------------------------------------------------------------ model building
     def _spec(self, obstacle_margin: float) -> tuple[mujoco.MjSpec, list[str], list[str]]:
@@ -270,6 +338,21 @@ class Scene:
             for ob in self.obstacles:
                 best = min(best, probe.clearance(ob.center, ob.radius, probe.fixed_geoms))
         return float(best)
+
+    def _pair_geometry(self) -> PairGeometry:
+        """The moving geoms' segments, the obstacle centres, which sensors are sphere-segment
+        distances (for ``PairGeometry``)."""
+        m, ids = self._dist_model, self._dist_geom_ids
+        capsule, sphere = int(mujoco.mjtGeom.mjGEOM_CAPSULE), int(mujoco.mjtGeom.mjGEOM_SPHERE)
+        types = m.geom_type[ids].astype(int)
+        half = np.where(types == capsule, m.geom_size[ids, 1], np.where(types == sphere, 0.0, np.nan))
+        centers = np.full((len(self._obstacle_names), 3), np.nan)
+        centers[: len(self.obstacles)] = np.reshape([ob.center for ob in self.obstacles], (-1, 3))
+        hinges = bool(np.all(m.jnt_type == mujoco.mjtJoint.mjJNT_HINGE)) and m.njnt == m.nv
+        segment = np.zeros((len(ids), len(centers)), dtype=bool)
+        if hinges:
+            segment[:, : len(self.obstacles)] = np.isfinite(half)[:, None]
+        return PairGeometry(carried_by(m, ids), half, centers, segment)
 
     @property
     def nsensor(self) -> int:
@@ -387,6 +470,60 @@ class Scene:
             return out
         parts = self._run_batch("dist", Q, "sensordata")
         out[:, :G] = np.concatenate([p.reshape(len(p), G, nob).min(axis=2) for p in parts])
+        return out
+
+    def clearance_frames(self, Q: object) -> ClearanceFrames:
+        """``ClearanceFrames`` of each row of ``Q`` (N, dof) [rad]: per-pair clearances [m] (whose
+        per-geom minimum is exactly ``clearance_geoms``) with the joint axes, anchors and geom
+        frames of the same ``mj_kinematics`` call. One MjData, row by row; counts N checks."""
+        Q = self._check_many_shape(Q)
+        m, d = self._dist_model, self._dist_data
+        N, G, K = len(Q), len(self._moving_geoms), len(self._obstacle_names)
+        raw = np.empty((N, m.nsensordata))
+        axis = np.empty((N, m.njnt, 3))
+        anchor = np.empty((N, m.njnt, 3))
+        xpos = np.empty((N, m.ngeom, 3))
+        xmat = np.empty((N, m.ngeom, 9))
+        qpos, sensordata, xaxis, xanchor = d.qpos, d.sensordata, d.xaxis, d.xanchor
+        geom_xpos, geom_xmat = d.geom_xpos, d.geom_xmat
+        for k in range(N):
+            qpos[:] = Q[k]
+            mujoco.mj_kinematics(m, d)
+            mujoco.mj_sensorPos(m, d)
+            raw[k] = sensordata
+            axis[k] = xaxis
+            anchor[k] = xanchor
+            xpos[k] = geom_xpos
+            xmat[k] = geom_xmat
+        self.checks += N
+        pairs = raw.reshape(N, G, K)
+        geoms = np.empty((N, G + 1))
+        geoms[:, G] = self._static
+        geoms[:, :G] = pairs.min(axis=2) if K else math.inf
+        ids = self._dist_geom_ids
+        return ClearanceFrames(pairs, geoms, axis, anchor, xpos[:, ids], xmat[:, ids][:, :, 2::3])
+
+    def pair_clearances(self, Q: np.ndarray, row: np.ndarray, geom: np.ndarray, obstacle: np.ndarray) -> np.ndarray:
+        """(F,) signed distance [m] of moving geom ``geom[f]`` (a ``clearance_geoms`` column) to
+        obstacle ``obstacle[f]`` (index into the spheres, then the floor) at configuration
+        ``Q[row[f]]`` (Q (R, dof) [rad], unchecked: the caller validated it), bit for bit the
+        geomdist sensor's value (``mj_geomDistance`` with the sensor's cutoff). ``row`` must be
+        sorted: one ``mj_kinematics`` per run of equal rows (counted in ``partial_checks``), one
+        ``mj_geomDistance`` per pair (``pair_checks``)."""
+        m, d = self._dist_model, self._dist_data
+        out = np.empty(len(row))
+        qpos, cutoff = d.qpos, self._sensor_cutoff
+        g1 = self._dist_geom_ids[geom].tolist()
+        g2 = self._dist_obstacle_ids[obstacle].tolist()
+        prev, runs = -1, 0
+        for f, r in enumerate(row.tolist()):
+            if r != prev:
+                qpos[:] = Q[r]
+                mujoco.mj_kinematics(m, d)
+                prev, runs = r, runs + 1
+            out[f] = mujoco.mj_geomDistance(m, d, g1[f], g2[f], cutoff, None)
+        self.partial_checks += runs
+        self.pair_checks += len(out)
         return out
 
     def close(self) -> None:
