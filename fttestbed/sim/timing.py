@@ -38,6 +38,7 @@ joint; per-joint arrays may be passed instead.
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 from typing import Any
 
@@ -55,15 +56,28 @@ GRID_STEP = 0.01
 MIN_GRID = 32
 #: Vertices closer than this [rad] to the previous kept vertex are merged.
 MERGE_TOL = 1e-6
+#: A path whose time scaling has no finite bound on an interval (zero tangent).
+MSG_DEGENERATE = "path: degenerate geometry (zero tangent on a segment)"
+
+_THREE_SIX = np.array([3.0, 6.0])[:, None, None]
 
 
-def _limits(value: object, dof: int, name: str) -> np.ndarray:
+def _limits(value: object, dof: int, name: str) -> tuple[np.ndarray, float | None]:
+    """((dof,) positive limits, their common value if every joint has the same one else None)."""
+    if isinstance(value, (int, float)):  # the usual scalar (np.float64 and bool included)
+        v = float(value)
+        if math.isfinite(v) and v > 0.0:
+            arr = np.empty(dof)
+            arr.fill(v)
+            return arr, v
     arr = np.asarray(value, dtype=float)
     if arr.ndim == 0:
         arr = np.full(dof, float(arr))
     if arr.shape != (dof,) or not np.all(np.isfinite(arr)) or np.any(arr <= 0):
         raise InputError(f"{name}: expected a positive number or ({dof},) positive array, got {value!r}")
-    return arr
+    if dof and arr.min() == arr.max():
+        return arr, float(arr[0])
+    return arr, None
 
 
 def check_path(path: object, name: str = "path", dof: int | None = None) -> np.ndarray:
@@ -72,7 +86,7 @@ def check_path(path: object, name: str = "path", dof: int | None = None) -> np.n
     if P.ndim != 2 or P.shape[0] < 1 or (dof is not None and P.shape[1] != dof):
         want = f"(N, {dof})" if dof is not None else "(N, dof)"
         raise InputError(f"{name}: expected a {want} array with N >= 1, got shape {P.shape}")
-    if not np.all(np.isfinite(P)):
+    if not np.isfinite(P).all():
         raise InputError(f"{name}: must be finite (found NaN or inf)")
     return P
 
@@ -113,49 +127,65 @@ class Trajectory:
         """(q_d, qd_d, qdd_d) at time(s) ``t`` [s]: each (dof,) for a scalar, else (len(t), dof).
         ``derivatives=False``: q_d only (qd_d, qdd_d returned as None; q_d the same numbers)."""
         t_arr = np.asarray(t, dtype=float)
-        scalar = t_arr.ndim == 0
-        tt = np.atleast_1d(t_arr).ravel()
-        if not np.all(np.isfinite(tt)):
+        tt = t_arr.reshape(-1)
+        if not np.isfinite(tt).all():
             raise InputError("t: must be finite (found NaN or inf)")
+        q, qd, qdd = self._sample(tt, derivatives, ascending=False)
+        if t_arr.ndim == 0:
+            return q[0], (None if qd is None else qd[0]), (None if qdd is None else qdd[0])  # type: ignore[return-value]
+        return q, qd, qdd  # type: ignore[return-value]
+
+    def _sample(self, tt: np.ndarray, derivatives: bool,
+                ascending: bool) -> tuple[np.ndarray, np.ndarray | None, np.ndarray | None]:
+        """:meth:`sample` at the finite times ``tt`` (n,) [s] (``ascending``: sorted, >= 0, the
+        only time <= 0 being the first: the start and end rows are then slices)."""
         n, dof = len(tt), self.dof
         if len(self._s) == 1:  # a single point: rest
             q = np.broadcast_to(self.path[0], (n, dof)).copy()
-            z = np.zeros((n, dof))
-            return (q[0], z[0], z[0].copy()) if scalar else (q, z, z.copy())
-        tc = np.clip(tt, 0.0, self.duration)
-        G = len(self._sddot)
-        g = np.clip(np.searchsorted(self._t, tc, side="right") - 1, 0, G - 1)
-        tau = tc - self._t[g]
-        v0 = self._sdot[g]
-        a = self._sddot[g]
-        s = np.clip(self._s[g] + v0 * tau + 0.5 * a * tau * tau, self._s[g], self._s[g + 1])
-        sd = np.maximum(v0 + a * tau, 0.0)
-        k = self._knot_of[g]
-        x = (s - self._knots[k])[:, None]
-        c0, c1, c2, c3 = self._coef[0, k], self._coef[1, k], self._coef[2, k], self._coef[3, k]
-        q = ((c0 * x + c1) * x + c2) * x + c3
-        if not derivatives:
-            end = tt >= self.duration
-            if np.any(end):
-                q[end] = self.path[-1]
-            start = tt <= 0.0
-            if np.any(start):
-                q[start] = self.path[0]
-            return (q[0], None, None) if scalar else (q, None, None)  # type: ignore[return-value]
-        dq = (3.0 * c0 * x + 2.0 * c1) * x + c2
-        ddq = 6.0 * c0 * x + 2.0 * c1
-        qd = dq * sd[:, None]
-        qdd = ddq * (sd * sd)[:, None] + dq * a[:, None]
-        end = tt >= self.duration
-        if np.any(end):
-            q[end] = self.path[-1]
-            qd[end] = 0.0
-            qdd[end] = 0.0
-        start = tt <= 0.0
-        if np.any(start):
-            q[start] = self.path[0]
-        if scalar:
-            return q[0], qd[0], qdd[0]
+            return q, np.zeros((n, dof)), np.zeros((n, dof))  # (zero derivatives even when not asked)
+        tc = tt.clip(0.0, self.duration)
+        # grid interval of each time: _t[0] = 0 <= tc, so only the upper end needs the clip
+        g = np.searchsorted(self._t, tc, side="right") - 1
+        np.minimum(g, len(self._sddot) - 1, out=g)
+        tau = tc - self._t.take(g)
+        v0 = self._sdot.take(g)
+        a = self._sddot.take(g)
+        s0 = self._s.take(g)
+        s = (s0 + v0 * tau + 0.5 * a * tau * tau).clip(s0, self._s.take(g + 1))
+        k = self._knot_of.take(g)
+        x = (s - self._knots.take(k))[:, None]
+        c0, c1, c2, c3 = self._coef.take(k, axis=1)  # (n, dof) each
+        q = c0 * x  # Horner: ((c0 x + c1) x + c2) x + c3, in place
+        q += c1
+        q *= x
+        q += c2
+        q *= x
+        q += c3
+        qd = qdd = None
+        if derivatives:
+            sd = np.maximum(v0 + a * tau, 0.0)
+            two_c1 = 2.0 * c1
+            dq = 3.0 * c0 * x  # q' = (3 c0 x + 2 c1) x + c2
+            dq += two_c1
+            dq *= x
+            dq += c2
+            qdd = 6.0 * c0 * x  # q'' = 6 c0 x + 2 c1
+            qdd += two_c1
+            qdd *= (sd * sd)[:, None]  # qdd = q'' sdot^2 + q' sddot
+            qdd += dq * a[:, None]
+            qd = dq
+            qd *= sd[:, None]
+        if ascending:
+            end_rows: Any = slice(int(np.searchsorted(tt, self.duration, side="left")), None)
+            start_rows: Any = slice(0, 1 if n and tt[0] <= 0.0 else 0)
+        else:
+            end_rows = tt >= self.duration
+            start_rows = tt <= 0.0
+        q[end_rows] = self.path[-1]
+        if derivatives:
+            qd[end_rows] = 0.0  # type: ignore[index]
+            qdd[end_rows] = 0.0  # type: ignore[index]
+        q[start_rows] = self.path[0]
         return q, qd, qdd
 
     def __call__(self, t: object) -> np.ndarray:
@@ -168,7 +198,10 @@ class Trajectory:
         ``derivatives`` as in :meth:`sample`."""
         if n is None:
             n = steps_for(self.duration, dt) + 1
-        return self.sample(np.arange(n) * dt, derivatives)
+        tt = np.arange(n) * dt
+        if not (dt > 0.0 and (n == 0 or math.isfinite(tt[-1]))):
+            return self.sample(tt, derivatives)
+        return self._sample(tt, derivatives, ascending=True)  # type: ignore[return-value]
 
 
 def steps_for(duration: float, dt: float) -> int:
@@ -176,19 +209,32 @@ def steps_for(duration: float, dt: float) -> int:
     return int(np.ceil(duration / dt - 1e-9)) if duration > 0 else 0
 
 
-def _dedupe(P: np.ndarray) -> np.ndarray:
-    """Drop vertices closer than MERGE_TOL to the previously kept one (first and last exact).
+def _segment_lengths(P: np.ndarray) -> np.ndarray:
+    """(N-1,) Euclidean lengths [rad] of the polyline's segments (``np.linalg.norm(np.diff(P,
+    axis=0), axis=1)``, the same arithmetic)."""
+    d = P[1:] - P[:-1]
+    return np.sqrt(np.add.reduce(d * d, axis=1))
+
+
+def _dedupe(P: np.ndarray, seg: np.ndarray) -> np.ndarray:
+    """Drop vertices closer than MERGE_TOL to the previously kept one (first and last exact);
+    ``seg``: :func:`_segment_lengths` of ``P``.
 
     Near-duplicate vertices (planners emit them, e.g. 1e-9 rad apart where two pieces join)
     would make a tiny knot interval carry a whole corner: a huge curvature that forces the
     time scaling to crawl. Merging moves the path by less than MERGE_TOL.
     """
-    seg = np.linalg.norm(np.diff(P, axis=0), axis=1)
-    if np.all(seg >= MERGE_TOL):
+    if not len(seg) or seg.min() >= MERGE_TOL:
         return P
-    keep = [0]
-    for i in range(1, len(P)):
-        if np.linalg.norm(P[i] - P[keep[-1]]) >= MERGE_TOL:
+    # every vertex up to the first short segment is kept; from there on each is compared with
+    # the last kept one (a segment clearly longer than MERGE_TOL after a kept vertex needs no
+    # new norm: its length is that norm up to rounding)
+    sure = (seg >= MERGE_TOL * (1.0 + 1e-9)).tolist()
+    first = sure.index(False)
+    keep = list(range(first + 1))
+    for i in range(first + 1, len(P)):
+        last = keep[-1]
+        if (last == i - 1 and sure[i - 1]) or np.linalg.norm(P[i] - P[last]) >= MERGE_TOL:
             keep.append(i)
     if keep[-1] != len(P) - 1:
         if len(keep) > 1:
@@ -201,11 +247,11 @@ def _dedupe(P: np.ndarray) -> np.ndarray:
 def _pchip_edge(h0: np.ndarray, h1: np.ndarray, m0: np.ndarray, m1: np.ndarray) -> np.ndarray:
     """One-sided three-point end derivative of PCHIP (scipy's ``PchipInterpolator._edge_case``)."""
     d = ((2 * h0 + h1) * m0 - h0 * m1) / (h0 + h1)
-    mask = np.sign(d) != np.sign(m0)
-    mask2 = (np.sign(m0) != np.sign(m1)) & (np.abs(d) > 3.0 * np.abs(m0))
-    mmm = (~mask) & mask2
-    d[mask] = 0.0
-    d[mmm] = 3.0 * m0[mmm]
+    s0 = np.sign(m0)
+    wrong_sign = np.sign(d) != s0
+    three_m0 = 3.0 * m0
+    np.copyto(d, three_m0, where=(s0 != np.sign(m1)) & (np.abs(d) > np.abs(three_m0)))  # |3 m0| = 3 |m0|
+    np.copyto(d, 0.0, where=wrong_sign)
     return d
 
 
@@ -214,28 +260,37 @@ def _pchip_coefficients(x: np.ndarray, y: np.ndarray) -> np.ndarray:
     monotone piecewise-cubic Hermite interpolant of ``y`` (n, dof) at increasing knots ``x``
     (n,): the arithmetic of ``scipy.interpolate.PchipInterpolator(x, y, axis=0).c`` (Fritsch-
     Carlson derivatives, Moler's end conditions), without its per-call overhead."""
-    xv = x[:, None]
-    hk = xv[1:] - xv[:-1]
-    mk = (y[1:] - y[:-1]) / hk
-    dk = np.zeros_like(y)
-    if len(y) == 2:
-        dk[0] = mk
-        dk[1] = mk
+    hk = (x[1:] - x[:-1])[:, None]
+    mk = (y[1:] - y[:-1]) / hk  # (n-1, dof) secant slopes
+    K = len(mk)
+    dk = np.zeros(y.shape)
+    if K == 1:
+        dk[0] = mk[0]
+        dk[1] = mk[0]
     else:
+        # interior: weighted harmonic mean of the two slopes where they have the same strict
+        # sign, else 0 (entries with a zero slope get a dummy denominator and are not used)
         smk = np.sign(mk)
-        condition = (smk[1:] != smk[:-1]) | (mk[1:] == 0) | (mk[:-1] == 0)
-        w1 = 2 * hk[1:] + hk[:-1]
-        w2 = hk[1:] + 2 * hk[:-1]
-        with np.errstate(divide="ignore", invalid="ignore"):
-            whmean = (w1 / mk[:-1] + w2 / mk[1:]) / (w1 + w2)
-        inner = dk[1:-1]
-        inner[~condition] = 1.0 / whmean[~condition]
-        dk[0] = _pchip_edge(hk[0], hk[1], mk[0], mk[1])
-        dk[-1] = _pchip_edge(hk[-1], hk[-2], mk[-1], mk[-2])
-    dxr = np.diff(x)[:, None]
-    slope = np.diff(y, axis=0) / dxr
-    t = (dk[:-1] + dk[1:] - 2 * slope) / dxr
-    return np.stack((t / dxr, (slope - dk[:-1]) / dxr - t, dk[:-1], y[:-1]))
+        same = smk[1:] * smk[:-1] > 0.0
+        h2 = 2 * hk
+        w1 = h2[1:] + hk[:-1]
+        w2 = hk[1:] + h2[:-1]
+        safe = np.where(smk == 0.0, 1.0, mk)
+        whmean = (w1 / safe[:-1] + w2 / safe[1:]) / (w1 + w2)
+        np.divide(1.0, whmean, out=dk[1:-1], where=same)
+        ends, nxt = np.array([0, K - 1]), np.array([1, K - 2])  # both end conditions at once
+        e = _pchip_edge(hk.take(ends, axis=0), hk.take(nxt, axis=0), mk.take(ends, axis=0), mk.take(nxt, axis=0))
+        dk[0] = e[0]
+        dk[-1] = e[1]
+    t = (dk[:-1] + dk[1:] - 2 * mk) / hk
+    coef = np.empty((4, K, y.shape[1]))
+    np.divide(t, hk, out=coef[0])
+    np.subtract(mk, dk[:-1], out=coef[1])
+    coef[1] /= hk
+    coef[1] -= t
+    coef[2] = dk[:-1]
+    coef[3] = y[:-1]
+    return coef
 
 
 def time_parameterize(
@@ -260,56 +315,87 @@ def time_parameterize(
     """
     P = check_path(path)
     dof = P.shape[1]
-    vmax_a = _limits(vmax, dof, "vmax")
-    amax_a = _limits(amax, dof, "amax")
+    vmax_a, v_all = _limits(vmax, dof, "vmax")
+    amax_a, a_all = _limits(amax, dof, "amax")
     v_start = None
     if start_velocity is not None:
         v_start = np.asarray(start_velocity, dtype=float)
-        if v_start.shape != (dof,) or not np.all(np.isfinite(v_start)):
+        if v_start.shape != (dof,) or not np.isfinite(v_start).all():
             raise InputError(f"start_velocity: expected a finite ({dof},) array, got shape {v_start.shape}")
-    Q = _dedupe(P)
+    seg = _segment_lengths(P)
+    Q = _dedupe(P, seg)
     if len(Q) == 1:
         one = np.zeros(1)
         return Trajectory(Q, 0.0, vmax_a, amax_a, 0.0, 0.0, one, np.zeros((4, 0, dof)), one,
                           np.zeros(0, dtype=int), one, one, np.zeros(0))
-    knots = np.concatenate([[0.0], np.cumsum(np.linalg.norm(np.diff(Q, axis=0), axis=1))])
+    if Q is not P:
+        seg = _segment_lengths(Q)
+    K = len(seg)
+    knots = np.empty(K + 1)
+    knots[0] = 0.0
+    np.add.accumulate(seg, out=knots[1:])  # np.cumsum
     length = float(knots[-1])
     coef = _pchip_coefficients(knots, Q)  # (4, K, dof), PchipInterpolator(knots, Q, axis=0).c
     # ---------------------------------------------------------------- phase-plane grid
-    h = np.diff(knots)
+    h = knots[1:] - knots[:-1]
     step = min(GRID_STEP, length / MIN_GRID)
     nsub = np.maximum(1, np.ceil(h / step - 1e-9).astype(int))
-    knot_of = np.repeat(np.arange(len(h)), nsub)
-    first = np.repeat(np.cumsum(nsub) - nsub, nsub)  # (G,) first grid interval of each knot interval
-    frac = (np.arange(len(knot_of)) - first) / nsub[knot_of]  # i / n for i < n sub-intervals, as arange(n) / n
-    s = np.concatenate([knots[knot_of] + frac * h[knot_of], [length]])
+    knot_of = np.arange(K).repeat(nsub)
     G = len(knot_of)
-    ds = np.diff(s)
-    xl = (s[:-1] - knots[knot_of])[:, None]
-    xr = (s[1:] - knots[knot_of])[:, None]
-    c0, c1, c2 = coef[0, knot_of], coef[1, knot_of], coef[2, knot_of]  # (G, dof)
-    d1l = (3.0 * c0 * xl + 2.0 * c1) * xl + c2
-    d1r = (3.0 * c0 * xr + 2.0 * c1) * xr + c2
-    dmax = np.maximum(np.abs(d1l), np.abs(d1r))
-    with np.errstate(divide="ignore", invalid="ignore"):
-        xv = np.where(c0 != 0.0, -c1 / (3.0 * c0), -1.0)  # vertex of the quadratic q'
-        inside = (xv > xl) & (xv < xr)
-        vert = np.where(inside, np.abs(c2 - c1 * c1 / np.where(c0 != 0.0, 3.0 * c0, 1.0)), 0.0)
-    dmax = np.maximum(dmax, vert)
-    ddmax = np.maximum(np.abs(6.0 * c0 * xl + 2.0 * c1), np.abs(6.0 * c0 * xr + 2.0 * c1))
-    with np.errstate(divide="ignore"):
-        u_vel = np.min(np.where(dmax > 0, (vmax_a / dmax) ** 2, np.inf), axis=1)
-        u_acc = np.min(np.where(ddmax > 0, 0.5 * amax_a / ddmax, np.inf), axis=1)
-        u_int = np.minimum(u_vel, u_acc)  # (G,) bound on sdot^2 over each interval
-        budget = amax_a - ddmax * np.where(np.isfinite(u_int), u_int, 0.0)[:, None]  # >= amax/2
-        a_int = np.min(np.where(dmax > 0, budget / dmax, np.inf), axis=1)  # (G,) |sddot| bound
-    if not np.all(np.isfinite(u_int)) or not np.all(np.isfinite(a_int)):
-        # q' = 0 on a whole interval cannot happen on a deduplicated PCHIP curve
-        raise InputError("path: degenerate geometry (zero tangent on a segment)")
+    # grid point i of a knot interval cut in n: knot + (i / n) h, as arange(n) / n
+    frac = (np.arange(G) - (nsub.cumsum() - nsub).take(knot_of)) / nsub.take(knot_of)
+    s = np.empty(G + 1)
+    np.multiply(frac, h.take(knot_of), out=s[:-1])
+    knot_s = knots.take(knot_of)
+    s[:-1] += knot_s
+    s[-1] = length
+    ds = s[1:] - s[:-1]
+    X = np.empty((2, 1, G))  # both ends of each grid interval, local to its knot interval
+    xl, xr = X[0, 0], X[1, 0]
+    np.subtract(s[:-1], knot_s, out=xl)
+    np.subtract(s[1:], knot_s, out=xr)
+    # Per knot interval and joint: 3 c0, 6 c0, 2 c1, c2, the vertex x* = -c1 / (3 c0) of the
+    # quadratic q' and |q'(x*)| = |c2 - c1^2 / (3 c0)| (c0 = 0: x* is +-inf or nan, inside no
+    # interval, and neither is used).
+    c0, c1, c2 = coef[:3].transpose(0, 2, 1)  # (dof, K) each
+    per_knot = np.empty((6, dof, K))
+    np.multiply(_THREE_SIX, c0, out=per_knot[:2])
+    np.multiply(2.0, c1, out=per_knot[2])
+    per_knot[3] = c2
+    with np.errstate(divide="ignore", invalid="ignore"):  # c0 = 0 (vertex) and max 0 (bounds)
+        np.divide(c1, per_knot[0], out=per_knot[4])
+        np.negative(per_knot[4], out=per_knot[4])
+        np.abs(c2 - c1 * c1 / per_knot[0], out=per_knot[5])
+        per_grid = per_knot.take(knot_of, axis=2)  # (6, dof, G): the same on every grid interval
+        two_c1, c2_g, x_vert, q_vert = per_grid[2:]
+        # q' = (3 c0 x + 2 c1) x + c2 and q'' = 6 c0 x + 2 c1 at both ends (layout: derivative,
+        # end, joint, grid interval); max |q''| is at an end (linear), max |q'| at an end or x*
+        W = per_grid[:2, None] * X
+        W += two_c1
+        W[0] *= X
+        W[0] += c2_g
+        np.abs(W, out=W)
+        M = np.maximum(W[:, 0], W[:, 1])
+        np.maximum(M[0], np.where((x_vert > xl) & (x_vert < xr), q_vert, 0.0), out=M[0])
+        dmax, ddmax = M  # (dof, G) max |q'|, max |q''| on each grid interval
+        # (G,) bounds on sdot^2 over each interval: min over joints of (vmax / max|q'|)^2 and of
+        # amax / (2 max|q''|); a joint with max 0 bounds nothing (quotient +inf). With one limit
+        # for every joint that min is the bound at the joints' largest max (the rounded quotient
+        # is monotone), the same number.
+        big = M.max(axis=1)
+        u_vel = (v_all / big[0]) ** 2 if v_all is not None else ((vmax_a[:, None] / dmax) ** 2).min(axis=0)
+        u_acc = 0.5 * a_all / big[1] if a_all is not None else (0.5 * amax_a[:, None] / ddmax).min(axis=0)
+        u_int = np.minimum(u_vel, u_acc)
+        if not math.isfinite(u_int.max()):  # q' = 0 on a whole interval: not on a deduplicated PCHIP curve
+            raise InputError(MSG_DEGENERATE)
+        budget = (a_all if a_all is not None else amax_a[:, None]) - ddmax * u_int  # >= amax/2 > 0
+        a_int = (budget / dmax).min(axis=0)  # (G,) |sddot| bound
+    if not math.isfinite(a_int.max()):
+        raise InputError(MSG_DEGENERATE)
     u_pt = np.empty(G + 1)
     u_pt[0] = u_int[0]
     u_pt[-1] = u_int[-1]
-    u_pt[1:-1] = np.minimum(u_int[:-1], u_int[1:])
+    np.minimum(u_int[:-1], u_int[1:], out=u_pt[1:-1])
     u0 = 0.0
     if v_start is not None:
         t0 = coef[2, 0]  # q'(0)
@@ -320,22 +406,29 @@ def time_parameterize(
     u_pt[-1] = 0.0
     c = 2.0 * a_int * ds
     # forward pass F_k = min(U_k, F_{k-1} + c_{k-1}) as a min-plus prefix scan
-    C = np.concatenate([[0.0], np.cumsum(c)])
+    C = np.empty(G + 1)
+    C[0] = 0.0
+    np.add.accumulate(c, out=C[1:])
     F = C + np.minimum.accumulate(u_pt - C)
     # backward pass B_k = min(F_k, B_{k+1} + c_k)
-    D = np.concatenate([np.cumsum(c[::-1])[::-1], [0.0]])
+    D = np.empty(G + 1)
+    D[-1] = 0.0
+    np.add.accumulate(c[::-1], out=D[-2::-1])
     B = D + np.minimum.accumulate((F - D)[::-1])[::-1]
     u = np.maximum(B, 0.0)
     u[-1] = 0.0
     sdot = np.sqrt(u)
     denom = sdot[:-1] + sdot[1:]
-    if np.any(denom <= 0.0):
+    if (denom <= 0.0).any():
         raise InputError("path: time scaling failed (zero speed on an interval)")
-    dt = 2.0 * ds / denom
-    t = np.concatenate([[0.0], np.cumsum(dt)])
-    sddot = (u[1:] - u[:-1]) / (2.0 * ds)
+    two_ds = 2.0 * ds
+    t = np.empty(G + 1)
+    t[0] = 0.0
+    np.add.accumulate(two_ds / denom, out=t[1:])
+    sddot = (u[1:] - u[:-1]) / two_ds
     return Trajectory(Q, float(t[-1]), vmax_a, amax_a, float(sdot[0]), length, knots, coef, s,
                       knot_of, t, sdot, sddot)
+
 
 
 # ------------------------------------------------------------------ the plan's nominal motion
