@@ -304,7 +304,7 @@ class _Result:
     saturated: int
     lock_step: int | None
     failure: dict | None  # the FailureRecord fields measured by the run
-    bound: np.ndarray  # (dof,) per-joint tracking-error bound [rad] (controller.tracking_error_bound)
+    bound: np.ndarray | None  # (dof,) per-joint tracking-error bound [rad] (controller.tracking_error_bound); None: 0
     escape_rows: np.ndarray | None = None  # (n2, dof) reference after the lock (dynamic mode)
     escape_clear_lb: float = -math.inf  # lower bound [m] on the clearance of every escape row
 
@@ -481,7 +481,7 @@ class _Trial:
             c_min, n_contact, c_end = step_clearances(self.scene, np.vstack([*moving, final[None]]))
         contact = n_contact - int(c_end < 0.0) + (held - 1) * int(c_end < 0.0)
         # the held rows (settle) are the final point; only `held - 1` of them are steps before the end
-        return _Result(moving, held - 1, None, final, contact, c_min, 0, self.lock_step, finfo, np.zeros(self.robot.dof))
+        return _Result(moving, held - 1, None, final, contact, c_min, 0, self.lock_step, finfo, None)  # no tracking error
 
     # ------------------------------------------------------------- summary
     def _certificate(self, res: _Result, record: FailureRecord | None, margin: float, cert_margin: float) -> str | None:
@@ -527,8 +527,11 @@ class _Trial:
             expected = self.fail.joint in self.tolerant
             record = FailureRecord(joint=self.fail.joint, time_s=float(fail_time),
                                    requested_time_s=self.fail.time, **res.failure)
-        bound = float(res.bound.max()) if len(res.bound) else 0.0
-        margin = float(res.bound @ robot.lipschitz)
+        if res.bound is None:  # a zero bound: margin sum_i R_i * 0 = 0 (R finite, >= 0)
+            bound = margin = 0.0
+        else:
+            bound = float(res.bound.max()) if len(res.bound) else 0.0
+            margin = float(res.bound @ robot.lipschitz)
         cert_margin = float(getattr(plan, "margin_m", self.scene.margin))
         note = self._certificate(res, record, margin, cert_margin)
         certified = note is None
