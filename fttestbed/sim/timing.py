@@ -144,16 +144,20 @@ class Trajectory:
             q = np.broadcast_to(self.path[0], (n, dof)).copy()
             return q, np.zeros((n, dof)), np.zeros((n, dof))  # (zero derivatives even when not asked)
         tc = tt.clip(0.0, self.duration)
-        # grid interval of each time: _t[0] = 0 <= tc, so only the upper end needs the clip
-        g = np.searchsorted(self._t, tc, side="right") - 1
-        np.minimum(g, len(self._sddot) - 1, out=g)
+        # grid interval g of each time: the number of grid times _t[1..G-1] <= tc (_t[0] = 0 <= tc;
+        # past _t[G-1] the last interval)
+        if ascending:  # from where those grid times fall in the sorted tc
+            g = np.bincount(np.searchsorted(tc, self._t[1:-1], side="left"), minlength=n + 1)[:n].cumsum()
+        else:
+            g = np.searchsorted(self._t, tc, side="right") - 1
+            np.minimum(g, len(self._sddot) - 1, out=g)
         tau = tc - self._t.take(g)
         v0 = self._sdot.take(g)
         a = self._sddot.take(g)
         s0 = self._s.take(g)
         s = (s0 + v0 * tau + 0.5 * a * tau * tau).clip(s0, self._s.take(g + 1))
         k = self._knot_of.take(g)
-        x = (s - self._knots.take(k))[:, None]
+        x = (s - self._knots.take(k))[:, None].repeat(dof, axis=1)  # (n, dof), for same-shape products
         c0, c1, c2, c3 = self._coef.take(k, axis=1)  # (n, dof) each
         q = c0 * x  # Horner: ((c0 x + c1) x + c2) x + c3, in place
         q += c1
@@ -226,16 +230,26 @@ def _dedupe(P: np.ndarray, seg: np.ndarray) -> np.ndarray:
     """
     if not len(seg) or seg.min() >= MERGE_TOL:
         return P
-    # every vertex up to the first short segment is kept; from there on each is compared with
-    # the last kept one (a segment clearly longer than MERGE_TOL after a kept vertex needs no
-    # new norm: its length is that norm up to rounding)
-    sure = (seg >= MERGE_TOL * (1.0 + 1e-9)).tolist()
-    first = sure.index(False)
-    keep = list(range(first + 1))
-    for i in range(first + 1, len(P)):
+    # Each vertex is compared with the last kept one. A segment clearly longer than MERGE_TOL
+    # that starts at a kept vertex keeps its end without a new norm (its length is that norm up
+    # to rounding), so a run of such segments is kept whole, up to the next short one.
+    n = len(P)
+    flag = seg < MERGE_TOL * (1.0 + 1e-9)
+    is_short = flag.tolist()
+    short = np.flatnonzero(flag).tolist() + [n - 1]  # ascending; sentinel: the last vertex
+    keep = list(range(short[0] + 1))
+    i, nxt = short[0] + 1, 1  # the next vertex to decide; short[nxt]: the next short segment
+    while i < n:
         last = keep[-1]
-        if (last == i - 1 and sure[i - 1]) or np.linalg.norm(P[i] - P[last]) >= MERGE_TOL:
-            keep.append(i)
+        if last == i - 1 and not is_short[i - 1]:
+            while short[nxt] < i:
+                nxt += 1
+            keep.extend(range(i, short[nxt] + 1))  # vertices i..j over long segments (j: next short)
+            i = short[nxt] + 1
+        else:
+            if np.linalg.norm(P[i] - P[last]) >= MERGE_TOL:
+                keep.append(i)
+            i += 1
     if keep[-1] != len(P) - 1:
         if len(keep) > 1:
             keep[-1] = len(P) - 1  # the last vertex exactly (within MERGE_TOL of the dropped one)
@@ -278,8 +292,10 @@ def _pchip_coefficients(x: np.ndarray, y: np.ndarray) -> np.ndarray:
         safe = np.where(smk == 0.0, 1.0, mk)
         whmean = (w1 / safe[:-1] + w2 / safe[1:]) / (w1 + w2)
         np.divide(1.0, whmean, out=dk[1:-1], where=same)
-        ends, nxt = np.array([0, K - 1]), np.array([1, K - 2])  # both end conditions at once
-        e = _pchip_edge(hk.take(ends, axis=0), hk.take(nxt, axis=0), mk.take(ends, axis=0), mk.take(nxt, axis=0))
+        # both end conditions at once, on the rows (0, K-1) and (1, K-2) as views
+        ends = slice(None, None, K - 1)
+        nxt = slice(None, None, -1) if K == 2 else slice(1, 2) if K == 3 else slice(1, K - 1, K - 3)
+        e = _pchip_edge(hk[ends], hk[nxt], mk[ends], mk[nxt])
         dk[0] = e[0]
         dk[-1] = e[1]
     t = (dk[:-1] + dk[1:] - 2 * mk) / hk
@@ -339,7 +355,10 @@ def time_parameterize(
     # ---------------------------------------------------------------- phase-plane grid
     h = knots[1:] - knots[:-1]
     step = min(GRID_STEP, length / MIN_GRID)
-    nsub = np.maximum(1, np.ceil(h / step - 1e-9).astype(int))
+    r = h / step
+    r -= 1e-9
+    nsub = np.ceil(r, out=r).astype(int)
+    np.maximum(nsub, 1, out=nsub)
     knot_of = np.arange(K).repeat(nsub)
     G = len(knot_of)
     # grid point i of a knot interval cut in n: knot + (i / n) h, as arange(n) / n
@@ -392,17 +411,15 @@ def time_parameterize(
         a_int = (budget / dmax).min(axis=0)  # (G,) |sddot| bound
     if not math.isfinite(a_int.max()):
         raise InputError(MSG_DEGENERATE)
-    u_pt = np.empty(G + 1)
-    u_pt[0] = u_int[0]
-    u_pt[-1] = u_int[-1]
-    np.minimum(u_int[:-1], u_int[1:], out=u_pt[1:-1])
     u0 = 0.0
     if v_start is not None:
         t0 = coef[2, 0]  # q'(0)
         tt = float(t0 @ t0)
         if tt > 0.0:
             u0 = max(0.0, float(t0 @ v_start) / tt) ** 2
-    u_pt[0] = min(u_pt[0], u0)
+    u_pt = np.empty(G + 1)  # bound at the grid points: the start speed, 0 at the end
+    u_pt[0] = min(u_int[0], u0)
+    np.minimum(u_int[:-1], u_int[1:], out=u_pt[1:-1])
     u_pt[-1] = 0.0
     c = 2.0 * a_int * ds
     # forward pass F_k = min(U_k, F_{k-1} + c_{k-1}) as a min-plus prefix scan
