@@ -10,7 +10,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from ..errors import UnreachableError
+from ..errors import InputError, UnreachableError
 from .angles import wrap_to_pi
 from .newton import newton_step
 from .pose import Pose
@@ -20,6 +20,8 @@ from .robot import Robot
 IK_TOL = 1e-12
 #: Largest joint step of one iteration [rad] (keeps DLS inside the linear regime).
 MAX_STEP = 0.5
+
+MSG_FIXED = "fixed: {fixed!r} is not a 0-based joint index of robot {name!r}; valid: 0..{last}"
 
 
 @dataclass(frozen=True)
@@ -45,18 +47,23 @@ def newton_project(
 ) -> tuple[np.ndarray, float, int]:
     """Project ``q`` onto the pose with Gauss-Newton min-norm steps ``dq = J^+ e``.
 
-    With ``fixed`` (0-based joint), that joint is held at its value: the 6-DOF correction of
-    the remaining joints. Returns (q, residual max-norm, iterations).
+    With ``fixed`` (0-based joint, 0..dof-1), that joint is held at its value: the 6-DOF
+    correction of the remaining joints. Returns (q, residual max-norm, iterations).
     """
     q = np.array(q, dtype=float)
-    res = np.inf
-    cols = None if fixed is None else np.delete(np.arange(robot.dof), fixed)
+    cols = None
+    if fixed is not None:
+        if not 0 <= fixed < robot.dof:
+            raise InputError(MSG_FIXED.format(fixed=fixed, name=robot.name, last=robot.dof - 1))
+        cols = np.arange(robot.dof)
+        cols = cols[cols != fixed]  # the held-joint columns removed
     for it in range(max_iter):
-        e, J = robot.task_error_and_jacobian(q, target)
+        e = robot.task_error(q, target)
         res = float(np.abs(e).max())
         if res < tol:
             return q, res, it
-        q += newton_step(J, e, active=cols, max_step=MAX_STEP)
+        # J at the same q (task_error just ran its kinematics): task_error_and_jacobian's pair
+        q += newton_step(robot._jac_current(), e, active=cols, max_step=MAX_STEP)
     e = robot.task_error(q, target)
     return q, float(np.abs(e).max()), max_iter
 

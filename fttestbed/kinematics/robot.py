@@ -58,11 +58,14 @@ def check_joint_limits(value: object, name: str = "robot") -> JointLimits:
     raise RobotError(MSG_JOINT_LIMITS.format(name=name, value=value))
 
 
-def _rotvec(target: np.ndarray, current: np.ndarray) -> np.ndarray:
-    """(3,) world-frame rotation vector from ``current`` to ``target`` (3x3 matrices) [rad]."""
-    quat = np.empty(4)
+def _rotvec(target: np.ndarray, current: np.ndarray, out: np.ndarray | None = None,
+            quat: np.ndarray | None = None) -> np.ndarray:
+    """(3,) world-frame rotation vector from ``current`` to ``target`` (3x3 matrices) [rad],
+    written to ``out`` (a contiguous (3,) array) if given; ``quat``: a (4,) scratch array."""
+    if quat is None:
+        quat = np.empty(4)
     mujoco.mju_mat2Quat(quat, (target @ current.T).ravel())
-    vel = np.empty(3)
+    vel = np.empty(3) if out is None else out
     mujoco.mju_quat2Vel(vel, quat, 1.0)
     return vel
 
@@ -172,6 +175,11 @@ class Robot:
         if key >= 0:
             self.home = np.array(m.key_qpos[key], dtype=float).copy()
         self._data = mujoco.MjData(m)
+        # views into _data (its arrays live as long as it): joint positions, the tool frame
+        self._qpos = self._data.qpos
+        self._site_pos = self._data.site_xpos[self.site_id]
+        self._site_rot = self._data.site_xmat[self.site_id].reshape(3, 3)
+        self._quat = np.empty(4)
         self._jacp = np.zeros((3, self.dof))
         self._jacr = np.zeros((3, self.dof))
         self.lipschitz = self._lipschitz()
@@ -202,7 +210,7 @@ class Robot:
         arr = np.asarray(q, dtype=float)
         if arr.shape != (self.dof,):
             raise InputError(f"{name}: expected shape ({self.dof},) for robot {self.name!r}, got {arr.shape}")
-        if not np.all(np.isfinite(arr)):
+        if not np.isfinite(arr).all():
             raise InputError(f"{name}: must be finite, got {np.round(arr, 6).tolist()}")
         return arr
 
@@ -214,7 +222,7 @@ class Robot:
 
     def _kinematics(self, q: np.ndarray) -> mujoco.MjData:
         d = self._data
-        d.qpos[:] = q
+        self._qpos[:] = q
         mujoco.mj_kinematics(self.model, d)
         return d
 
@@ -229,15 +237,31 @@ class Robot:
         return d.site_xpos[self.site_id].copy(), d.site_xmat[self.site_id].reshape(3, 3).copy()
 
     def _jac_current(self) -> np.ndarray:
-        """Task Jacobian at the configuration of the last kinematics call (needs mj_comPos)."""
+        """Task Jacobian (task_dim, dof) at the configuration of the last kinematics call (the
+        kinematics module's task_error / task_error_and_jacobian; needs mj_comPos), a new array."""
         d = self._data
         mujoco.mj_comPos(self.model, d)
+        if self.task == "pose":  # linear rows, then angular: mj_jacSite fills both halves
+            J = np.empty((6, self.dof))
+            mujoco.mj_jacSite(self.model, d, J[:3], J[3:], self.site_id)
+            return J
         mujoco.mj_jacSite(self.model, d, self._jacp, self._jacr, self.site_id)
-        if self.task == "pose":
-            return np.vstack([self._jacp, self._jacr])
         if self.task == "position":
             return self._jacp.copy()
         return self._jacp[:2].copy()
+
+    def _error_current(self, target: Pose) -> np.ndarray:
+        """Task error (task_dim,) w.r.t. ``target`` at the configuration of the last kinematics
+        call (see task_error_and_jacobian), a new array."""
+        pos = self._site_pos
+        if self.task == "pose":
+            err = np.empty(6)
+            np.subtract(target.position, pos, out=err[:3])
+            _rotvec(target.rotation, self._site_rot, out=err[3:], quat=self._quat)
+            return err
+        if self.task == "position":
+            return target.position - pos
+        return target.position[:2] - pos[:2]
 
     def jacobian(self, q: Sequence[float]) -> np.ndarray:
         """(task_dim, dof) world-frame task Jacobian from mj_jacSite (linear rows, then angular)."""
@@ -249,20 +273,14 @@ class Robot:
 
         Position rows in [m]; orientation rows a world-frame rotation vector [rad].
         """
-        d = self._kinematics(q)
-        pos = d.site_xpos[self.site_id]
-        if self.task == "pose":
-            rot = d.site_xmat[self.site_id].reshape(3, 3)
-            err = np.concatenate([target.position - pos, _rotvec(target.rotation, rot)])
-        elif self.task == "position":
-            err = target.position - pos
-        else:
-            err = target.position[:2] - pos[:2]
-        return err, self._jac_current()
+        self._kinematics(q)
+        return self._error_current(target), self._jac_current()
 
     def task_error(self, q: np.ndarray, target: Pose) -> np.ndarray:
-        """(task_dim,) task error of ``q`` w.r.t. ``target`` (see task_error_and_jacobian)."""
-        return self.task_error_and_jacobian(q, target)[0]
+        """(task_dim,) task error of ``q`` w.r.t. ``target`` (see task_error_and_jacobian; the
+        Jacobian is not computed)."""
+        self._kinematics(q)
+        return self._error_current(target)
 
     def pose_errors(self, q: np.ndarray, target: Pose) -> tuple[float, float]:
         """(position error [m], orientation error [rad]) of ``q`` w.r.t. ``target``.
@@ -342,12 +360,12 @@ class Robot:
 
         ``a`` and ``b`` broadcast: (..., dof) -> (...).
         """
-        return np.abs(np.asarray(a) - np.asarray(b)) @ self.lipschitz
+        return np.abs(np.subtract(a, b)) @ self.lipschitz
 
     def path_length(self, P: np.ndarray) -> float:
         """Weighted length [m] of a polyline P (N, dof): the sum of joint_distance over its segments."""
         P = np.asarray(P)
-        return float(np.sum(self.joint_distance(P[1:], P[:-1])))
+        return float((np.abs(P[1:] - P[:-1]) @ self.lipschitz).sum())
 
     def wrap_delta(self, delta: np.ndarray) -> np.ndarray:
         """Joint differences (..., dof) [rad] the short way round on wrapping joints (angles.wrap_delta)."""
