@@ -7,11 +7,19 @@ keeps the margin. The level set is followed from its crossing nearest to q_now t
 edge; its end is moved onto the goal pose by a Newton correction of the other joints. The
 two pieces not on the surface (q_now to the surface, and the correction) are certified at
 runtime with zero margin.
+
+That runtime check trusts the surface as the escape itself does: every point of it keeps
+the plan's margin ``margin_m`` per geom (``surface.certify_triangles``). From this and the
+clearances of the nominal path's samples (evaluated once per plan), lower bounds of the
+clearances at the pieces' ends follow (clearance is 1-Lipschitz, ``collision.certify``); when
+they already pass the check's test, its evaluated clearances (at least as large) pass too,
+and the check is skipped. Otherwise the exact check runs (the ends evaluated,
+``certified_polyline``), so the decision and the error are always those of the exact check.
 """
 
 from __future__ import annotations
 
-from typing import TYPE_CHECKING
+from typing import TYPE_CHECKING, NamedTuple
 
 import numpy as np
 
@@ -21,11 +29,17 @@ from ..kinematics.ik import newton_project
 from .options import EXACT_TOL
 
 if TYPE_CHECKING:
+    from ..collision.scene import Scene
+    from ..kinematics.robot import Robot
     from .plan import Plan
     from .surface import LevelSetTracer
 
 #: Nearest level-set start crossings tried before giving up on the surface.
 START_CANDIDATES = 6
+#: [m] taken off every clearance bound of the runtime check (``_check_ends``): 10x the
+#: tolerance of MuJoCo's convex distances (ccd_tolerance 1e-6 m; capsule and sphere distances
+#: are analytic), so that an evaluated clearance is never below the bound assumed for it.
+SURFACE_SLACK_M = 1e-5
 MSG_ESCAPE_CRITICAL = "joint: {joint} is critical for this plan (no escape exists); tolerant joints: {tolerant}"
 MSG_ESCAPE_CORRECTION = "escape for joint {joint}: 6-DOF correction onto the goal failed (residual {res:.2g})"
 MSG_ESCAPE_OUTSIDE = ("escape for joint {joint}: locked value {c:.6f} rad is outside the failure surface "
@@ -47,34 +61,45 @@ def escape_path(plan: "Plan", joint: int, q_now: np.ndarray) -> np.ndarray:
         raise PlanningError(MSG_ESCAPE_CRITICAL.format(joint=joint, tolerant=", ".join(map(str, plan.tolerant_joints))))
     c = float(q_now[i])
     walk = plan.walk
-    best = None
-    edges, points = walk.start_points(i, c)
-    crossed = set(edges.tolist())  # the edges θ_i = c crosses (what trace would recompute)
-    for e in walk.nearest(robot, edges, points, q_now, START_CANDIDATES):
-        for pts, reached in walk.trace(i, c, e, crossed):
-            if not reached:
-                continue
-            line = np.vstack([q_now[None], pts])
-            length = robot.path_length(line)
-            if best is None or length < best[0]:
-                best = (length, line)
-        if best is not None:
-            break
-    if best is None:
-        best = (0.0, _hit_path_escape(plan, i, c, q_now))
-    line = best[1]
-    end, res, _ = newton_project(robot, line[-1], plan.goal_pose, tol=EXACT_TOL, max_iter=30, fixed=i)
+    level = walk.level_set(i, c)
+    line = None
+    first = walk.nearest_first(robot, level.ids, level.points, q_now)
+    if first is not None:
+        line = _best_walk(walk, robot, level, first, q_now)
+        if line is None:  # the other nearest starts, in order (the first of them is ``first``)
+            for e in walk.nearest(robot, level.ids, level.points, q_now, START_CANDIDATES)[1:]:
+                line = _best_walk(walk, robot, level, e, q_now)
+                if line is not None:
+                    break
+    walked = line is not None  # rows 1..N-2 on the surface; else the hit path, moved to θ_i = c
+    if not walked:
+        line = _hit_path_escape(plan, i, c, q_now)
+        line = np.vstack([line, line[-1:]])  # a last row for the corrected end
+    end, res, _ = newton_project(robot, line[-2], plan.goal_pose, tol=EXACT_TOL, max_iter=30, fixed=i)
     if res > 1e-9:
         raise PlanningError(MSG_ESCAPE_CORRECTION.format(joint=joint, res=res))
     end[i] = c
-    line = np.vstack([line, end[None]])
-    line[:, i] = c
+    line[-1] = end  # every row now has θ_i = c exactly
     # drop repeated points
-    keep = np.concatenate([[True], np.abs(np.diff(line, axis=0)).max(axis=1) > 1e-15])
+    step = line[1:] - line[:-1]
+    keep = np.empty(len(line), dtype=bool)
+    keep[0] = True
+    keep[1:] = np.abs(step, out=step).max(axis=1) > 1e-15
     keep[-1] = True
     line = line[keep]
-    _check_ends(plan, line, joint)
+    _check_ends(plan, line, joint, walked)
     return line
+
+
+def _best_walk(walk: "LevelSetWalk", robot: "Robot", level: "LevelSet", e: int, q_now: np.ndarray) -> np.ndarray | None:
+    """(n + 2, dof): q_now, the walk from edge ``e`` that reaches γ_g (of two, the shorter by
+    ``robot.path_length`` with q_now, the first on ties), and a row for the corrected end (a
+    copy of q_now until set); None if no walk reaches."""
+    lines = [np.concatenate([q_now[None], level.points.take(walk.rows(level, edges), axis=0), q_now[None]])
+             for edges, reached in walk.walk_edges(level, e) if reached]
+    if len(lines) > 1 and robot.path_length(lines[1][:-1]) < robot.path_length(lines[0][:-1]):
+        return lines[1]
+    return lines[0] if lines else None
 
 
 def _hit_path_escape(plan: "Plan", i: int, c: float, q_now: np.ndarray) -> np.ndarray:
@@ -90,9 +115,37 @@ def _hit_path_escape(plan: "Plan", i: int, c: float, q_now: np.ndarray) -> np.nd
     return np.vstack([q_now[None], P])
 
 
-def _check_ends(plan: "Plan", line: np.ndarray, joint: int) -> None:
-    """Certify the runtime pieces (q_now -> surface, correction) with zero margin (their four
-    end points evaluated in one batch)."""
+def _check_ends(plan: "Plan", line: np.ndarray, joint: int, walked: bool) -> None:
+    """Certify the runtime pieces q_now -> surface (rows 0, 1) and the correction (rows -2, -1)
+    of ``line`` (N, dof) with zero margin; PlanningError (MSG_ESCAPE_BLOCKED) if one is not.
+    ``walked``: rows 1..N-2 lie on the surface (a level-set walk, not the hit path).
+
+    The exact check (:func:`_check_ends_exact`) tests each piece a-b per geom g by
+    ``c_a >= 0, c_b >= 0, c_a + c_b - w_g(a, b) >= 0`` (``segment_certified``, zero margin)
+    before refining it. It is skipped when lower bounds of those clearances pass that test:
+    the evaluated clearances, at least as large, pass it too. Per geom, with
+    s = margin_m - SURFACE_SLACK_M: s at a surface point (module docstring); at the corrected
+    end, s - w_g(surface end, end); at q_now, the larger of s - w_g(q_now, first crossing) and
+    max_k c_g(P_k) - w_g(P_k, q_now) - SURFACE_SLACK_M over the nominal path's samples P_k.
+    """
+    n = len(line)
+    s = plan.margin_m - SURFACE_SLACK_M
+    if walked and n >= 3 and s >= 0.0:
+        scene = plan.scene
+        WT = scene.geom_lipschitz.T
+        C = plan.walk.path_clearances(scene, plan.nominal_index)  # (T, G)
+        w01, w2 = np.abs(line.take((1, n - 1), axis=0) - line.take((0, n - 2), axis=0)) @ WT  # (G,) each
+        near = s - w01  # bound at q_now from the first crossing
+        lo = np.maximum((C - np.abs(plan.nominal_path - line[0]) @ WT).max(axis=0) - SURFACE_SLACK_M, near)
+        # q_now piece: lo >= 0 and lo + s - w01 >= 0; end piece: s - w2 >= 0 (then 2 (s - w2) >= 0)
+        if lo.min() >= 0.0 and (lo + near).min() >= 0.0 and w2.max() <= s:
+            return
+    _check_ends_exact(plan, line, joint)
+
+
+def _check_ends_exact(plan: "Plan", line: np.ndarray, joint: int) -> None:
+    """The runtime pieces certified from their evaluated end clearances (the four end points
+    in one batch), each refined by ``certified_polyline``; PlanningError if one is blocked."""
     ends = np.vstack([line[:2], line[-2:]])
     clear = plan.scene.clearance_geoms(ends)
     for seg, cl in ((ends[:2], clear[:2]), (ends[2:], clear[2:])):
@@ -101,9 +154,21 @@ def _check_ends(plan: "Plan", line: np.ndarray, joint: int) -> None:
             raise PlanningError(MSG_ESCAPE_BLOCKED.format(joint=joint, c=cmin.min()))
 
 
+class LevelSet(NamedTuple):
+    """The crossings of a level set θ_i = c with the surface mesh's edges."""
+
+    ids: np.ndarray
+    """(n,) ids of the edges θ_i = c crosses, increasing (the tracer's edge order)."""
+    points: np.ndarray
+    """(n, dof) the crossing points [rad] (θ_i exactly c), row k on edge ids[k]."""
+    crossed: set[int]
+    """The ids, as a set."""
+
+
 class LevelSetWalk:
     """Array form of a :class:`~fttestbed.planning.surface.LevelSetTracer`'s mesh for walking
-    level sets: edge ids of each triangle, the triangles of each edge, the γ_g (top-row) edges.
+    level sets: edge ids of each triangle, the triangles of each edge, the γ_g (top-row) edges,
+    per edge its first vertex, vector and per-joint range, and the table of walk steps.
 
     Its :meth:`start_points` and :meth:`trace` give the tracer's crossings and walks (the same
     points, bit for bit: the same formula per crossing, evaluated for all crossings at once);
@@ -113,6 +178,7 @@ class LevelSetWalk:
     def __init__(self, tracer: "LevelSetTracer"):
         E = tracer.edges
         self.V = tracer.V
+        self.T = tracer.T
         self.E0, self.E1 = E[:, 0], E[:, 1]
         nv = len(tracer.V)
         code = E[:, 0] * nv + E[:, 1]  # sorted, as tracer.edges is
@@ -121,44 +187,92 @@ class LevelSetWalk:
             return np.searchsorted(code, np.minimum(a, b) * nv + np.maximum(a, b))
 
         t = tracer.tris
-        # the tracer's edge order within a triangle: (a, b), (b, c), (c, a)
-        self.tri_edges = np.stack([edge_id(t[:, 0], t[:, 1]), edge_id(t[:, 1], t[:, 2]),
-                                   edge_id(t[:, 2], t[:, 0])], axis=1).tolist()
+        #: (n_tri, 3) edge ids of each triangle, in the tracer's order: (a, b), (b, c), (c, a)
+        self.TE = np.stack([edge_id(t[:, 0], t[:, 1]), edge_id(t[:, 1], t[:, 2]), edge_id(t[:, 2], t[:, 0])], axis=1)
+        self.tri_edges = [tuple(x) for x in self.TE.tolist()]
         adj = [[-1, -1] for _ in range(len(E))]
         for n, (e0, e1, e2) in enumerate(self.tri_edges):  # increasing n: the tracer's list order
             for e in (e0, e1, e2):
                 row = adj[e]
                 row[0 if row[0] < 0 else 1] = n
-        self.edge_tris = adj
+        #: (E, 2) the triangles of each edge, in the tracer's order (-1: none)
+        self.ET = np.array(adj, dtype=int).reshape(len(E), 2)
+        self.edge_tris = [tuple(r) for r in adj]
         T = tracer.T
         self.top = ((E[:, 0] % T == T - 1) & (E[:, 1] % T == T - 1)).tolist()
         self.max_steps = len(t) + 1
+        #: per walk state 2 e + k, see :meth:`_steps`
+        self.steps = self._steps()
+        Va = self.V[self.E0]
+        #: (E, 2 dof) per edge: its first vertex V[E0], then its vector V[E1] - V[E0] [rad]
+        self.VD = np.concatenate([Va, self.V[self.E1] - Va], axis=1)
+        #: (dof, E) per joint: the edge's θ_i range [lo, hi]; θ_i = c crosses the edge
+        #: (θ_i >= c at one end only) iff lo < c <= hi
+        Fa, Fb = self.V[self.E0].T, self.V[self.E1].T
+        self.lo = np.ascontiguousarray(np.minimum(Fa, Fb))
+        self.hi = np.ascontiguousarray(np.maximum(Fa, Fb))
+        self._path_clear: dict[int, tuple["Scene", np.ndarray]] = {}
 
-    def crossings(self, ids: np.ndarray, i: int, c: float) -> np.ndarray:
-        """(n, dof) points where θ_i = c crosses edges ``ids`` (LevelSetTracer._crossing)."""
-        a, b = self.E0[ids], self.E1[ids]
-        F = self.V[:, i]
-        fa, fb = F[a], F[b]
-        same = fb == fa
-        with np.errstate(divide="ignore", invalid="ignore"):
-            s = (c - fa) / np.where(same, 1.0, fb - fa)
-        s = np.where(s > 0.0, s, 0.0)  # max(0.0, s)
-        s = np.where(s < 1.0, s, 1.0)  # min(1.0, s)
-        s = np.where(same, 0.0, s)
-        Va = self.V[a]
-        P = Va + s[:, None] * (self.V[b] - Va)
+    def _steps(self) -> list[list[int]]:
+        """Per walk state 2 e + k (at edge e, entering its k-th triangle t; LevelSetTracer.trace):
+        [y1, s1, y2, s2], the other two edges of t in the tracer's order and the state after
+        leaving t by each (entering that edge's other triangle; -1: there is none). The walk
+        leaves t by the first of y1, y2 the level set crosses. States without a triangle: -1s."""
+        E = len(self.ET)
+        tri = self.ET.ravel()
+        live = np.flatnonzero(tri >= 0)
+        t, e = tri[live], live // 2
+        TE3 = self.TE[t]
+        y = TE3[TE3 != e[:, None]].reshape(-1, 2)  # an edge is once in each of its triangles
+        ty = self.ET[y]  # (m, 2, 2)
+        came0 = ty[..., 0] == t[:, None]
+        other = np.where(came0, ty[..., 1], ty[..., 0])
+        nxt = np.where(other < 0, -1, 2 * y + came0)
+        out = np.full((2 * E, 4), -1)
+        out[live] = np.stack([y[:, 0], nxt[:, 0], y[:, 1], nxt[:, 1]], axis=1)
+        return out.tolist()
+
+    def crossings(self, ids: np.ndarray, i: int, c: float, crossed: bool = False) -> np.ndarray:
+        """(n, dof) points where θ_i = c crosses edges ``ids`` (LevelSetTracer._crossing).
+        ``crossed``: the level set crosses every edge of ``ids``, so none has fb == fa."""
+        dof = self.V.shape[1]
+        G = self.VD.take(ids, axis=0)
+        fa, d = G[:, i], G[:, dof + i]  # θ_i at the first vertex, fb - fa
+        same = None if crossed else d == 0.0  # fb == fa (finite values): the edge's first vertex
+        flat = same is not None and bool(same.any())
+        s = (c - fa) / (np.where(same, 1.0, d) if flat else d)
+        s = np.where(s > 0.0, np.minimum(s, 1.0), 0.0)  # min(1.0, max(0.0, s))
+        if flat:
+            s = np.where(same, 0.0, s)
+        P = G[:, :dof] + s[:, None] * G[:, dof:]
         P[:, i] = c
         return P
 
     def start_points(self, i: int, c: float) -> tuple[np.ndarray, np.ndarray]:
         """(edge ids (n,), crossing points (n, dof)) of θ_i = c on every mesh edge, in the
         tracer's edge order."""
-        pos = self.V[:, i] >= c
-        ids = np.flatnonzero(pos[self.E0] != pos[self.E1])
-        return ids, self.crossings(ids, i, c)
+        ids = np.flatnonzero((self.lo[i] < c) & (self.hi[i] >= c))
+        return ids, self.crossings(ids, i, c, crossed=True)
+
+    def level_set(self, i: int, c: float) -> LevelSet:
+        """The :class:`LevelSet` θ_i = c (``start_points``, and the ids as a set)."""
+        ids, points = self.start_points(i, c)
+        return LevelSet(ids, points, set(ids.tolist()))
 
     @staticmethod
-    def nearest(robot, ids: np.ndarray, points: np.ndarray, q_now: np.ndarray, k: int) -> list[int]:
+    def rows(level: LevelSet, edges: list[int]) -> np.ndarray:
+        """Rows of ``level.points`` of the crossed ``edges``."""
+        return np.searchsorted(level.ids, edges)
+
+    @staticmethod
+    def _row_key(robot: "Robot", points: np.ndarray, cand: np.ndarray, q_now: np.ndarray) -> list[float]:
+        """``robot.joint_distance(points[n], q_now)`` of each candidate n: one dot product per
+        row, as for a single point (the batched product may round differently)."""
+        R = robot.lipschitz
+        return [float(row @ R) for row in np.abs(points[cand] - q_now)]
+
+    @staticmethod
+    def nearest(robot: "Robot", ids: np.ndarray, points: np.ndarray, q_now: np.ndarray, k: int) -> list[int]:
         """The ``k`` edge ids whose crossing is nearest to ``q_now`` by ``robot.joint_distance``,
         nearest first (ties in edge order): the tracer's sort of its start points. The distances
         of all points screen the candidates; the order is that of the row-by-row distances."""
@@ -170,42 +284,71 @@ class LevelSetWalk:
             cand = np.flatnonzero(d <= cut * (1.0 + 1e-9) + 1e-12)
         else:
             cand = np.arange(len(ids))
-        keyed = sorted(cand.tolist(), key=lambda n: float(robot.joint_distance(points[n], q_now)))
-        return [int(ids[n]) for n in keyed[:k]]
+        key = LevelSetWalk._row_key(robot, points, cand, q_now)
+        order = sorted(range(len(cand)), key=key.__getitem__)  # stable: ties in edge order
+        sel = ids[cand].tolist()
+        return [sel[n] for n in order[:k]]
 
-    def trace(self, i: int, c: float, e0: int, crossed: "set[int] | None" = None) -> list[tuple[np.ndarray, bool]]:
-        """Follow θ_i = c from edge ``e0`` into each adjacent triangle (LevelSetTracer.trace):
-        per direction, (crossing points (n, dof), reached the γ_g edge). ``crossed``: the ids of
-        the edges θ_i = c crosses (``start_points(i, c)[0]``), computed here if not given."""
-        if crossed is None:
-            crossed = set(self.start_points(i, c)[0].tolist())
-        tri_edges, edge_tris, top = self.tri_edges, self.edge_tris, self.top
+    @staticmethod
+    def nearest_first(robot: "Robot", ids: np.ndarray, points: np.ndarray, q_now: np.ndarray) -> int | None:
+        """``nearest(robot, ids, points, q_now, k)[0]`` for any k >= 1 (None if no crossing),
+        screened as there: only points within the screen's tolerance of the smallest batched
+        distance can hold the smallest row-by-row distance."""
+        if len(ids) == 0:
+            return None
+        d = robot.joint_distance(points, q_now)
+        cand = np.flatnonzero(d <= float(d.min()) * (1.0 + 1e-9) + 1e-12)
+        if len(cand) == 1:
+            return int(ids[cand[0]])
+        key = LevelSetWalk._row_key(robot, points, cand, q_now)
+        return int(ids[cand[key.index(min(key))]])
+
+    def walk_edges(self, level: LevelSet, e0: int) -> list[tuple[list[int], bool]]:
+        """Follow ``level`` from its crossed edge ``e0`` into each adjacent triangle: per
+        direction, (the crossed edges in walk order, reached the γ_g edge)."""
+        steps, top, crossed = self.steps, self.top, level.crossed
         out = []
-        for tri0 in edge_tris[e0]:
+        for k, tri0 in enumerate(self.edge_tris[e0]):
             if tri0 < 0:
                 continue
             seq = [e0]
-            tri, key = tri0, e0
+            state = 2 * e0 + k
             reached = False
             for _ in range(self.max_steps):
-                nxt = -1
-                for e in tri_edges[tri]:
-                    if e != key and e in crossed:
-                        nxt = e
-                        break
-                if nxt < 0:
+                y1, s1, y2, s2 = steps[state]
+                if y1 in crossed:
+                    y, state = y1, s1
+                elif y2 in crossed:
+                    y, state = y2, s2
+                else:
                     break
-                seq.append(nxt)
-                if top[nxt]:
+                seq.append(y)
+                if top[y]:
                     reached = True
                     break
-                t0, t1 = edge_tris[nxt]
-                other = t1 if t0 == tri else t0
-                if other < 0:
+                if state < 0:
                     break  # a side boundary or the θ_s row
-                tri, key = other, nxt
-            out.append((self.crossings(np.array(seq), i, c), reached))
+            out.append((seq, reached))
         return out
+
+    def trace(self, i: int, c: float, e0: int, level: LevelSet | None = None) -> list[tuple[np.ndarray, bool]]:
+        """Follow θ_i = c from edge ``e0`` into each adjacent triangle (LevelSetTracer.trace):
+        per direction, (crossing points (n, dof), reached the γ_g edge). ``level``: the
+        :meth:`level_set` (i, c), computed here if not given."""
+        if level is None:
+            level = self.level_set(i, c)
+        return [(level.points.take(self.rows(level, edges), axis=0), reached)
+                for edges, reached in self.walk_edges(level, e0)]
+
+    def path_clearances(self, scene: "Scene", k: int) -> np.ndarray:
+        """(T, G) per-geom clearances [m] (``scene.clearance_geoms``) of surface path k's
+        samples, evaluated on first use and kept (a walk belongs to one plan, one scene)."""
+        hit = self._path_clear.get(k)
+        if hit is None or hit[0] is not scene:
+            T = self.T
+            hit = (scene, scene.clearance_geoms(self.V[k * T : (k + 1) * T]))
+            self._path_clear[k] = hit
+        return hit[1]
 
 
 __all__ = ["escape_path", "LevelSetWalk", "START_CANDIDATES"]
