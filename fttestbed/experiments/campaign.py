@@ -41,8 +41,13 @@ from . import campaign_file as cfile
 MODES = ("dynamic", "kinematic")
 JOINT_POOLS = ("tolerant", "all")
 
-#: Trials per task of the local pool and of Dask when ``batch`` is not given.
+#: Trials per task of the local pool and of Dask when ``batch`` is not given (dynamic mode).
 POOL_BATCH = 8
+#: The same for kinematic trials (~1.5 ms each on paper_a): every task costs the parent process,
+#: which shares the cores with the workers, ~0.8 ms of CPU (submit, pickling, the executor's
+#: threads); 32 trials per task instead of 8 took ~70 us of parent CPU off each trial (2 workers).
+#: The campaign file does not depend on it.
+KINEMATIC_BATCH = 32
 #: Chunks in flight (submitted or finished but not yet written) per worker slot.
 WINDOW_PER_SLOT = 4
 #: Outcome fields of a record (null in the record of a trial that raised).
@@ -463,9 +468,10 @@ def run_campaign(
     Executor: ``client`` (a ``dask.distributed.Client``), else ``scheduler`` (``"local"``
     starts a ``LocalCluster`` of ``workers`` processes; any other value is a scheduler
     address such as ``tcp://10.0.0.5:8786``), else a local pool of ``workers`` processes
-    (in process for ``workers=1``). ``batch`` trials go in one task (default 1 in process,
-    :data:`POOL_BATCH` = 8 in the local pool and on Dask: a task's round trip costs about a
-    kinematic trial). ``limit`` stops after that many new trials (resume continues). ``timing`` keeps
+    (in process for ``workers=1``). ``batch`` trials go in one task (default 1 in process;
+    in the local pool and on Dask :data:`POOL_BATCH` = 8, or :data:`KINEMATIC_BATCH` = 32 for
+    kinematic trials: a task's round trip costs the parent about a kinematic trial's CPU
+    time). ``limit`` stops after that many new trials (resume continues). ``timing`` keeps
     each trial's ``wall_time_s`` in its line (then lines are not byte-reproducible).
     The results do not depend on the executor or the worker count.
     """
@@ -523,15 +529,16 @@ def run_campaign(
     if limit is not None:
         todo = min(todo, int(limit))
     # the executor first (a Dask scheduler that cannot be reached leaves no file behind)
+    default_batch = KINEMATIC_BATCH if mode == "kinematic" else POOL_BATCH
     if client is not None or scheduler is not None:
         from .dask_backend import DaskExecutor
 
         executor: Executor = DaskExecutor(payload, client=client, scheduler=scheduler, workers=workers)
-        size = batch or POOL_BATCH
+        size = batch or default_batch
     elif workers == 1 or todo <= 1:
         executor, size = InlineExecutor(payload), batch or 1
     else:
-        executor, size = PoolExecutor(payload, workers), batch or POOL_BATCH
+        executor, size = PoolExecutor(payload, workers), batch or default_batch
     torn = 0
     try:
         if old is not None:
@@ -640,6 +647,7 @@ __all__ = [
     "JOINT_POOLS",
     "WINDOW_PER_SLOT",
     "POOL_BATCH",
+    "KINEMATIC_BATCH",
     "POOL_PRELOAD",
     "OUTCOME_FIELDS",
     "MAX_FAILURES_KEPT",
