@@ -191,35 +191,40 @@ def _dot(u: np.ndarray, v: np.ndarray) -> np.ndarray:
 
 
 class _Rows:
-    """The evaluated rows of a ``step_clearances`` call: per-pair clearances and, for
-    ``sphere_pair_motion``, the joint axes, anchors and geom frames of the same kinematics.
-    Arrays are (n, ...) for the n rows; only evaluated rows (``known``) are filled."""
+    """The evaluated rows of a ``step_clearances`` call (rows of Q (n, dof) [rad]) in evaluation
+    order (row r at ``slot[r]``): per-pair and per-geom clearances and, for
+    ``sphere_pair_motion``, the joint axes a_i, the products ``a_i x o_i`` with the anchors o_i
+    and the geom frames of the same kinematics. Row-major 2-D layouts, so that ``take`` gathers:
+    ``pairs[slot * G + g]`` (K,), ``center[slot * G + g]`` (3,)."""
 
     def __init__(self, scene, Q: np.ndarray):
         self.scene, self.Q = scene, Q
-        n, dof = Q.shape
-        G, K = scene.pair_geometry.segment.shape
-        self.fine = bool(scene.pair_geometry.segment.any())
-        self.known = np.zeros(n, dtype=bool)
-        self.pairs = np.empty((n, G, K))
-        self.geoms = np.empty((n, G + 1))
+        geo = scene.pair_geometry
+        self.G, self.K = geo.segment.shape
+        self.fine = bool(geo.segment.any())
+        self.known = np.zeros(len(Q), dtype=bool)
+        self.slot = np.zeros(len(Q), dtype=np.intp)
+        self.rows = np.zeros(0, dtype=np.intp)
+        self._parts: list[tuple[np.ndarray, ...]] = []
         if self.fine:
-            self.axis = np.empty((n, dof, 3))
-            self.anchor = np.empty((n, dof, 3))
-            self.center = np.empty((n, G, 3))
-            self.zaxis = np.empty((n, G, 3))
+            #: (G, 2 dof): carry_g then W_g (Scene.geom_lipschitz) per geom
+            self.carry_w = np.hstack([geo.carry, scene.geom_lipschitz[: self.G]])
 
     def evaluate(self, rows: np.ndarray) -> float:
         """Evaluate ``rows`` (one ``Scene.clearance_frames`` call); their smallest clearance [m]."""
-        f = self.scene.clearance_frames(self.Q[rows])
+        f = self.scene.clearance_frames(self.Q.take(rows, axis=0))
+        N, G = len(rows), self.G
         self.known[rows] = True
-        self.pairs[rows] = f.pairs
-        self.geoms[rows] = f.geoms
+        self.slot[rows] = np.arange(len(self.rows), len(self.rows) + N)
+        self.rows = np.concatenate([self.rows, rows])
+        part = (f.pairs.reshape(N * G, self.K), f.geoms)
         if self.fine:
-            self.axis[rows] = f.axis
-            self.anchor[rows] = f.anchor
-            self.center[rows] = f.center
-            self.zaxis[rows] = f.zaxis
+            part += (f.axis, _cross(f.axis, f.anchor), f.center.reshape(N * G, 3), f.zaxis.reshape(N * G, 3))
+        self._parts.append(part)
+        merged = part if len(self._parts) == 1 else tuple(np.concatenate(x) for x in zip(*self._parts))
+        self.pairs, self.geoms = merged[:2]
+        if self.fine:
+            self.axis, self.axo, self.center, self.zaxis = merged[2:]
         return float(f.geoms.min())
 
 
@@ -229,31 +234,10 @@ BOUND_SLACK = 1e-10
 MIN_AXIS_DISTANCE = 1e-6
 
 
-def _pair_coefficients(ev: _Rows, s: np.ndarray, g: np.ndarray, k: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """For C pairs (evaluated row s, geom g, sphere k): the (C, 4, dof) rows ``(l, carry_g, nu, L)``
-    of ``sphere_pair_motion`` and (C,) bool, the pair has a usable normal."""
-    geo = ev.scene.pair_geometry
-    c = geo.centers[k]
-    cx = c - ev.center[s, g]
-    z = ev.zaxis[s, g]
-    t = np.clip(_dot(cx, z), -geo.half[g], geo.half[g])
-    normal = cx - t[:, None] * z  # from the closest segment point to c
-    dist = np.sqrt(_dot(normal, normal))
-    ok = dist > MIN_AXIS_DISTANCE
-    normal /= np.where(ok, dist, 1.0)[:, None]
-    axc = _cross(ev.axis[s], c[:, None, :] - ev.anchor[s])  # (C, dof, 3): a_i x (c - o_i)
-    carry = geo.carry[g].astype(float)
-    coef = np.empty((len(s), 4, carry.shape[1]))
-    coef[:, 0] = np.einsum("cdi,ci->cd", axc, normal) * carry
-    coef[:, 1] = carry
-    coef[:, 2] = np.sqrt(np.einsum("cdi,cdi->cd", axc, axc)) * carry
-    coef[:, 3] = np.sqrt(_dot(cx, cx))[:, None] * carry + ev.scene.geom_lipschitz[g]
-    return coef, ok
-
-
 def sphere_pair_motion(ev: _Rows, delta: np.ndarray, s: np.ndarray, g: np.ndarray, k: np.ndarray) -> np.ndarray:
     r"""(F,) ``B`` [m] with ``c_gk(q_s + delta) >= c_gk(q_s) - B`` for F sphere-segment pairs
-    (``PairGeometry.segment``): geom g, sphere obstacle k, evaluated row s, joint step delta (F, dof).
+    (``PairGeometry.segment``): geom g, sphere obstacle k, evaluated row at slot s, joint step
+    delta (F, dof).
 
     Proof. Let y(q) be the sphere centre c in geom g's frame and phi(y) its distance to the geom's
     core segment; ``c_gk = phi - r_g - r_k``. phi is convex (distance to a convex set), so with
@@ -262,33 +246,60 @@ def sphere_pair_motion(ev: _Rows, delta: np.ndarray, s: np.ndarray, g: np.ndarra
     body's rotation; then ``y(q) - y_s = -R(q)^T u`` and ``n_loc . (y - y_s) = -(dR n) . u`` with
     n = R(q_s) n_loc, the unit vector from the closest segment point to c. ``|dR - I| <= theta``,
     the rotation angle, so ``c_gk(q) >= c_gk(q_s) - n . u - theta |u|``.
-    Taylor along q_s + t delta, with only the joints moving g (``carry``) contributing:
-    ``u = J delta + rho``, ``J delta = sum_i delta_i a_i x (c - o_i)`` (axes a_i, anchors o_i at
-    q_s), so ``n . J delta = l . delta`` and ``|J delta| <= nu . |delta|`` with
-    ``l_i = n . (a_i x (c - o_i))`` and ``nu_i = |a_i x (c - o_i)|``. The second derivative
-    d2p / dq_i dq_j is ``a_i x (a_j x (p - o_j))`` for i <= j (dof order = chain order), of norm
-    <= |p - o_j| <= |c - x_g(q_s)| + W_gj =: L_j (x_g the geom centre, fixed in the body; W =
-    Scene.geom_lipschitz bounds |x_g - o_j| over all configurations), hence
-    ``|rho| <= 1/2 sum_ij |delta_i| |delta_j| L_max(i,j) = 1/2 psi . L`` with
+    Along q_s + t delta only the joints moving g (``carry``) move p. Velocity and second
+    derivative: ``dp/dq_i = a_i x (p - o_i)`` (axis a_i, anchor o_i) and, for i <= j (dof order
+    = chain order), ``d2p/dq_i dq_j = a_i x (a_j x (p - o_j))``; both are bounded by
+    ``|p - o_j| <= r + W_gj =: L_j`` with ``r = |c - x_g(q_s)|`` (x_g the geom centre, fixed in the
+    body like p; W = Scene.geom_lipschitz bounds |x_g - o_j| over all configurations). So
+    ``|u| <= L . |delta|`` and, by Taylor at q_s, ``n . u <= l . delta + rho`` with
+    ``l_i = n . (a_i x (c - o_i))`` at q_s (0 off carry) and
+    ``rho = 1/2 sum_ij |delta_i| |delta_j| L_max(i,j) = 1/2 psi . L``,
     ``psi_j = |delta_j| (|delta_j| + 2 sum_{i<j} |delta_i|)``. The angular velocity
-    ``sum_j delta_j a_j(t)`` (carrying joints) has norm <= tau = ``carry_g . |delta|`` and
-    changes at rate <= ``sum_{i<j} |delta_i| |delta_j| <= tau^2 / 2`` (d a_j / dq_i = a_i x a_j),
-    so ``theta <= tau + tau^2 / 4``. Hence
-    ``B = l . delta + |rho| + theta (nu . |delta| + |rho|)``, plus ``BOUND_SLACK`` for rounding.
+    ``sum_j delta_j a_j(t)`` of the carrying joints has norm <= ``tau = carry_g . |delta|`` at t = 0
+    and changes at rate <= ``sum_{i<j} |delta_i| |delta_j| <= tau^2 / 2`` (d a_j / dq_i =
+    a_i x a_j), so ``theta <= tau + tau^2 / 4``. Hence
+    ``B = l . delta + rho + (tau + tau^2 / 4) L . |delta|``, plus ``BOUND_SLACK`` for rounding.
     B is first-order exact: a geom sliding past an obstacle (the arm's self-motion near an
     obstacle) gets a bound of the clearance's own change, not of the geom's motion. Pairs whose
     centre lies within MIN_AXIS_DISTANCE of the segment get +inf.
+
+    Computed as ``l . delta = n . (omega x c - sigma)`` with ``omega = sum_i d_i a_i`` and
+    ``sigma = sum_i d_i (a_i x o_i)``, d = delta on the carrying joints.
     """
-    key = (s * len(ev.scene.pair_geometry.half) + g) * ev.pairs.shape[2] + k
-    uniq, first, inv = np.unique(key, return_index=True, return_inverse=True)
-    coef, ok = _pair_coefficients(ev, s[first], g[first], k[first])
-    V = coef[inv]  # (F, 4, dof)
+    geo = ev.scene.pair_geometry
+    F, dof = delta.shape
+    sg = s * ev.G + g
+    cx = geo.centers.take(k, axis=0) - ev.center.take(sg, axis=0)
+    z = ev.zaxis.take(sg, axis=0)
+    half = geo.half.take(g)
+    t = np.minimum(np.maximum(_dot(cx, z), -half), half)
+    normal = cx - t[:, None] * z  # from the closest segment point to c, length dist
+    dist = np.sqrt(_dot(normal, normal))
+    cw = ev.carry_w.take(g, axis=0).reshape(F, 2, dof)  # carry_g, W_g
+    d = delta * cw[:, 0]
+    omega = np.einsum("fd,fdi->fi", d, ev.axis.take(s, axis=0))
+    sigma = np.einsum("fd,fdi->fi", d, ev.axo.take(s, axis=0))
+    jac = np.einsum("fij,fj->fi", geo.cross_centers.take(k, axis=0), omega) + sigma  # -(omega x c - sigma)
     ad = np.abs(delta)
-    below = np.cumsum(ad, axis=1) - ad
-    rho = 0.5 * _dot(ad * (ad + 2.0 * below), V[:, 3])
-    tau, jac = np.einsum("fd,fcd->cf", ad, V[:, 1:3])
-    B = _dot(delta, V[:, 0]) + rho + (tau + 0.25 * tau * tau) * (jac + rho) + BOUND_SLACK
-    return np.where(ok[inv], B, np.inf)
+    psi = ad * (ad + 2.0 * (ad @ _STRICT_UPPER[dof]))
+    r = np.sqrt(_dot(cx, cx))
+    tau, adw = np.einsum("fd,fcd->cf", ad, cw)
+    psc, psw = np.einsum("fd,fcd->cf", psi, cw)
+    with np.errstate(divide="ignore", invalid="ignore"):
+        lin = _dot(normal, jac) / -dist
+    B = lin + 0.5 * (r * psc + psw) + (tau + 0.25 * tau * tau) * (r * tau + adw) + BOUND_SLACK
+    return np.where(dist > MIN_AXIS_DISTANCE, B, np.inf)
+
+
+class _StrictUpper(dict):
+    """dof -> (dof, dof) matrix U with ``(x @ U)_j = sum_{i<j} x_i``."""
+
+    def __missing__(self, dof: int) -> np.ndarray:
+        self[dof] = np.triu(np.ones((dof, dof)), 1)
+        return self[dof]
+
+
+_STRICT_UPPER = _StrictUpper()
 
 
 def _undecided(ev: _Rows, rows: np.ndarray, a: np.ndarray, b: np.ndarray, floor: float) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
@@ -296,28 +307,36 @@ def _undecided(ev: _Rows, rows: np.ndarray, a: np.ndarray, b: np.ndarray, floor:
     ``floor`` [m]: ``(whole, i, g, k)`` with whole (m,) bool (a fixed geom: only a whole
     evaluation decides) and the robot-obstacle pairs (geom g[f], obstacle k[f]) of row
     rows[i[f]] whose lower bound is below ``floor`` (i sorted). Bounds, each pass only on what
-    the previous one left open: per geom (``geom_lipschitz``), per pair, ``sphere_pair_motion``."""
-    Q, WT = ev.Q, ev.scene.geom_lipschitz.T
-    da, db = Q[rows] - Q[a], Q[rows] - Q[b]
-    wa, wb = np.abs(da) @ WT, np.abs(db) @ WT  # (m, G + 1)
-    i, g = np.nonzero(np.maximum(ev.geoms[a] - wa, ev.geoms[b] - wb) < floor)
-    whole = np.zeros(len(rows), dtype=bool)
-    G = ev.pairs.shape[1]
+    the previous one left open: per geom (``geom_lipschitz``), per pair, ``sphere_pair_motion``.
+    Both neighbours are handled at once: index j < m is neighbour a of row j, m + j neighbour b."""
+    Q, WT, G, K = ev.Q, ev.scene.geom_lipschitz.T, ev.G, ev.K
+    m = len(rows)
+    ab = ev.slot.take(np.concatenate([a, b]))  # (2m,) slots of the neighbours
+    D = np.tile(Q.take(rows, axis=0), (2, 1)) - Q.take(np.concatenate([a, b]), axis=0)  # (2m, dof)
+    w = np.abs(D) @ WT  # (2m, G + 1)
+    lo = ev.geoms.take(ab, axis=0) - w
+    open_ = np.flatnonzero(np.maximum(lo[:m], lo[m:]) < floor)
+    i, g = np.divmod(open_, G + 1)
+    whole = np.zeros(m, dtype=bool)
     fixed = g == G
     if fixed.any():  # the fixed geoms: constant, nothing finer to say
         whole[i[fixed]] = True
-        i, g = i[~fixed], g[~fixed]
-    e, k = np.nonzero(np.maximum(ev.pairs[a[i], g] - wa[i, g, None], ev.pairs[b[i], g] - wb[i, g, None]) < floor)
-    i, g = i[e], g[e]
-    fine = ev.scene.pair_geometry.segment[g, k]
+        i, g, open_ = i[~fixed], g[~fixed], open_[~fixed]
+    E = len(i)
+    i2 = np.concatenate([i, i + m])
+    g2 = np.concatenate([g, g])
+    w2 = w.reshape(-1).take(np.concatenate([open_, open_ + m * (G + 1)]))  # (2E,) w_g
+    lo = ev.pairs.take(ab.take(i2) * G + g2, axis=0) - w2[:, None]  # (2E, K)
+    e, k = np.divmod(np.flatnonzero(np.maximum(lo[:E], lo[E:]) < floor), K)
+    i, g = i.take(e), g.take(e)
+    fine = ev.scene.pair_geometry.segment.reshape(-1).take(g * K + k)
     if fine.any():
         f = np.flatnonzero(fine)
+        e2 = np.concatenate([e.take(f), E + e.take(f)])  # the open pairs, at both neighbours
+        s, gg, kk = ab.take(i2.take(e2)), g2.take(e2), np.tile(k.take(f), 2)
+        B = sphere_pair_motion(ev, D.take(i2.take(e2), axis=0), s, gg, kk)
+        lb = ev.pairs.reshape(-1).take((s * G + gg) * K + kk) - np.minimum(B, w2.take(e2))
         F = len(f)
-        fi, fg, fk = i[f], g[f], k[f]
-        s = np.concatenate([a[fi], b[fi]])  # both neighbours at once
-        gg, kk = np.concatenate([fg, fg]), np.concatenate([fk, fk])
-        B = sphere_pair_motion(ev, np.concatenate([da[fi], db[fi]]), s, gg, kk)
-        lb = ev.pairs[s, gg, kk] - np.minimum(B, np.concatenate([wa[fi, fg], wb[fi, fg]]))
         fine[f] = np.maximum(lb[:F], lb[F:]) >= floor  # settled by the finer bound
         keep = ~fine
         i, g, k = i[keep], g[keep], k[keep]
@@ -387,8 +406,8 @@ def step_clearances(
             best = min(best, ev.evaluate(new))
             unsettled[rows[wait]] = True
             unsettled[new] = False
-    low[ev.known] = ev.geoms[ev.known].min(axis=1)
-    return min(float(known_min), float(low.min())), int(np.count_nonzero(low < 0.0)), float(ev.geoms[-1].min())
+    low[ev.rows] = ev.geoms.min(axis=1)
+    return min(float(known_min), float(low.min())), int(np.count_nonzero(low < 0.0)), float(ev.geoms[ev.slot[-1]].min())
 
 
 __all__ = ["budget_check", "tick", "CHECK_EVERY", "segment_certified", "segment_weights", "hull_certified", "certified_polyline", "step_clearances", "STEP_STRIDE"]

@@ -149,6 +149,8 @@ class PairGeometry(NamedTuple):
     half-length, 0 for a sphere; NaN for other geom types."""
     centers: np.ndarray
     """(K, 3) obstacle sphere centres [m] (NaN for the floor)."""
+    cross_centers: np.ndarray
+    """(K, 3, 3) ``[c_k]x``: ``cross_centers[k] @ v = c_k x v``."""
     segment: np.ndarray
     """(G, K) bool: sensor (g, k) is ``|c_k - s_g| - r_g - r_k`` with s_g the closest point of
     geom g's core segment to sphere k's centre c_k (a sphere obstacle and a capsule or sphere
@@ -352,7 +354,10 @@ class Scene:
         segment = np.zeros((len(ids), len(centers)), dtype=bool)
         if hinges:
             segment[:, : len(self.obstacles)] = np.isfinite(half)[:, None]
-        return PairGeometry(carried_by(m, ids), half, centers, segment)
+        cross = np.zeros((len(centers), 3, 3))
+        cross[:, 0, 1], cross[:, 0, 2], cross[:, 1, 2] = -centers[:, 2], centers[:, 1], -centers[:, 0]
+        cross -= cross.transpose(0, 2, 1)
+        return PairGeometry(carried_by(m, ids), half, centers, cross, segment)
 
     @property
     def nsensor(self) -> int:
