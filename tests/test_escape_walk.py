@@ -80,6 +80,48 @@ def test_nearest_first_with_ties():
         assert LevelSetWalk.nearest_first(robot, ids, pts, q) == LevelSetWalk.nearest(robot, ids, pts, q, 6)[0]
 
 
+def _reference_step(J, e, active=None, damping=0.0, max_step=None):
+    """newton_step's formula written plainly (fancy-indexed columns, |e| recomputed)."""
+    Ja = J if active is None else J[:, active]
+    A = Ja @ Ja.T
+    if damping:
+        A = A + damping * damping * np.eye(len(e))
+    try:
+        da = Ja.T @ np.linalg.solve(A, e)
+        singular = not damping and np.abs(Ja @ da - e).max() > 1e-6 * np.abs(e).max()
+    except np.linalg.LinAlgError:
+        singular = True
+    if singular:
+        da = np.linalg.lstsq(Ja, e, rcond=1e-10)[0]
+    if max_step is not None and np.abs(da).max() > max_step:
+        da *= max_step / np.abs(da).max()
+    if active is None:
+        return da
+    dq = np.zeros(J.shape[1])
+    dq[active] = da
+    return dq
+
+
+def test_newton_step_bit_for_bit():
+    """Every way of naming the active joints, damped or not, singular or not."""
+    robot = ft.load_robot("pa10")
+    rng = np.random.default_rng(3)
+    for k in range(300):
+        q = rng.uniform(-2, 2, 7)
+        if k % 5 == 0:
+            q[[1, 3, 5]] = 0.0  # a singular arm: the lstsq fallback
+        e, J = robot.task_error_and_jacobian(q, robot.forward(q + rng.normal(0, 0.1, 7)))
+        j = int(rng.integers(7))
+        mask = np.arange(7) != j
+        for active in (None, mask, np.flatnonzero(mask), [n for n in range(7) if n != j]):
+            for damping, max_step in ((0.0, 0.5), (0.0, None), (0.05, 0.02)):
+                a = newton_step(J, e, active, damping=damping, max_step=max_step)
+                b = _reference_step(J, e, active, damping=damping, max_step=max_step)
+                assert _same(a, b)
+                if not damping:
+                    assert _same(newton_step(J, e, active, max_step=max_step, e_max=float(np.abs(e).max())), b)
+
+
 def _plain_newton(robot, q, target, tol, max_iter, fixed):
     """newton_project as a plain loop over task_error_and_jacobian and newton_step."""
     q = np.array(q, dtype=float)

@@ -25,6 +25,7 @@ def newton_step(
     active: np.ndarray | None = None,
     damping: float = 0.0,
     max_step: float | None = None,
+    e_max: float | None = None,
 ) -> np.ndarray:
     """One (damped) least-squares step ``dq`` (dof,) [rad] with ``J dq ≈ e``.
 
@@ -35,6 +36,7 @@ def newton_step(
         Inactive joints get exactly 0.
       damping: λ >= 0 [same units as e per rad]; 0 gives the minimum-norm step.
       max_step: if given, dq is scaled so that ``max |dq| <= max_step`` [rad].
+      e_max: ``max |e|`` if the caller has it (else computed when needed).
 
     With λ = 0 and a (numerically) rank-deficient J_a, the normal equations give garbage;
     this is detected by the residual of the linearisation (``|J_a dq - e| > SINGULAR_RESIDUAL
@@ -43,13 +45,22 @@ def newton_step(
     """
     J = np.asarray(J, dtype=float)
     e = np.asarray(e, dtype=float)
-    Ja = J if active is None else J[:, active]
+    if active is None:
+        Ja = J
+    elif J.flags.c_contiguous and np.asarray(active).dtype != bool:
+        Ja = J.T.take(active, axis=0).T  # J[:, active]: the same values and column-major layout
+    else:
+        Ja = J[:, active]
     A = Ja @ Ja.T
     if damping:
         A = A + damping * damping * np.eye(len(e))
     try:
         da = Ja.T @ np.linalg.solve(A, e)
-        singular = not damping and np.abs(Ja @ da - e).max() > SINGULAR_RESIDUAL * np.abs(e).max()
+        if not damping:
+            scale = np.abs(e).max() if e_max is None else e_max
+            singular = np.abs(Ja @ da - e).max() > SINGULAR_RESIDUAL * scale
+        else:
+            singular = False
     except np.linalg.LinAlgError:
         singular = True
     if singular:

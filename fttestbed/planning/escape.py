@@ -19,6 +19,7 @@ and the check is skipped. Otherwise the exact check runs (the ends evaluated,
 
 from __future__ import annotations
 
+from array import array
 from typing import TYPE_CHECKING, NamedTuple
 
 import numpy as np
@@ -199,9 +200,10 @@ class LevelSetWalk:
         self.ET = np.array(adj, dtype=int).reshape(len(E), 2)
         self.edge_tris = [tuple(r) for r in adj]
         T = tracer.T
-        self.top = ((E[:, 0] % T == T - 1) & (E[:, 1] % T == T - 1)).tolist()
+        #: (E,) 1 where the edge is a γ_g (top-row) edge, else 0
+        self.top = ((E[:, 0] % T == T - 1) & (E[:, 1] % T == T - 1)).astype(np.uint8).tobytes()
         self.max_steps = len(t) + 1
-        #: per walk state 2 e + k, see :meth:`_steps`
+        #: the walk's step table, see :meth:`_steps`
         self.steps = self._steps()
         Va = self.V[self.E0]
         #: (E, 2 dof) per edge: its first vertex V[E0], then its vector V[E1] - V[E0] [rad]
@@ -213,11 +215,13 @@ class LevelSetWalk:
         self.hi = np.ascontiguousarray(np.maximum(Fa, Fb))
         self._path_clear: dict[int, tuple["Scene", np.ndarray]] = {}
 
-    def _steps(self) -> list[list[int]]:
-        """Per walk state 2 e + k (at edge e, entering its k-th triangle t; LevelSetTracer.trace):
-        [y1, s1, y2, s2], the other two edges of t in the tracer's order and the state after
-        leaving t by each (entering that edge's other triangle; -1: there is none). The walk
-        leaves t by the first of y1, y2 the level set crosses. States without a triangle: -1s."""
+    def _steps(self) -> array:
+        """The walk's step table, flat: per walk state n = 2 e + k (at edge e, entering its k-th
+        triangle t; LevelSetTracer.trace), at offset 4 n: y1, o1, y2, o2, the other two edges of
+        t in the tracer's order and the offset of the state after leaving t by each (entering
+        that edge's other triangle; -1: there is none). The walk leaves t by the first of y1, y2
+        the level set crosses. States without a triangle hold -1s. (A flat integer array: a
+        walk touches few cache lines.)"""
         E = len(self.ET)
         tri = self.ET.ravel()
         live = np.flatnonzero(tri >= 0)
@@ -227,10 +231,10 @@ class LevelSetWalk:
         ty = self.ET[y]  # (m, 2, 2)
         came0 = ty[..., 0] == t[:, None]
         other = np.where(came0, ty[..., 1], ty[..., 0])
-        nxt = np.where(other < 0, -1, 2 * y + came0)
-        out = np.full((2 * E, 4), -1)
+        nxt = np.where(other < 0, -1, 4 * (2 * y + came0))
+        out = np.full((2 * E, 4), -1, dtype=np.int64)
         out[live] = np.stack([y[:, 0], nxt[:, 0], y[:, 1], nxt[:, 1]], axis=1)
-        return out.tolist()
+        return array("q", out.tobytes())
 
     def crossings(self, ids: np.ndarray, i: int, c: float, crossed: bool = False) -> np.ndarray:
         """(n, dof) points where θ_i = c crosses edges ``ids`` (LevelSetTracer._crossing).
@@ -251,7 +255,7 @@ class LevelSetWalk:
     def start_points(self, i: int, c: float) -> tuple[np.ndarray, np.ndarray]:
         """(edge ids (n,), crossing points (n, dof)) of θ_i = c on every mesh edge, in the
         tracer's edge order."""
-        ids = np.flatnonzero((self.lo[i] < c) & (self.hi[i] >= c))
+        ids = ((self.lo[i] < c) & (self.hi[i] >= c)).nonzero()[0]
         return ids, self.crossings(ids, i, c, crossed=True)
 
     def level_set(self, i: int, c: float) -> LevelSet:
@@ -262,7 +266,7 @@ class LevelSetWalk:
     @staticmethod
     def rows(level: LevelSet, edges: list[int]) -> np.ndarray:
         """Rows of ``level.points`` of the crossed ``edges``."""
-        return np.searchsorted(level.ids, edges)
+        return level.ids.searchsorted(edges)
 
     @staticmethod
     def _row_key(robot: "Robot", points: np.ndarray, cand: np.ndarray, q_now: np.ndarray) -> list[float]:
@@ -297,7 +301,7 @@ class LevelSetWalk:
         if len(ids) == 0:
             return None
         d = robot.joint_distance(points, q_now)
-        cand = np.flatnonzero(d <= float(d.min()) * (1.0 + 1e-9) + 1e-12)
+        cand = (d <= float(d.min()) * (1.0 + 1e-9) + 1e-12).nonzero()[0]
         if len(cand) == 1:
             return int(ids[cand[0]])
         key = LevelSetWalk._row_key(robot, points, cand, q_now)
@@ -312,21 +316,22 @@ class LevelSetWalk:
             if tri0 < 0:
                 continue
             seq = [e0]
-            state = 2 * e0 + k
+            at = 4 * (2 * e0 + k)  # the state's offset in the step table
             reached = False
             for _ in range(self.max_steps):
-                y1, s1, y2, s2 = steps[state]
-                if y1 in crossed:
-                    y, state = y1, s1
-                elif y2 in crossed:
-                    y, state = y2, s2
+                y = steps[at]
+                if y in crossed:
+                    at = steps[at + 1]
                 else:
-                    break
+                    y = steps[at + 2]
+                    if y not in crossed:
+                        break
+                    at = steps[at + 3]
                 seq.append(y)
                 if top[y]:
                     reached = True
                     break
-                if state < 0:
+                if at < 0:
                     break  # a side boundary or the θ_s row
             out.append((seq, reached))
         return out
