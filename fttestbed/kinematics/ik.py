@@ -6,6 +6,7 @@ null space: exactly the corrector the manifold tracer needs.
 
 from __future__ import annotations
 
+import functools
 from dataclasses import dataclass
 
 import numpy as np
@@ -37,6 +38,15 @@ class IKResult:
     iterations: int
 
 
+@functools.lru_cache(maxsize=None)
+def _free_columns(dof: int, fixed: int) -> np.ndarray:
+    """(dof - 1,) read-only indices of the joints other than ``fixed``."""
+    cols = np.arange(dof)
+    cols = cols[cols != fixed]
+    cols.setflags(write=False)
+    return cols
+
+
 def newton_project(
     robot: Robot,
     q: np.ndarray,
@@ -55,8 +65,7 @@ def newton_project(
     if fixed is not None:
         if not 0 <= fixed < robot.dof:
             raise InputError(MSG_FIXED.format(fixed=fixed, name=robot.name, last=robot.dof - 1))
-        cols = np.arange(robot.dof)
-        cols = cols[cols != fixed]  # the held-joint columns removed
+        cols = _free_columns(robot.dof, int(fixed))
     for it in range(max_iter):
         e = robot.task_error(q, target)
         res = float(np.abs(e).max())

@@ -133,13 +133,19 @@ def _check_ends(plan: "Plan", line: np.ndarray, joint: int, walked: bool) -> Non
     s = plan.margin_m - SURFACE_SLACK_M
     if walked and n >= 3 and s >= 0.0:
         scene = plan.scene
-        WT = scene.geom_lipschitz.T
+        P = plan.nominal_path
+        T = len(P)
         C = plan.walk.path_clearances(scene, plan.nominal_index)  # (T, G)
-        w01, w2 = np.abs(line.take((1, n - 1), axis=0) - line.take((0, n - 2), axis=0)) @ WT  # (G,) each
-        near = s - w01  # bound at q_now from the first crossing
-        lo = np.maximum((C - np.abs(plan.nominal_path - line[0]) @ WT).max(axis=0) - SURFACE_SLACK_M, near)
+        # weighted lengths per geom, one product: P_k - q_now (T rows), the two pieces
+        X = np.empty((T + 2, P.shape[1]))
+        np.subtract(P, line[0], out=X[:T])
+        np.subtract(line[1], line[0], out=X[T])
+        np.subtract(line[-1], line[-2], out=X[T + 1])
+        w = np.abs(X, out=X) @ scene.geom_lipschitz.T  # (T + 2, G)
+        near = s - w[T]  # bound at q_now from the first crossing
+        lo = np.maximum((C - w[:T]).max(axis=0) - SURFACE_SLACK_M, near)
         # q_now piece: lo >= 0 and lo + s - w01 >= 0; end piece: s - w2 >= 0 (then 2 (s - w2) >= 0)
-        if lo.min() >= 0.0 and (lo + near).min() >= 0.0 and w2.max() <= s:
+        if lo.min() >= 0.0 and (lo + near).min() >= 0.0 and w[T + 1].max() <= s:
             return
     _check_ends_exact(plan, line, joint)
 
