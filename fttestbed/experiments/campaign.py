@@ -34,8 +34,9 @@ import numpy as np
 
 from ..collision.scene import batch_threads
 from ..errors import InputError, SimulationError
-from ..sim.failure import LockedJointFailure
+from ..sim.failure import LockedJointFailure, draw_failure
 from ..sim.simulate import simulate
+from ..sim.simulator import Simulator
 from . import campaign_file as cfile
 
 MODES = ("dynamic", "kinematic")
@@ -87,8 +88,6 @@ class Trial:
 def trial_failure(plan, seed: int, scenario_index: int, trial: int, pool: str, duration: float) -> tuple[int, float]:
     """(joint 1-based, time [s]) of a trial: :func:`~fttestbed.sim.failure.draw_failure` from
     its own Generator ``default_rng([seed, s, k])`` over the joint pool and [0, duration]."""
-    from ..sim.failure import draw_failure
-
     rng = np.random.default_rng([int(seed), int(scenario_index), int(trial)])
     joints = plan.tolerant_joints if pool == "tolerant" else tuple(range(1, plan.dof + 1))
     f = draw_failure(rng, joints, duration)
@@ -138,8 +137,6 @@ def _plans(payload: Payload) -> tuple[list, list]:
 def _simulator(payload: Payload, index: int) -> Any:
     """The worker thread's Simulator of scenario ``index`` (compiled once, reused by every trial:
     ``simulate`` resets it per trial, with the same outcomes as a fresh one)."""
-    from ..sim.simulator import Simulator
-
     plans, sims = _plans(payload)
     sim = sims[index]
     if sim is None:
