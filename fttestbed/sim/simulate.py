@@ -297,7 +297,7 @@ class _Result:
     # qpos at the start of each step (n, dof): the stacked pieces (n_i, dof), then `held` rows equal to `final`
     rows: tuple[np.ndarray, ...]
     held: int
-    Qd: np.ndarray | None  # (n, dof) desired qpos (dynamic mode; kinematic: the rows themselves)
+    Qd: np.ndarray | None  # (n, dof) desired qpos in dynamic mode (rows is then one piece); None in kinematic mode
     final: np.ndarray  # (dof,) state after the last step (a fresh array, not a view)
     contact_steps: int
     min_clear: float
@@ -511,7 +511,7 @@ class _Trial:
         reached = pos_err <= POSITION_TOL_M and ori_err <= ORIENTATION_TOL_RAD
         n = sum(len(r) for r in res.rows) + res.held
         dt = self.dt
-        track = float(np.abs(res.rows[0] - res.Qd).max()) if n and mode == Mode.DYNAMIC else 0.0  # one piece
+        track = float(np.abs(res.rows[0] - res.Qd).max()) if n and mode == Mode.DYNAMIC else 0.0
         stride = max(1, int(round(1.0 / (record_hz * dt))))
         k = len(range(0, n, stride))  # recorded steps
         times = np.empty(k + 1)
