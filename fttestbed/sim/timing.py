@@ -59,8 +59,6 @@ MERGE_TOL = 1e-6
 #: A path whose time scaling has no finite bound on an interval (zero tangent).
 MSG_DEGENERATE = "path: degenerate geometry (zero tangent on a segment)"
 
-_THREE_SIX = np.array([3.0, 6.0])[:, None, None]
-
 
 def _limits(value: object, dof: int, name: str) -> tuple[np.ndarray, float | None]:
     """((dof,) positive limits, their common value if every joint has the same one else None)."""
@@ -213,16 +211,16 @@ def steps_for(duration: float, dt: float) -> int:
     return int(np.ceil(duration / dt - 1e-9)) if duration > 0 else 0
 
 
-def _segment_lengths(P: np.ndarray) -> np.ndarray:
-    """(N-1,) Euclidean lengths [rad] of the polyline's segments (``np.linalg.norm(np.diff(P,
-    axis=0), axis=1)``, the same arithmetic)."""
+def _segments(P: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """The polyline's segments: (N-1, dof) ``np.diff(P, axis=0)`` [rad] and their (N-1,)
+    Euclidean lengths [rad] (``np.linalg.norm(..., axis=1)``, the same arithmetic)."""
     d = P[1:] - P[:-1]
-    return np.sqrt(np.add.reduce(d * d, axis=1))
+    return d, np.sqrt(np.add.reduce(d * d, axis=1))
 
 
 def _dedupe(P: np.ndarray, seg: np.ndarray) -> np.ndarray:
     """Drop vertices closer than MERGE_TOL to the previously kept one (first and last exact);
-    ``seg``: :func:`_segment_lengths` of ``P``.
+    ``seg``: the segment lengths of ``P`` (:func:`_segments`).
 
     Near-duplicate vertices (planners emit them, e.g. 1e-9 rad apart where two pieces join)
     would make a tiny knot interval carry a whole corner: a huge curvature that forces the
@@ -258,13 +256,14 @@ def _dedupe(P: np.ndarray, seg: np.ndarray) -> np.ndarray:
     return P[keep]
 
 
-def _pchip_edge(h0: np.ndarray, h1: np.ndarray, m0: np.ndarray, m1: np.ndarray) -> np.ndarray:
-    """One-sided three-point end derivative of PCHIP (scipy's ``PchipInterpolator._edge_case``)."""
+def _pchip_edge(h0: np.ndarray, h1: np.ndarray, m0: np.ndarray, m1: np.ndarray,
+                s0: np.ndarray, s1: np.ndarray) -> np.ndarray:
+    """One-sided three-point end derivative of PCHIP (scipy's ``PchipInterpolator._edge_case``);
+    ``s0``, ``s1``: ``np.sign(m0)``, ``np.sign(m1)``."""
     d = ((2 * h0 + h1) * m0 - h0 * m1) / (h0 + h1)
-    s0 = np.sign(m0)
     wrong_sign = np.sign(d) != s0
     three_m0 = 3.0 * m0
-    np.copyto(d, three_m0, where=(s0 != np.sign(m1)) & (np.abs(d) > np.abs(three_m0)))  # |3 m0| = 3 |m0|
+    np.copyto(d, three_m0, where=(s0 != s1) & (np.abs(d) > np.abs(three_m0)))  # |3 m0| = 3 |m0|
     np.copyto(d, 0.0, where=wrong_sign)
     return d
 
@@ -274,8 +273,16 @@ def _pchip_coefficients(x: np.ndarray, y: np.ndarray) -> np.ndarray:
     monotone piecewise-cubic Hermite interpolant of ``y`` (n, dof) at increasing knots ``x``
     (n,): the arithmetic of ``scipy.interpolate.PchipInterpolator(x, y, axis=0).c`` (Fritsch-
     Carlson derivatives, Moler's end conditions), without its per-call overhead."""
-    hk = (x[1:] - x[:-1])[:, None]
-    mk = (y[1:] - y[:-1]) / hk  # (n-1, dof) secant slopes
+    with np.errstate(divide="ignore", invalid="ignore"):
+        return _pchip(x[1:] - x[:-1], y[1:] - y[:-1], y)
+
+
+def _pchip(h: np.ndarray, dy: np.ndarray, y: np.ndarray) -> np.ndarray:
+    """:func:`_pchip_coefficients` from the knot spacings ``h`` = ``np.diff(x)`` (n-1,) and
+    ``dy`` = ``np.diff(y, axis=0)`` (n-1, dof); call it with divide and invalid ignored (a zero
+    slope makes a harmonic mean that is not used)."""
+    hk = h[:, None]
+    mk = dy / hk  # (n-1, dof) secant slopes
     K = len(mk)
     dk = np.zeros(y.shape)
     if K == 1:
@@ -283,22 +290,25 @@ def _pchip_coefficients(x: np.ndarray, y: np.ndarray) -> np.ndarray:
         dk[1] = mk[0]
     else:
         # interior: weighted harmonic mean of the two slopes where they have the same strict
-        # sign, else 0 (entries with a zero slope get a dummy denominator and are not used)
+        # sign, else 0
         smk = np.sign(mk)
         same = smk[1:] * smk[:-1] > 0.0
         h2 = 2 * hk
         w1 = h2[1:] + hk[:-1]
         w2 = hk[1:] + h2[:-1]
-        safe = np.where(smk == 0.0, 1.0, mk)
-        whmean = (w1 / safe[:-1] + w2 / safe[1:]) / (w1 + w2)
+        whmean = w1 / mk[:-1]
+        whmean += w2 / mk[1:]
+        whmean /= w1 + w2
         np.divide(1.0, whmean, out=dk[1:-1], where=same)
         # both end conditions at once, on the rows (0, K-1) and (1, K-2) as views
         ends = slice(None, None, K - 1)
         nxt = slice(None, None, -1) if K == 2 else slice(1, 2) if K == 3 else slice(1, K - 1, K - 3)
-        e = _pchip_edge(hk[ends], hk[nxt], mk[ends], mk[nxt])
+        e = _pchip_edge(hk[ends], hk[nxt], mk[ends], mk[nxt], smk[ends], smk[nxt])
         dk[0] = e[0]
         dk[-1] = e[1]
-    t = (dk[:-1] + dk[1:] - 2 * mk) / hk
+    t = dk[:-1] + dk[1:]
+    t -= 2 * mk
+    t /= hk
     coef = np.empty((4, K, y.shape[1]))
     np.divide(t, hk, out=coef[0])
     np.subtract(mk, dk[:-1], out=coef[1])
@@ -338,65 +348,70 @@ def time_parameterize(
         v_start = np.asarray(start_velocity, dtype=float)
         if v_start.shape != (dof,) or not np.isfinite(v_start).all():
             raise InputError(f"start_velocity: expected a finite ({dof},) array, got shape {v_start.shape}")
-    seg = _segment_lengths(P)
+    dP, seg = _segments(P)
     Q = _dedupe(P, seg)
     if len(Q) == 1:
         one = np.zeros(1)
         return Trajectory(Q, 0.0, vmax_a, amax_a, 0.0, 0.0, one, np.zeros((4, 0, dof)), one,
                           np.zeros(0, dtype=int), one, one, np.zeros(0))
     if Q is not P:
-        seg = _segment_lengths(Q)
+        dP, seg = _segments(Q)
     K = len(seg)
     knots = np.empty(K + 1)
     knots[0] = 0.0
     np.add.accumulate(seg, out=knots[1:])  # np.cumsum
     length = float(knots[-1])
-    coef = _pchip_coefficients(knots, Q)  # (4, K, dof), PchipInterpolator(knots, Q, axis=0).c
-    # ---------------------------------------------------------------- phase-plane grid
     h = knots[1:] - knots[:-1]
-    step = min(GRID_STEP, length / MIN_GRID)
-    r = h / step
-    r -= 1e-9
-    nsub = np.ceil(r, out=r).astype(int)
-    np.maximum(nsub, 1, out=nsub)
-    knot_of = np.arange(K).repeat(nsub)
-    G = len(knot_of)
-    # grid point i of a knot interval cut in n: knot + (i / n) h, as arange(n) / n
-    frac = (np.arange(G) - (nsub.cumsum() - nsub).take(knot_of)) / nsub.take(knot_of)
-    s = np.empty(G + 1)
-    np.multiply(frac, h.take(knot_of), out=s[:-1])
-    knot_s = knots.take(knot_of)
-    s[:-1] += knot_s
-    s[-1] = length
-    ds = s[1:] - s[:-1]
-    X = np.empty((2, 1, G))  # both ends of each grid interval, local to its knot interval
-    xl, xr = X[0, 0], X[1, 0]
-    np.subtract(s[:-1], knot_s, out=xl)
-    np.subtract(s[1:], knot_s, out=xr)
-    # Per knot interval and joint: 3 c0, 6 c0, 2 c1, c2, the vertex x* = -c1 / (3 c0) of the
-    # quadratic q' and |q'(x*)| = |c2 - c1^2 / (3 c0)| (c0 = 0: x* is +-inf or nan, inside no
-    # interval, and neither is used).
-    c0, c1, c2 = coef[:3].transpose(0, 2, 1)  # (dof, K) each
-    per_knot = np.empty((6, dof, K))
-    np.multiply(_THREE_SIX, c0, out=per_knot[:2])
-    np.multiply(2.0, c1, out=per_knot[2])
-    per_knot[3] = c2
-    with np.errstate(divide="ignore", invalid="ignore"):  # c0 = 0 (vertex) and max 0 (bounds)
+    # one errstate for: zero slopes (PCHIP harmonic means not used), c0 = 0 (the vertex x*) and
+    # a joint with max |q'| = 0 (its bounds, +inf)
+    with np.errstate(divide="ignore", invalid="ignore"):
+        coef = _pchip(h, dP, Q)  # (4, K, dof), PchipInterpolator(knots, Q, axis=0).c
+        # ---------------------------------------------------------------- phase-plane grid
+        step = min(GRID_STEP, length / MIN_GRID)
+        r = h / step
+        r -= 1e-9
+        nsub = np.ceil(r, out=r).astype(int)
+        np.maximum(nsub, 1, out=nsub)
+        knot_of = np.arange(K).repeat(nsub)
+        G = len(knot_of)
+        # grid point i of a knot interval cut in n: knot + (i / n) h, as arange(n) / n
+        frac = (np.arange(G) - (nsub.cumsum() - nsub).take(knot_of)) / nsub.take(knot_of)
+        s = np.empty(G + 1)
+        np.multiply(frac, h.take(knot_of), out=s[:-1])
+        knot_s = knots.take(knot_of)
+        s[:-1] += knot_s
+        s[-1] = length
+        ds = s[1:] - s[:-1]
+        X = np.empty((2, dof, G))  # both ends of each grid interval, local to its knot interval
+        np.subtract(s[:-1], knot_s, out=X[0, 0])
+        np.subtract(s[1:], knot_s, out=X[1, 0])
+        X[:, 1:] = X[:, :1]  # the same for every joint (same-shape products below)
+        xl, xr = X[0], X[1]
+        # Per knot interval and joint: 3 c0, 6 c0, 2 c1, c2, the vertex x* = -c1 / (3 c0) of the
+        # quadratic q' and |q'(x*)| = |c2 - c1^2 / (3 c0)| (c0 = 0: x* is +-inf or nan, inside no
+        # interval, and neither is used).
+        cT = coef.transpose(0, 2, 1)
+        c0, c1, c2 = cT[0], cT[1], cT[2]  # (dof, K) each
+        per_knot = np.empty((6, dof, K))
+        np.multiply(3.0, c0, out=per_knot[0])
+        np.multiply(6.0, c0, out=per_knot[1])
+        np.multiply(2.0, c1, out=per_knot[2])
+        per_knot[3] = c2
         np.divide(c1, per_knot[0], out=per_knot[4])
         np.negative(per_knot[4], out=per_knot[4])
         np.abs(c2 - c1 * c1 / per_knot[0], out=per_knot[5])
-        per_grid = per_knot.take(knot_of, axis=2)  # (6, dof, G): the same on every grid interval
-        two_c1, c2_g, x_vert, q_vert = per_grid[2:]
+        per_grid = per_knot[:, :, knot_of]  # (6, dof, G): the same on every grid interval
+        two_c1, c2_g, x_vert, q_vert = per_grid[2], per_grid[3], per_grid[4], per_grid[5]
         # q' = (3 c0 x + 2 c1) x + c2 and q'' = 6 c0 x + 2 c1 at both ends (layout: derivative,
         # end, joint, grid interval); max |q''| is at an end (linear), max |q'| at an end or x*
-        W = per_grid[:2, None] * X
+        W = per_grid[:2, None] * X  # (2, 2, dof, G)
         W += two_c1
         W[0] *= X
         W[0] += c2_g
         np.abs(W, out=W)
         M = np.maximum(W[:, 0], W[:, 1])
         np.maximum(M[0], np.where((x_vert > xl) & (x_vert < xr), q_vert, 0.0), out=M[0])
-        dmax, ddmax = M  # (dof, G) max |q'|, max |q''| on each grid interval
+        dmax, ddmax = M[0], M[1]  # (dof, G) max |q'|, max |q''| on each grid interval
         # (G,) bounds on sdot^2 over each interval: min over joints of (vmax / max|q'|)^2 and of
         # amax / (2 max|q''|); a joint with max 0 bounds nothing (quotient +inf). With one limit
         # for every joint that min is the bound at the joints' largest max (the rounded quotient
@@ -421,7 +436,8 @@ def time_parameterize(
     u_pt[0] = min(u_int[0], u0)
     np.minimum(u_int[:-1], u_int[1:], out=u_pt[1:-1])
     u_pt[-1] = 0.0
-    c = 2.0 * a_int * ds
+    two_ds = 2.0 * ds
+    c = a_int * two_ds  # 2 a ds (scaling by 2 is exact: the same number as (2 a) ds)
     # forward pass F_k = min(U_k, F_{k-1} + c_{k-1}) as a min-plus prefix scan
     C = np.empty(G + 1)
     C[0] = 0.0
@@ -432,13 +448,12 @@ def time_parameterize(
     D[-1] = 0.0
     np.add.accumulate(c[::-1], out=D[-2::-1])
     B = D + np.minimum.accumulate((F - D)[::-1])[::-1]
-    u = np.maximum(B, 0.0)
+    u = np.maximum(B, 0.0, out=B)
     u[-1] = 0.0
     sdot = np.sqrt(u)
     denom = sdot[:-1] + sdot[1:]
     if (denom <= 0.0).any():
         raise InputError("path: time scaling failed (zero speed on an interval)")
-    two_ds = 2.0 * ds
     t = np.empty(G + 1)
     t[0] = 0.0
     np.add.accumulate(two_ds / denom, out=t[1:])
