@@ -22,10 +22,18 @@ if the bound holds for every geom (each may use its own vertex); since W[g] <= R
 this certifies everything the whole-robot bound does, and far more near obstacles that only a
 link close to the base approaches. The functions below take per-geom clearances (..., G) with
 W (G, dof), or whole-robot clearances (...) with W (dof,).
+
+Per pair and first order (``sphere_pair_motion``, used by ``step_clearances``): the distance of
+a capsule to a sphere obstacle changes, to first order, by the joint step times the distance's
+own gradient (from the joint axes and anchors of an evaluated configuration), plus a
+second-order remainder bounded with the same chain lengths W. Near an obstacle that a geom
+slides past (the arm's self-motion) this is far tighter than ``w_g``, which bounds the geom's
+whole motion.
 """
 
 from __future__ import annotations
 
+import math
 from contextlib import contextmanager
 from contextvars import ContextVar
 from typing import Callable, Iterator
@@ -202,6 +210,7 @@ class _Rows:
         geo = scene.pair_geometry
         self.G, self.K = geo.segment.shape
         self.fine = bool(geo.segment.any())
+        self.WT = np.ascontiguousarray(scene.geom_lipschitz.T)  # (dof, G + 1)
         self.known = np.zeros(len(Q), dtype=bool)
         self.slot = np.zeros(len(Q), dtype=np.intp)
         self.rows = np.zeros(0, dtype=np.intp)
@@ -307,9 +316,10 @@ def _undecided(ev: _Rows, rows: np.ndarray, a: np.ndarray, b: np.ndarray, floor:
     ``floor`` [m]: ``(whole, i, g, k)`` with whole (m,) bool (a fixed geom: only a whole
     evaluation decides) and the robot-obstacle pairs (geom g[f], obstacle k[f]) of row
     rows[i[f]] whose lower bound is below ``floor`` (i sorted). Bounds, each pass only on what
-    the previous one left open: per geom (``geom_lipschitz``), per pair, ``sphere_pair_motion``.
-    Both neighbours are handled at once: index j < m is neighbour a of row j, m + j neighbour b."""
-    Q, WT, G, K = ev.Q, ev.scene.geom_lipschitz.T, ev.G, ev.K
+    the previous one left open: per geom (``geom_lipschitz``) and per pair from both
+    neighbours (index j < m: neighbour a of row j, m + j: neighbour b), then
+    ``sphere_pair_motion`` from the nearer one."""
+    Q, WT, G, K = ev.Q, ev.WT, ev.G, ev.K
     m = len(rows)
     ab = ev.slot.take(np.concatenate([a, b]))  # (2m,) slots of the neighbours
     D = np.tile(Q.take(rows, axis=0), (2, 1)) - Q.take(np.concatenate([a, b]), axis=0)  # (2m, dof)
@@ -332,12 +342,13 @@ def _undecided(ev: _Rows, rows: np.ndarray, a: np.ndarray, b: np.ndarray, floor:
     fine = ev.scene.pair_geometry.segment.reshape(-1).take(g * K + k)
     if fine.any():
         f = np.flatnonzero(fine)
-        e2 = np.concatenate([e.take(f), E + e.take(f)])  # the open pairs, at both neighbours
-        s, gg, kk = ab.take(i2.take(e2)), g2.take(e2), np.tile(k.take(f), 2)
+        ri = i.take(f)
+        near_b = (b.take(ri) - rows.take(ri)) < (rows.take(ri) - a.take(ri))
+        e2 = e.take(f) + E * near_b  # the open pairs, at the nearer neighbour
+        s, gg, kk = ab.take(i2.take(e2)), g2.take(e2), k.take(f)
         B = sphere_pair_motion(ev, D.take(i2.take(e2), axis=0), s, gg, kk)
         lb = ev.pairs.reshape(-1).take((s * G + gg) * K + kk) - np.minimum(B, w2.take(e2))
-        F = len(f)
-        fine[f] = np.maximum(lb[:F], lb[F:]) >= floor  # settled by the finer bound
+        fine[f] = lb >= floor  # settled by the finer bound
         keep = ~fine
         i, g, k = i[keep], g[keep], k[keep]
     return whole, i, g, k
@@ -357,11 +368,12 @@ def step_clearances(
     Clearance is evaluated per robot-obstacle pair (``Scene.clearance_frames``) at every
     ``stride``-th row and the last, then refined level by level: a row ``k`` between evaluated
     neighbours ``a`` and ``b`` has, for every geom g and obstacle o,
-    ``c_kgo >= max(c_ago - B_a, c_bgo - B_b)`` with B the per-geom Lipschitz bound ``w_g``
-    (module docstring) or, for a sphere obstacle and a capsule, the first-order bound of
-    ``sphere_pair_motion`` if smaller. A pair whose bound is at least ``floor = max(min so far,
-    0)`` is settled: it can neither be in contact nor hold the minimum (the minimum only
-    decreases); a row whose pairs (and fixed geoms) are all settled is settled. Each interval
+    ``c_kgo >= max(c_ago - w_g(a, k), c_bgo - w_g(b, k))`` (per-geom Lipschitz bound, module
+    docstring) and, for a sphere obstacle and a capsule, ``c_kgo >= c_sgo - B`` with B of
+    ``sphere_pair_motion`` from the nearer neighbour s. A pair whose bound is at least
+    ``floor = max(min so far, 0)`` is settled: it can neither be in contact nor hold the minimum
+    (the minimum only decreases); a row whose pairs (and fixed geoms) are all settled is
+    settled. Each interval
     still holding unsettled rows has its midpoint evaluated, or, once it spans at most
     ``REFINE_ALL`` rows, the unsettled pairs of its unsettled rows (``Scene.pair_clearances``;
     the whole row if a fixed geom is unsettled), until every row is evaluated or settled. Such
@@ -375,11 +387,12 @@ def step_clearances(
     if n == 0:
         raise InputError(ERR_NO_ROWS)
     ev = _Rows(scene, Q)
-    low = np.full(n, np.inf)  # per row: min over the evaluated values [m]
     coarse = np.arange(0, n, max(1, int(stride)))
     if coarse[-1] != n - 1:
         coarse = np.append(coarse, n - 1)
     best = min(float(known_min), ev.evaluate(coarse))
+    # partially evaluated rows (never evaluated whole): smallest pair value [m], rows below 0
+    pair_min, pair_contacts = math.inf, 0
     unsettled = ~ev.known
     while True:
         rows = np.flatnonzero(unsettled)
@@ -391,13 +404,14 @@ def step_clearances(
         whole, i, g, k = _undecided(ev, rows, a, b, max(best, 0.0))
         unsettled[rows] = False
         short = b - a <= REFINE_ALL
-        partial = short & ~whole
-        t = partial[i]
+        t = (short & ~whole)[i]
         if t.any():  # the open pairs of the rows in short intervals
-            it = i[t]
-            c = scene.pair_clearances(Q, rows[it], g[t], k[t])
-            np.minimum.at(low, rows[it], c)
-            best = min(best, float(c.min()))
+            r = rows[i[t]]
+            c = scene.pair_clearances(Q, r, g[t], k[t])
+            pair_min = min(pair_min, float(c.min()))
+            best = min(best, pair_min)
+            if pair_min < 0.0:
+                pair_contacts += len(np.unique(r[c < 0.0]))
         # whole rows in short intervals, midpoints of the long ones that still hold open rows
         wait = whole & ~short
         wait[i[~short[i]]] = True
@@ -406,8 +420,9 @@ def step_clearances(
             best = min(best, ev.evaluate(new))
             unsettled[rows[wait]] = True
             unsettled[new] = False
-    low[ev.rows] = ev.geoms.min(axis=1)
-    return min(float(known_min), float(low.min())), int(np.count_nonzero(low < 0.0)), float(ev.geoms[ev.slot[-1]].min())
+    low = ev.geoms.min(axis=1)  # the rows evaluated whole
+    return (min(float(known_min), float(low.min()), pair_min), int(np.count_nonzero(low < 0.0)) + pair_contacts,
+            float(ev.geoms[ev.slot[-1]].min()))
 
 
 __all__ = ["budget_check", "tick", "CHECK_EVERY", "segment_certified", "segment_weights", "hull_certified", "certified_polyline", "step_clearances", "STEP_STRIDE"]
