@@ -9,7 +9,8 @@ two pieces not on the surface (q_now to the surface, and the correction) are cer
 runtime with zero margin.
 
 That runtime check trusts the surface as the escape itself does: every point of it keeps
-the plan's margin ``margin_m`` per geom (``surface.certify_triangles``). From this and the
+the plan's margin ``margin_m`` per geom in ``plan.scene`` (``surface.certify_triangles``; the
+planner and ``Plan.from_record`` give the plan that scene). From this and the
 clearances of the nominal path's samples (evaluated once per plan), lower bounds of the
 clearances at the pieces' ends follow (clearance is 1-Lipschitz, ``collision.certify``); when
 they already pass the check's test, its evaluated clearances (at least as large) pass too,
@@ -144,7 +145,7 @@ def _check_ends(plan: "Plan", line: np.ndarray, joint: int, walked: bool) -> Non
         w = np.abs(X, out=X) @ scene.geom_lipschitz.T  # (T + 2, G)
         near = s - w[T]  # bound at q_now from the first crossing
         lo = np.maximum((C - w[:T]).max(axis=0) - SURFACE_SLACK_M, near)
-        # q_now piece: lo >= 0 and lo + s - w01 >= 0; end piece: s - w2 >= 0 (then 2 (s - w2) >= 0)
+        # q_now piece: lo >= 0 and lo + s - w[T] >= 0; end piece: s - w[T+1] >= 0 (then 2 (s - w[T+1]) >= 0)
         if lo.min() >= 0.0 and (lo + near).min() >= 0.0 and w[T + 1].max() <= s:
             return
     _check_ends_exact(plan, line, joint)
