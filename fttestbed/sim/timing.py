@@ -256,16 +256,27 @@ def _dedupe(P: np.ndarray, seg: np.ndarray) -> np.ndarray:
     return P[keep]
 
 
-def _pchip_edge(h0: np.ndarray, h1: np.ndarray, m0: np.ndarray, m1: np.ndarray,
-                s0: np.ndarray, s1: np.ndarray) -> np.ndarray:
-    """One-sided three-point end derivative of PCHIP (scipy's ``PchipInterpolator._edge_case``);
-    ``s0``, ``s1``: ``np.sign(m0)``, ``np.sign(m1)``."""
-    d = ((2 * h0 + h1) * m0 - h0 * m1) / (h0 + h1)
-    wrong_sign = np.sign(d) != s0
-    three_m0 = 3.0 * m0
-    np.copyto(d, three_m0, where=(s0 != s1) & (np.abs(d) > np.abs(three_m0)))  # |3 m0| = 3 |m0|
-    np.copyto(d, 0.0, where=wrong_sign)
-    return d
+def _sign(x: float) -> float:
+    """``np.sign`` of one float (nan stays nan)."""
+    return 1.0 if x > 0.0 else -1.0 if x < 0.0 else x
+
+
+def _pchip_edge(h0: float, h1: float, m0: list[float], m1: list[float]) -> list[float]:
+    """One-sided three-point end derivative of PCHIP (scipy's ``PchipInterpolator._edge_case``)
+    per joint, for one end: spacings ``h0``, ``h1`` and slopes ``m0``, ``m1`` of its two
+    intervals. In Python floats (the same IEEE arithmetic): one row of dof numbers costs less
+    than numpy calls."""
+    a, b = 2 * h0 + h1, h0 + h1
+    out = []
+    for p, q in zip(m0, m1):
+        d = (a * p - h0 * q) / b
+        sp = _sign(p)
+        if _sign(d) != sp:
+            d = 0.0
+        elif sp != _sign(q) and abs(d) > 3.0 * abs(p):
+            d = 3.0 * p
+        out.append(d)
+    return out
 
 
 def _pchip_coefficients(x: np.ndarray, y: np.ndarray) -> np.ndarray:
@@ -300,12 +311,8 @@ def _pchip(h: np.ndarray, dy: np.ndarray, y: np.ndarray) -> np.ndarray:
         whmean += w2 / mk[1:]
         whmean /= w1 + w2
         np.divide(1.0, whmean, out=dk[1:-1], where=same)
-        # both end conditions at once, on the rows (0, K-1) and (1, K-2) as views
-        ends = slice(None, None, K - 1)
-        nxt = slice(None, None, -1) if K == 2 else slice(1, 2) if K == 3 else slice(1, K - 1, K - 3)
-        e = _pchip_edge(hk[ends], hk[nxt], mk[ends], mk[nxt], smk[ends], smk[nxt])
-        dk[0] = e[0]
-        dk[-1] = e[1]
+        dk[0] = _pchip_edge(float(h[0]), float(h[1]), mk[0].tolist(), mk[1].tolist())
+        dk[-1] = _pchip_edge(float(h[-1]), float(h[-2]), mk[-1].tolist(), mk[-2].tolist())
     t = dk[:-1] + dk[1:]
     t -= 2 * mk
     t /= hk
