@@ -153,7 +153,11 @@ class Trajectory:
         v0 = self._sdot.take(g)
         a = self._sddot.take(g)
         s0 = self._s.take(g)
-        s = (s0 + v0 * tau + 0.5 * a * tau * tau).clip(s0, self._s.take(g + 1))
+        s = s0 + v0 * tau + 0.5 * a * tau * tau
+        # clipped to the grid interval (the numbers of clip(s0, s1): no signed zeros meet here,
+        # s0 is +0.0 or positive)
+        np.maximum(s, s0, out=s)
+        np.minimum(s, self._s.take(g + 1), out=s)
         k = self._knot_of.take(g)
         x = (s - self._knots.take(k))[:, None].repeat(dof, axis=1)  # (n, dof), for same-shape products
         c0, c1, c2, c3 = self._coef.take(k, axis=1)  # (n, dof) each
