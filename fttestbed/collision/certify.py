@@ -210,14 +210,10 @@ class _Rows:
         geo = scene.pair_geometry
         self.G, self.K = geo.segment.shape
         self.fine = bool(geo.segment.any())
-        self.WT = np.ascontiguousarray(scene.geom_lipschitz.T)  # (dof, G + 1)
         self.known = np.zeros(len(Q), dtype=bool)
         self.slot = np.zeros(len(Q), dtype=np.intp)
         self.rows = np.zeros(0, dtype=np.intp)
         self._parts: list[tuple[np.ndarray, ...]] = []
-        if self.fine:
-            #: (G, 2 dof): carry_g then W_g (Scene.geom_lipschitz) per geom
-            self.carry_w = np.hstack([geo.carry, scene.geom_lipschitz[: self.G]])
 
     def evaluate(self, rows: np.ndarray) -> float:
         """Evaluate ``rows`` (one ``Scene.clearance_frames`` call); their smallest clearance [m]."""
@@ -284,7 +280,7 @@ def sphere_pair_motion(ev: _Rows, delta: np.ndarray, s: np.ndarray, g: np.ndarra
     t = np.minimum(np.maximum(_dot(cx, z), -half), half)
     normal = cx - t[:, None] * z  # from the closest segment point to c, length dist
     dist = np.sqrt(_dot(normal, normal))
-    cw = ev.carry_w.take(g, axis=0).reshape(F, 2, dof)  # carry_g, W_g
+    cw = geo.weights.take(g, axis=0).reshape(F, 2, dof)  # carry_g, W_g
     d = delta * cw[:, 0]
     omega = np.einsum("fd,fdi->fi", d, ev.axis.take(s, axis=0))
     sigma = np.einsum("fd,fdi->fi", d, ev.axo.take(s, axis=0))
@@ -319,7 +315,7 @@ def _undecided(ev: _Rows, rows: np.ndarray, a: np.ndarray, b: np.ndarray, floor:
     the previous one left open: per geom (``geom_lipschitz``) and per pair from both
     neighbours (index j < m: neighbour a of row j, m + j: neighbour b), then
     ``sphere_pair_motion`` from the nearer one."""
-    Q, WT, G, K = ev.Q, ev.WT, ev.G, ev.K
+    Q, WT, G, K = ev.Q, ev.scene.pair_geometry.lipschitz_t, ev.G, ev.K
     m = len(rows)
     ab = ev.slot.take(np.concatenate([a, b]))  # (2m,) slots of the neighbours
     D = np.tile(Q.take(rows, axis=0), (2, 1)) - Q.take(np.concatenate([a, b]), axis=0)  # (2m, dof)

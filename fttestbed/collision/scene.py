@@ -20,6 +20,10 @@ or on one thread, skip the batch and loop over one MjData with ``mj_kinematics``
 runs the whole position stage (~5.4 us per configuration on one thread against ~4.2 us). The thread pools are released by ``close()``
 (or by using the scene as a context manager).
 The geoms fixed to the world (the base) are measured once, with ``SphereProbe``.
+``clearance_frames`` returns the per-pair sensor values together with the joint axes, anchors
+and geom frames of the same kinematics, and ``pair_clearances`` evaluates single pairs
+(``mj_kinematics`` + ``mj_geomDistance``, bit for bit the sensor's value):
+``certify.step_clearances`` bounds with the former and fills in with the latter.
 """
 
 from __future__ import annotations
@@ -151,6 +155,10 @@ class PairGeometry(NamedTuple):
     """(K, 3) obstacle sphere centres [m] (NaN for the floor)."""
     cross_centers: np.ndarray
     """(K, 3, 3) ``[c_k]x``: ``cross_centers[k] @ v = c_k x v``."""
+    weights: np.ndarray
+    """(G, 2 dof): ``carry`` (as 0/1) then ``Scene.geom_lipschitz`` [m/rad], per geom."""
+    lipschitz_t: np.ndarray
+    """(dof, G + 1) ``Scene.geom_lipschitz`` transposed, contiguous [m/rad]."""
     segment: np.ndarray
     """(G, K) bool: sensor (g, k) is ``|c_k - s_g| - r_g - r_k`` with s_g the closest point of
     geom g's core segment to sphere k's centre c_k (a sphere obstacle and a capsule or sphere
@@ -357,7 +365,9 @@ class Scene:
         cross = np.zeros((len(centers), 3, 3))
         cross[:, 0, 1], cross[:, 0, 2], cross[:, 1, 2] = -centers[:, 2], centers[:, 1], -centers[:, 0]
         cross -= cross.transpose(0, 2, 1)
-        return PairGeometry(carried_by(m, ids), half, centers, cross, segment)
+        carry = carried_by(m, ids)
+        weights = np.hstack([carry, self.geom_lipschitz[: len(ids)]])
+        return PairGeometry(carry, half, centers, cross, weights, np.ascontiguousarray(self.geom_lipschitz.T), segment)
 
     @property
     def nsensor(self) -> int:
