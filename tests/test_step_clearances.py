@@ -13,7 +13,7 @@ import numpy as np
 import pytest
 
 import fttestbed as ft
-from fttestbed.collision.certify import _Rows, sphere_pair_motion, step_clearances
+from fttestbed.collision.certify import _Rows, _sphere_pair_motion, step_clearances
 from fttestbed.errors import InputError
 
 
@@ -95,7 +95,7 @@ def test_sphere_pair_motion_bounds_every_pair(scenes, name):
         s = np.repeat(np.arange(N), G * K)
         g = np.tile(np.repeat(np.arange(G), K), N)
         k = np.tile(np.arange(K), N * G)
-        B = sphere_pair_motion(rows, D[s], s, g, k)
+        B = _sphere_pair_motion(rows, D[s], s, g, k)
         P = rows.pairs.reshape(2 * N, G, K)
         before, after = P[s, g, k], P[N + s, g, k]
         assert np.all(after >= before - B)

@@ -23,7 +23,7 @@ this certifies everything the whole-robot bound does, and far more near obstacle
 link close to the base approaches. The functions below take per-geom clearances (..., G) with
 W (G, dof), or whole-robot clearances (...) with W (dof,).
 
-Per pair and first order (``sphere_pair_motion``, used by ``step_clearances``): the distance of
+Per pair and first order (``_sphere_pair_motion``, used by ``step_clearances``): the distance of
 a capsule to a sphere obstacle changes, to first order, by the joint step times the distance's
 own gradient (from the joint axes and anchors of an evaluated configuration), plus a
 second-order remainder bounded with the same chain lengths W. Near an obstacle that a geom
@@ -201,7 +201,7 @@ def _dot(u: np.ndarray, v: np.ndarray) -> np.ndarray:
 class _Rows:
     """The evaluated rows of a ``step_clearances`` call (rows of Q (n, dof) [rad]) in evaluation
     order (row r at ``slot[r]``): per-pair and per-geom clearances and, for
-    ``sphere_pair_motion``, the joint axes a_i, the products ``a_i x o_i`` with the anchors o_i
+    ``_sphere_pair_motion``, the joint axes a_i, the products ``a_i x o_i`` with the anchors o_i
     and the geom frames of the same kinematics. Row-major 2-D layouts, so that ``take`` gathers:
     ``pairs[slot * G + g]`` (K,), ``center[slot * G + g]`` (3,)."""
 
@@ -233,13 +233,13 @@ class _Rows:
         return float(f.geoms.min())
 
 
-#: Slack [m] added to ``sphere_pair_motion`` for rounding (sensor values and frames agree to ~1e-16 m).
+#: Slack [m] added to ``_sphere_pair_motion`` for rounding (sensor values and frames agree to ~1e-16 m).
 BOUND_SLACK = 1e-10
 #: A sphere-segment pair whose centre is closer than this to the segment [m] has no usable normal.
 MIN_AXIS_DISTANCE = 1e-6
 
 
-def sphere_pair_motion(ev: _Rows, delta: np.ndarray, s: np.ndarray, g: np.ndarray, k: np.ndarray) -> np.ndarray:
+def _sphere_pair_motion(ev: _Rows, delta: np.ndarray, s: np.ndarray, g: np.ndarray, k: np.ndarray) -> np.ndarray:
     r"""(F,) ``B`` [m] with ``c_gk(q_s + delta) >= c_gk(q_s) - B`` for F sphere-segment pairs
     (``PairGeometry.segment``): geom g, sphere obstacle k, evaluated row at slot s, joint step
     delta (F, dof).
@@ -314,7 +314,7 @@ def _undecided(ev: _Rows, rows: np.ndarray, a: np.ndarray, b: np.ndarray, floor:
     rows[i[f]] whose lower bound is below ``floor`` (i sorted). Bounds, each pass only on what
     the previous one left open: per geom (``geom_lipschitz``) and per pair from both
     neighbours (index j < m: neighbour a of row j, m + j: neighbour b), then
-    ``sphere_pair_motion`` from the nearer one."""
+    ``_sphere_pair_motion`` from the nearer one."""
     Q, WT, G, K = ev.Q, ev.scene.pair_geometry.lipschitz_t, ev.G, ev.K
     m = len(rows)
     ab = ev.slot.take(np.concatenate([a, b]))  # (2m,) slots of the neighbours
@@ -342,7 +342,7 @@ def _undecided(ev: _Rows, rows: np.ndarray, a: np.ndarray, b: np.ndarray, floor:
         near_b = (b.take(ri) - rows.take(ri)) < (rows.take(ri) - a.take(ri))
         e2 = e.take(f) + E * near_b  # the open pairs, at the nearer neighbour
         s, gg, kk = ab.take(i2.take(e2)), g2.take(e2), k.take(f)
-        B = sphere_pair_motion(ev, D.take(i2.take(e2), axis=0), s, gg, kk)
+        B = _sphere_pair_motion(ev, D.take(i2.take(e2), axis=0), s, gg, kk)
         lb = ev.pairs.reshape(-1).take((s * G + gg) * K + kk) - np.minimum(B, w2.take(e2))
         fine[f] = lb >= floor  # settled by the finer bound
         keep = ~fine
@@ -366,7 +366,7 @@ def step_clearances(
     neighbours ``a`` and ``b`` has, for every geom g and obstacle o,
     ``c_kgo >= max(c_ago - w_g(a, k), c_bgo - w_g(b, k))`` (per-geom Lipschitz bound, module
     docstring) and, for a sphere obstacle and a capsule, ``c_kgo >= c_sgo - B`` with B of
-    ``sphere_pair_motion`` from the nearer neighbour s. A pair whose bound is at least
+    ``_sphere_pair_motion`` from the nearer neighbour s. A pair whose bound is at least
     ``floor = max(min so far, 0)`` is settled: it can neither be in contact nor hold the minimum
     (the minimum only decreases); a row whose pairs (and fixed geoms) are all settled is
     settled. Each interval
