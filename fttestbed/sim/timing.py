@@ -463,7 +463,7 @@ def time_parameterize(
     u[-1] = 0.0
     sdot = np.sqrt(u)
     denom = sdot[:-1] + sdot[1:]
-    if (denom <= 0.0).any():
+    if not denom.all():  # any(denom <= 0): sdot >= 0, so only a zero
         raise InputError("path: time scaling failed (zero speed on an interval)")
     t = np.empty(G + 1)
     t[0] = 0.0
@@ -471,7 +471,6 @@ def time_parameterize(
     sddot = (u[1:] - u[:-1]) / two_ds
     return Trajectory(Q, float(t[-1]), vmax_a, amax_a, float(sdot[0]), length, knots, coef, s,
                       knot_of, t, sdot, sddot)
-
 
 
 # ------------------------------------------------------------------ the plan's nominal motion
