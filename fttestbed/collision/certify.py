@@ -201,36 +201,39 @@ def _dot(u: np.ndarray, v: np.ndarray) -> np.ndarray:
 class _Rows:
     """The evaluated rows of a ``step_clearances`` call (rows of Q (n, dof) [rad]) in evaluation
     order (row r at ``slot[r]``): per-pair and per-geom clearances and, for
-    ``_sphere_pair_motion``, the joint axes a_i, the products ``a_i x o_i`` with the anchors o_i
-    and the geom frames of the same kinematics. Row-major 2-D layouts, so that ``take`` gathers:
-    ``pairs[slot * G + g]`` (K,), ``center[slot * G + g]`` (3,)."""
+    ``_sphere_pair_motion``, the joint axes a_i, the anchors o_i and the geom frames of the same
+    kinematics. Row-major 2-D layouts, so that ``take`` gathers: ``pairs[slot * G + g]`` (K,),
+    ``center[slot * G + g]`` (3,)."""
 
     def __init__(self, scene, Q: np.ndarray):
         self.scene, self.Q = scene, Q
-        geo = scene.pair_geometry
-        self.G, self.K = geo.segment.shape
-        self.fine = bool(geo.segment.any())
+        self.G, self.K = scene.pair_geometry.segment.shape
         self.known = np.zeros(len(Q), dtype=bool)
         self.slot = np.zeros(len(Q), dtype=np.intp)
         self.rows = np.zeros(0, dtype=np.intp)
         self._parts: list[tuple[np.ndarray, ...]] = []
+        self._axo: np.ndarray | None = None
 
     def evaluate(self, rows: np.ndarray) -> float:
         """Evaluate ``rows`` (one ``Scene.clearance_frames`` call); their smallest clearance [m]."""
-        f = self.scene.clearance_frames(self.Q.take(rows, axis=0))
+        f = self.scene._clearance_frames(self.Q.take(rows, axis=0))
         N, G = len(rows), self.G
         self.known[rows] = True
         self.slot[rows] = np.arange(len(self.rows), len(self.rows) + N)
         self.rows = np.concatenate([self.rows, rows])
-        part = (f.pairs.reshape(N * G, self.K), f.geoms)
-        if self.fine:
-            part += (f.axis, _cross(f.axis, f.anchor), f.center.reshape(N * G, 3), f.zaxis.reshape(N * G, 3))
-        self._parts.append(part)
-        merged = part if len(self._parts) == 1 else tuple(np.concatenate(x) for x in zip(*self._parts))
-        self.pairs, self.geoms = merged[:2]
-        if self.fine:
-            self.axis, self.axo, self.center, self.zaxis = merged[2:]
+        self._parts.append((f.pairs.reshape(N * G, self.K), f.geoms, f.axis, f.anchor,
+                            f.center.reshape(N * G, 3), f.zaxis.reshape(N * G, 3)))
+        merged = self._parts[0] if len(self._parts) == 1 else tuple(np.concatenate(x) for x in zip(*self._parts))
+        self.pairs, self.geoms, self.axis, self.anchor, self.center, self.zaxis = merged
+        self._axo = None
         return float(f.geoms.min())
+
+    @property
+    def axo(self) -> np.ndarray:
+        """(slots, dof, 3) ``a_i x o_i`` [m] of the evaluated rows (computed when first needed)."""
+        if self._axo is None:
+            self._axo = _cross(self.axis, self.anchor)
+        return self._axo
 
 
 #: Slack [m] added to ``_sphere_pair_motion`` for rounding (sensor values and frames agree to ~1e-16 m).

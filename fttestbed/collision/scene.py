@@ -491,7 +491,10 @@ class Scene:
         """``ClearanceFrames`` of each row of ``Q`` (N, dof) [rad]: per-pair clearances [m] (whose
         per-geom minimum is exactly ``clearance_geoms``) with the joint axes, anchors and geom
         frames of the same ``mj_kinematics`` call. One MjData, row by row; counts N checks."""
-        Q = self._check_many_shape(Q)
+        return self._clearance_frames(self._check_many_shape(Q))
+
+    def _clearance_frames(self, Q: np.ndarray) -> ClearanceFrames:
+        """``clearance_frames`` of Q (N, dof) [rad] already checked (``_check_many_shape``)."""
         m, d = self._dist_model, self._dist_data
         N, G, K = len(Q), len(self._moving_geoms), len(self._obstacle_names)
         raw = np.empty((N, m.nsensordata))
