@@ -116,3 +116,21 @@ def test_clearance_frames_and_pairs_match_the_sensors(scenes):
     got = scene.pair_clearances(Q, row, np.tile(np.repeat(np.arange(G), K), len(Q)), np.tile(np.arange(K), len(Q) * G))
     np.testing.assert_array_equal(got, f.pairs.reshape(-1))
     assert (scene.partial_checks - before[0], scene.pair_checks - before[1]) == (len(Q), len(row))
+
+
+def test_step_clearances_with_a_sphere_on_a_capsule_axis(pa10):
+    """Deep contact: a sphere centred on the tool capsule's axis (no usable normal, the pair
+    bound falls back to the Lipschitz one) still gives the every-row result."""
+    rng = np.random.default_rng(9)
+    q0 = rng.uniform(-np.pi, np.pi, 7)
+    probe = ft.Scene(pa10, [ft.Sphere((9.0, 9.0, 9.0), 0.01)])
+    centre = probe.clearance_frames(q0[None]).center[0, -1]  # the tool capsule's centre
+    with ft.Scene(pa10, [ft.Sphere(tuple(centre), 0.05)]) as scene:
+        for step in (1e-6, 1e-4, 1e-2):
+            Q = q0 + np.cumsum(rng.normal(scale=step, size=(60, 7)), axis=0)
+            Q[0] = q0
+            c = scene.clearance_many(Q)
+            assert c[0] < 0
+            for stride in (1, 16, 64):
+                got = step_clearances(scene, Q, stride)
+                assert got == (float(c.min()), int(np.count_nonzero(c < 0)), float(c[-1]))

@@ -239,7 +239,7 @@ class _Rows:
 #: Slack [m] added to ``_sphere_pair_motion`` for rounding (sensor values and frames agree to ~1e-16 m).
 BOUND_SLACK = 1e-10
 #: A sphere-segment pair whose centre is closer than this to the segment [m] has no usable normal.
-MIN_AXIS_DISTANCE = 1e-6
+MIN_AXIS_DISTANCE = 1e-4
 
 
 def _sphere_pair_motion(ev: _Rows, delta: np.ndarray, s: np.ndarray, g: np.ndarray, k: np.ndarray) -> np.ndarray:
