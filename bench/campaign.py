@@ -1,12 +1,14 @@
 """Campaign throughput on 2 workers against the floors (issue 11) and the physical limit of the
 MuJoCo calls involved; the local pool next to a 2-worker Dask LocalCluster (issue 13).
 
-Physical limit: a kinematic trial's MuJoCo work is its clearance evaluations (``mj_kinematics``
-+ ``mj_sensorPos`` of the scene's geomdist sensors, one per configuration), a dynamic trial's is
-that plus its ``mj_step`` calls (steps simulated after the lock, where a reused Simulator resumes
-the nominal run, x raw ``mj_step`` of the simulation model). Both raw
-costs are measured in this run on one MjData; a trial's limit is its evaluations x raw
-evaluation (+ steps x raw step), counted from ``Scene.checks`` and ``Outcome.steps``. The bench
+Physical limit: a kinematic trial's MuJoCo work is its clearance evaluations: whole ones
+(``mj_kinematics`` + ``mj_sensorPos`` of the scene's geomdist sensors, ``Scene.checks``) and
+partial ones (one ``mj_kinematics``, ``Scene.partial_checks``, then one ``mj_geomDistance`` per
+robot-obstacle pair still undecided, ``Scene.pair_checks``, each costed as one sensor's share of
+``mj_sensorPos``). A dynamic trial's is that plus its ``mj_step`` calls (steps simulated after the
+lock, where a reused Simulator resumes the nominal run, x raw ``mj_step`` of the simulation model).
+The raw costs are measured in this run on one MjData; a trial's limit is the sum of its counts
+x their raw costs (+ steps x raw step, from ``Outcome.steps``). The bench
 prints, per stage, the time per trial on a reused Simulator (one process, 1-thread batches as in
 campaign workers), its limit and the ratio; then the pool's marginal trials/s on 2 workers
 ((n2 - n1) / (t2 - t1): planning and process start-up excluded, printed separately as fixed
@@ -66,7 +68,7 @@ def measure(root: Path) -> dict:
     d = mujoco.MjData(m)
     d.qpos[:] = p.theta_s
     n = 3000
-    raw_step = raw_eval = np.inf
+    raw_step = raw_eval = raw_kin = np.inf
     dm = scene._dist_model
     dd = mujoco.MjData(dm)
     Q = np.random.default_rng(0).uniform(-1.0, 1.0, (n, p.dof)) + p.theta_s
@@ -81,8 +83,22 @@ def measure(root: Path) -> dict:
             mujoco.mj_kinematics(dm, dd)
             mujoco.mj_sensorPos(dm, dd)
         raw_eval = min(raw_eval, (time.perf_counter() - t0) / n)
+        t0 = time.perf_counter()
+        for q in Q:
+            dd.qpos[:] = q
+            mujoco.mj_kinematics(dm, dd)
+        raw_kin = min(raw_kin, (time.perf_counter() - t0) / n)
+    raw_pair = max(raw_eval - raw_kin, 0.0) / max(int(dm.nsensor), 1)  # one sensor's share
     out = {"root": str(root), "raw_step_us": raw_step * 1e6, "raw_eval_us": raw_eval * 1e6,
-           "nsensor": int(dm.nsensor), "stages": {}, "pool": {}}
+           "raw_kin_us": raw_kin * 1e6, "nsensor": int(dm.nsensor), "stages": {}, "pool": {}}
+
+    def counts() -> tuple[int, int, int]:  # older checkouts have whole evaluations only
+        return scene.checks, getattr(scene, "partial_checks", 0), getattr(scene, "pair_checks", 0)
+
+    def reset_counts() -> None:
+        scene.checks = 0
+        if hasattr(scene, "partial_checks"):
+            scene.partial_checks = scene.pair_checks = 0
     from fttestbed.experiments.campaign import trial_failure
     from fttestbed.sim.timing import nominal_duration
 
@@ -100,7 +116,7 @@ def measure(root: Path) -> dict:
             simulate(sim, p, failure=fails[0], mode=mode)  # warm up (the nominal phase, once)
             per = np.inf
             for _ in range(REPEAT):
-                scene.checks = 0
+                reset_counts()
                 steps = 0
                 t0 = time.perf_counter()
                 for f in fails:  # steps simulated: a dynamic trial resumes the nominal run at the lock
@@ -108,10 +124,11 @@ def measure(root: Path) -> dict:
                     if mode == "dynamic":
                         steps += o.steps - (min(steps_for(f.time, dt), o.steps) if f.time > 0 else 0)
                 per = min(per, (time.perf_counter() - t0) / len(fails))
-            evals = scene.checks / len(fails)
-            limit = evals * raw_eval + (steps / len(fails) * raw_step if mode == "dynamic" else 0.0)
-            out["stages"][mode] = {"ms": per * 1e3, "evals": evals, "steps": steps / len(fails),
-                                   "limit_ms": limit * 1e3}
+            whole, partial, pairs = (c / len(fails) for c in counts())
+            limit = whole * raw_eval + partial * raw_kin + pairs * raw_pair
+            limit += steps / len(fails) * raw_step if mode == "dynamic" else 0.0
+            out["stages"][mode] = {"ms": per * 1e3, "evals": whole, "partial": partial, "pairs": pairs,
+                                   "steps": steps / len(fails), "limit_ms": limit * 1e3}
     t0 = time.perf_counter()
     simulate(scene, p, failure=fails[0], mode="dynamic")
     out["scene_trial_ms"] = (time.perf_counter() - t0) * 1e3
@@ -132,11 +149,13 @@ def measure(root: Path) -> dict:
 def report(r: dict) -> bool:
     print(f"code: {r['root']}")
     print(f"raw mj_step {r['raw_step_us']:.1f} us; raw clearance evaluation (mj_kinematics + mj_sensorPos, "
-          f"{r['nsensor']} geomdist sensors) {r['raw_eval_us']:.2f} us")
-    print(f"{'stage (1 process)':<22} {'ms/trial':>9} {'evals':>6} {'stepped':>7} {'limit [ms]':>11} {'x limit':>8}")
+          f"{r['nsensor']} geomdist sensors) {r['raw_eval_us']:.2f} us; mj_kinematics alone "
+          f"{r.get('raw_kin_us', float('nan')):.2f} us")
+    print(f"{'stage (1 process)':<22} {'ms/trial':>9} {'evals':>6} {'partial':>7} {'pairs':>6} {'stepped':>7} "
+          f"{'limit [ms]':>11} {'x limit':>8}")
     for mode, s in r["stages"].items():
-        print(f"{mode + ' trial':<22} {s['ms']:>9.3f} {s['evals']:>6.0f} {s['steps']:>7.0f} {s['limit_ms']:>11.3f} "
-              f"{s['ms'] / s['limit_ms']:>7.2f}x")
+        print(f"{mode + ' trial':<22} {s['ms']:>9.3f} {s['evals']:>6.0f} {s.get('partial', 0):>7.0f} "
+              f"{s.get('pairs', 0):>6.0f} {s['steps']:>7.0f} {s['limit_ms']:>11.3f} {s['ms'] / s['limit_ms']:>7.2f}x")
     print(f"a dynamic trial from a Scene (Simulator compiled per trial, first trial): {r['scene_trial_ms']:.1f} ms")
     print(f"{'pool, 2 workers':<22} {'trials/s':>9} {'floor':>6} {'2/limit':>8} {'of limit':>9} {'fixed [s]':>10}")
     ok = True

@@ -37,7 +37,8 @@ def _setup_campaign(sub) -> None:
                    help="run on Dask: 'local' starts a LocalCluster of --workers processes; tcp://HOST:PORT uses "
                         "a running scheduler (default: a local process pool)")
     p.add_argument("--batch", type=positive_int, default=None,
-                   help="trials per task (default: 8 on the local pool and on Dask, 1 with --workers 1)")
+                   help="trials per task (default: 8, or 32 for kinematic trials, on the local pool and on Dask; "
+                        "1 with --workers 1)")
     p.add_argument("--limit", type=positive_int, default=None,
                    help="stop after this many new trials (continue later with --resume)")
     p.add_argument("--timing", action="store_true",

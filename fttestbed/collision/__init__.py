@@ -10,17 +10,22 @@ from .probe import (
 )
 from .scene import (
     CLEARANCE_CAP,
+    ClearanceFrames,
     geom_lipschitz,
+    PairGeometry,
     Scene,
     Sphere,
 )
 from .certify import (
+    budget_check,
     certified_polyline,
+    CHECK_EVERY,
     hull_certified,
     segment_certified,
     segment_weights,
     step_clearances,
     STEP_STRIDE,
+    tick,
 )
 
 __all__ = [
@@ -29,13 +34,18 @@ __all__ = [
     "model_reach",
     "SphereProbe",
     "CLEARANCE_CAP",
+    "ClearanceFrames",
     "geom_lipschitz",
+    "PairGeometry",
     "Scene",
     "Sphere",
+    "budget_check",
     "certified_polyline",
+    "CHECK_EVERY",
     "hull_certified",
     "segment_certified",
     "segment_weights",
     "step_clearances",
     "STEP_STRIDE",
+    "tick",
 ]

@@ -572,4 +572,4 @@ class Scene:
         return f"Scene({self.robot.name!r}, {len(self.obstacles)} obstacles, margin={self.margin})"
 
 
-__all__ = ["Sphere", "Scene", "CLEARANCE_CAP", "geom_lipschitz"]
+__all__ = ["Sphere", "Scene", "CLEARANCE_CAP", "geom_lipschitz", "PairGeometry", "ClearanceFrames"]

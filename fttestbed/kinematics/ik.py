@@ -156,4 +156,5 @@ __all__ = [
     "require_reachable",
     "random_configuration",
     "IK_TOL",
+    "MSG_FIXED",
 ]

@@ -106,8 +106,10 @@ from .binding import (
 )
 from .escape import (
     escape_path,
+    LevelSet,
     LevelSetWalk,
     START_CANDIDATES,
+    SURFACE_SLACK_M,
 )
 from .planner import (
     Plan,
@@ -200,8 +202,10 @@ __all__ = [
     "sha256_of",
     "verify_plan",
     "escape_path",
+    "LevelSet",
     "LevelSetWalk",
     "START_CANDIDATES",
+    "SURFACE_SLACK_M",
     "Plan",
     "plan",
 ]

@@ -363,4 +363,4 @@ class LevelSetWalk:
         return hit[1]
 
 
-__all__ = ["escape_path", "LevelSetWalk", "START_CANDIDATES"]
+__all__ = ["escape_path", "LevelSetWalk", "START_CANDIDATES", "LevelSet", "SURFACE_SLACK_M"]

@@ -506,6 +506,7 @@ __all__ = [
     "DEFAULT_VMAX",
     "DEFAULT_AMAX",
     "GRID_STEP",
+    "MSG_DEGENERATE",
     "nominal_trajectory",
     "nominal_duration",
     "plan_attr",
