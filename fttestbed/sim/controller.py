@@ -82,10 +82,23 @@ torque as a disturbance, ``|e| <= |M^-1| max|clipped| / wn^2`` (``int h = 1/wn^2
 Through the Lipschitz radii ``R`` (``Robot.lipschitz``), no robot point leaves its reference
 position by more than ``sum_i R_i bound_i`` [m] (the tracking margin). An execution is
 certified when the recovery is the plan's escape, no torque saturated, the tracking margin is
-within the plan's certified margin, and the phase-2 reference rows (blend, runtime escape
-pieces and all) keep the tracking margin by ``certify.step_clearances`` (smallest row
-clearance minus half the largest row step); otherwise the outcome's ``execution_note`` says
-which failed.
+within the plan's certified margin, and every reference row fed to the controller keeps the
+tracking margin: per phase, the smallest row clearance minus half the largest step between
+consecutive rows (``joint_distance``) is at least the tracking margin. The phases are the
+nominal one (rows 0..L-1 before a lock at step L; the whole motion and settle without a
+failure) and the one after the lock (blend, runtime escape pieces and all). The nominal rows
+need their own check: they sample the PCHIP time scaling of the plan's polyline
+(:mod:`.timing`), which stays inside each segment's joint-space box but can leave the straight
+segments the planner certified (a segment certified whole covers its box, ``w`` being additive
+inside it; one certified only after bisection does not). Clearance is 1-Lipschitz in
+``joint_distance`` (:mod:`fttestbed.collision.certify`), so a reference row keeps at least its
+executed row's clearance minus the ``joint_distance`` between the two; that cheap bound is
+tried first (for the nominal rows its prefix minimum is kept with the nominal run, once per
+Simulator), and where it falls short the reference rows' exact clearances decide
+(``certify.step_clearances`` after the lock; ``Scene.clearance_many`` of the nominal rows,
+evaluated once per Simulator and nominal trajectory). Otherwise the outcome's
+``execution_note`` says which failed. Kinematic trials execute the rows exactly (tracking
+margin 0) and count contacts row by row; they have no such check.
 """
 
 from __future__ import annotations

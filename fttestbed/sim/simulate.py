@@ -41,6 +41,23 @@ gap between them) are remembered the same way for that Plan object and those lim
 frozen dataclass with read-only arrays, so a repeated trial cannot see them change (a plan of
 another type, or whose arrays were made writeable again, is checked on every trial).
 
+Certified execution
+-------------------
+A dynamic outcome is ``execution_certified`` when the plan's certificate covers the run
+(:mod:`.controller`, Certified execution): among other things every reference row of the
+nominal phase that ran (rows 0..L-1 before a lock at step L, all motion and settle rows
+without a failure) and of the phase after the lock keeps the tracking margin (row clearance
+minus half the phase's largest row step). The nominal rows are checked cheaply first: per
+row, its executed row's exact clearance minus the ``joint_distance`` between the two rows,
+as a prefix minimum kept with the recorded nominal run (without a failure, where the phase
+is simulated in the trial: its exact minimum over the executed rows minus their largest
+gap), against the prefix maximum of the row step; when that bound falls short, the reference
+rows' exact clearances (``Scene.clearance_many``, evaluated once per Simulator and nominal
+trajectory) decide. Whether a trial is certified depends on the exact test only (the cheap
+bound is a lower bound: it never passes rows the exact test fails), so a reused and a fresh
+Simulator agree. Kinematic outcomes (tracking margin 0, rows executed exactly) have no such
+check.
+
 Failure injection
 -----------------
 At the first step at or after the failure time, *before* that step's ``mj_step1`` (so the
@@ -116,6 +133,10 @@ RECORD_HZ = 100.0
 MAX_DRIFT_RAD = 1e-3
 #: Simulation modes (the values of :class:`Mode`).
 MODES = tuple(m.value for m in Mode)
+#: ``execution_note`` when a nominal-phase reference row (row clearance minus half the largest
+#: row step, ``clearance`` [m]) does not keep the tracking margin ``margin`` [m].
+NOTE_NOMINAL_CLEARANCE = ("the nominal reference comes within {clearance:.4g} m of an obstacle, "
+                          "less than the tracking margin {margin:.4g} m")
 
 
 class EscapeStart(StrEnum):
@@ -307,6 +328,36 @@ class _Result:
     bound: np.ndarray | None  # (dof,) per-joint tracking-error bound [rad] (controller.tracking_error_bound); None: 0
     escape_rows: np.ndarray | None = None  # (n2, dof) reference after the lock (dynamic mode)
     escape_clear_lb: float = -math.inf  # lower bound [m] on the clearance of every escape row
+    nominal: "_NominalCheck | None" = None  # the phase-1 reference rows to certify (dynamic mode)
+
+
+class _NominalReference:
+    """The nominal phase's reference rows (n = motion + settle steps) on a Simulator
+    (:meth:`Simulator.memo`): the largest row step up to each row, evaluated when built, and
+    each row's exact clearance, evaluated once, on the first :meth:`min_clearance` call."""
+
+    def __init__(self, scene: Scene, rows: np.ndarray):
+        self.scene, self.rows = scene, rows  # rows: (n, dof) [rad]
+        n = len(rows)
+        self.step = np.zeros(n)
+        """(n,) largest ``joint_distance`` [m] between consecutive rows among rows 0..k."""
+        if n > 1:
+            np.maximum.accumulate(scene.robot.joint_distance(rows[1:], rows[:-1]), out=self.step[1:])
+        self._low: np.ndarray | None = None  # (n,) smallest exact clearance of rows 0..k [m]
+
+    def min_clearance(self, k: int) -> float:
+        """Smallest clearance [m] of rows 0..k-1 (``Scene.clearance_many``, exact)."""
+        if self._low is None:
+            self._low = np.minimum.accumulate(self.scene.clearance_many(self.rows))
+        return float(self._low[k - 1])
+
+
+class _NominalCheck(NamedTuple):
+    """The phase-1 reference rows 0..rows-1 of a trial, to certify against the tracking margin."""
+
+    reference: _NominalReference
+    rows: int  # number of phase-1 reference rows (>= 1)
+    clear_lb: float  # lower bound [m] on their clearance (executed clearance minus the w-gap)
 
 
 class _NominalRun(NamedTuple):
@@ -316,6 +367,9 @@ class _NominalRun(NamedTuple):
     qpos: np.ndarray  # (n, dof) qpos at the start of each step [rad]
     record: StepRecord  # per-step bias, contact flag, integration state, torque
     low: np.ndarray  # (n,) smallest clearance of rows 0..k [m] (every row evaluated)
+    # (n,) lower bound [m] on the smallest clearance of reference rows 0..k: the prefix minimum
+    # of each executed row's clearance minus joint_distance(reference row, executed row)
+    desired_low: np.ndarray
 
 
 class _Trial:
@@ -354,10 +408,20 @@ class _Trial:
             run = sim.track(ComputedTorqueController(self.robot.dof, wn), Qd, Vd, Ad, record=rec)
             if sim.unstable() or not np.all(np.isfinite(d.qpos)):
                 return None
-            clear = self.scene.clearance_many(run.qpos) if n else np.zeros(0)
-            return _NominalRun(Qd, run.qpos, rec, np.minimum.accumulate(clear) if n else clear)
+            if not n:
+                return _NominalRun(Qd, run.qpos, rec, np.zeros(0), np.zeros(0))
+            clear = self.scene.clearance_many(run.qpos)
+            # clearance is 1-Lipschitz in joint_distance (collision.certify)
+            ref_lb = clear - self.robot.joint_distance(Qd, run.qpos)
+            return _NominalRun(Qd, run.qpos, rec, np.minimum.accumulate(clear), np.minimum.accumulate(ref_lb))
 
         return sim.memo(("dynamic", float(wn), self.n_nom + self.settle_steps), build)
+
+    def _nominal_reference(self, sim: Simulator, Qd: np.ndarray) -> _NominalReference:
+        """The :class:`_NominalReference` of the whole nominal phase, once per Simulator and
+        nominal trajectory; ``Qd``: its rows, ``nom.sample_steps(dt, n_nom + settle_steps)[0]``."""
+        return sim.memo(("nominal reference", self.n_nom + self.settle_steps),
+                        lambda: _NominalReference(self.scene, Qd))
 
     def _kinematic_rows(self, sim: Simulator | None) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray] | None:
         """(rows (n_nom + 1, dof) [rad], prefix min clearance (n_nom,) [m], prefix count of rows in
@@ -440,6 +504,14 @@ class _Trial:
         else:
             min_clear = step_clearances(self.scene, Q)[0] if len(Q) else float("inf")
         clear0 = sim.memo(("clearance0",), lambda: self.scene.clearance(self.nom.path[0]))  # with the base
+        nominal = None
+        if len(Qd1) and (len(self.scene.obstacle_geom_ids) or self.scene.floor):  # phase-1 reference rows
+            if cached is not None:
+                nominal = _NominalCheck(self._nominal_reference(sim, cached.desired), L, float(cached.desired_low[L - 1]))
+            else:  # the executed rows keep min_clear: reference row k keeps min_clear - w(Qd_k, Q_k)
+                gap = float(self.robot.joint_distance(Qd1, runs[0].qpos).max())
+                ref = self._nominal_reference(sim, Qd1) if self.fail is None else _NominalReference(self.scene, Qd1)
+                nominal = _NominalCheck(ref, len(Qd1), float(min_clear) - gap)
         escape_lb = -math.inf
         if escape_rows is not None and len(escape_rows):
             # every executed row k keeps min_clear, and clearance is 1-Lipschitz in joint_distance
@@ -447,7 +519,8 @@ class _Trial:
             gap = float(self.robot.joint_distance(escape_rows, runs[-1].qpos).max())
             escape_lb = float(min_clear) - gap
         return _Result((Q,), 0, Qd, final, sum(r.contact_steps for r in runs), min(min_clear, clear0),
-                       sum(r.saturated_steps for r in runs), self.lock_step, finfo, bound, escape_rows, escape_lb)
+                       sum(r.saturated_steps for r in runs), self.lock_step, finfo, bound, escape_rows, escape_lb,
+                       nominal)
 
     # ------------------------------------------------------------- kinematic
     def run_kinematic(self, sim: Simulator | None = None) -> _Result:
@@ -493,6 +566,13 @@ class _Trial:
             return f"torque saturated in {res.saturated} steps"
         if margin > cert_margin:
             return f"tracking margin {margin:.4g} m exceeds the plan's certified margin {cert_margin:.4g} m"
+        nominal = res.nominal
+        if nominal is not None:  # the phase-1 reference rows (dynamic mode, with obstacles)
+            step = float(nominal.reference.step[nominal.rows - 1])
+            if nominal.clear_lb - 0.5 * step < margin:  # the cheap bound fails: the rows' exact clearance
+                c = nominal.reference.min_clearance(nominal.rows)
+                if c - 0.5 * step < margin:
+                    return NOTE_NOMINAL_CLEARANCE.format(clearance=c - 0.5 * step, margin=margin)
         if res.escape_rows is not None and len(res.escape_rows) > 1 and (
                 len(self.scene.obstacle_geom_ids) or self.scene.floor):
             E = res.escape_rows
