@@ -507,7 +507,8 @@ class _Trial:
         nominal = None
         if len(Qd1) and (len(self.scene.obstacle_geom_ids) or self.scene.floor):  # phase-1 reference rows
             if cached is not None:
-                nominal = _NominalCheck(self._nominal_reference(sim, cached.desired), L, float(cached.desired_low[L - 1]))
+                ref = self._nominal_reference(sim, cached.desired)
+                nominal = _NominalCheck(ref, L, float(cached.desired_low[L - 1]))
             else:  # the executed rows keep min_clear: reference row k keeps min_clear - w(Qd_k, Q_k)
                 gap = float(self.robot.joint_distance(Qd1, runs[0].qpos).max())
                 ref = self._nominal_reference(sim, Qd1) if self.fail is None else _NominalReference(self.scene, Qd1)
