@@ -17,10 +17,11 @@ Modes (:class:`~fttestbed.sim.outcome.Mode`)
 ``kinematic``
     The same paths, the same failure logic and the same step grid, but ``qpos`` is set
     directly to the time-parameterized path (no dynamics, tracking error 0, the locked joint
-    exactly frozen). The clearance of every step comes from ``Scene.clearance_many`` (batched
-    ``geomdist`` sensors) through :func:`~fttestbed.collision.certify.step_clearances`, which evaluates every 8th step and
-    then, level by level and exactly, the steps the per-geom Lipschitz bound cannot rule out; a step counts as an obstacle
-    contact when the clearance is negative (the same test as the contacts of dynamic mode).
+    exactly frozen). The clearance of every step is known exactly, as if each were evaluated
+    (:func:`~fttestbed.collision.certify.step_clearances`: the scene's ``geomdist`` sensors at
+    every 16th step, then only the robot-obstacle pairs of the steps in between that the
+    per-geom and per-pair bounds cannot rule out); a step counts as an obstacle contact when
+    the clearance is negative (the same test as the contacts of dynamic mode).
     Fast: meant for campaigns.
 
 Both modes run on the same step grid (the model's timestep): the nominal motion up to the
@@ -673,4 +674,5 @@ __all__ = [
     "RECORD_HZ",
     "MAX_DRIFT_RAD",
     "MODES",
+    "NOTE_NOMINAL_CLEARANCE",
 ]
