@@ -39,6 +39,7 @@ import mujoco.batch
 import numpy as np
 
 from ..errors import InputError
+from ..kinematics.robot import joint_shift
 from ..kinematics.pose import as_vector
 from ..kinematics.robot import Robot
 from .probe import CUTOFF_SLACK, SphereProbe, fixed_to_world, model_reach
@@ -103,7 +104,9 @@ def geom_lipschitz(model: mujoco.MjModel, geoms: Sequence[int]) -> np.ndarray:
     """(len(geoms), nv) bound R_gi [m/rad] on the speed of any point of geom g per unit speed
     of joint i: Robot.lipschitz's chain bound (body offsets, twice the anchors of the joints
     passed, the joint's own anchor, the geom offset and bounding radius) restricted to one geom;
-    0 for joints that do not carry the geom, 1 for a slide joint that does."""
+    0 for joints that do not carry the geom, 1 for a slide joint that does. A body's joints are
+    walked from the last to the first: each earlier joint's anchor also sees the frame shifts
+    of the later ones (:func:`~fttestbed.kinematics.robot.joint_shift`)."""
     R = np.zeros((len(geoms), model.nv))
     for row, g in enumerate(geoms):
         b = int(model.geom_bodyid[g])
@@ -111,13 +114,13 @@ def geom_lipschitz(model: mujoco.MjModel, geoms: Sequence[int]) -> np.ndarray:
         while b != 0:
             adr = int(model.body_jntadr[b])
             n = int(model.body_jntnum[b])
-            for j in range(adr, adr + n):
+            for j in range(adr + n - 1, adr - 1, -1):
                 dof = int(model.jnt_dofadr[j])
                 if model.jnt_type[j] == mujoco.mjtJoint.mjJNT_SLIDE:
                     R[row, dof] = 1.0
                 else:
                     R[row, dof] = length + float(np.linalg.norm(model.jnt_pos[j]))
-            length += sum(2.0 * float(np.linalg.norm(model.jnt_pos[j])) for j in range(adr, adr + n))
+                length += joint_shift(model, j)
             length += float(np.linalg.norm(model.body_pos[b]))
             b = int(model.body_parentid[b])
     return R

@@ -20,6 +20,7 @@ ever both unbounded and non-periodic.
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Literal, Sequence, Union
@@ -47,6 +48,21 @@ JOINT_LIMIT_MODES = ("model", True, False)
 MSG_JOINT_LIMITS = "robot {name!r}: joint_limits {value!r} is not valid; valid: \"model\", true, false"
 MSG_NO_SITE = "robot {name!r}: MJCF has no site named {site!r} (the tool point); sites: {sites}"
 MSG_TASK = "robot {name!r}: task {task!r} unknown; valid: {valid}"
+MSG_SLIDE_TRAVEL = ("robot {name!r}: slide joint {joint!r} has no enforced range, so the reach of the "
+                    "hinge joints above it (the Lipschitz bound) is unbounded; give it a range")
+
+
+def joint_shift(model: mujoco.MjModel, j: int) -> float:
+    """Bound [m] on how far joint ``j`` moves the frame of its body relative to the anchors of
+    the joints before it: ``2 |pos|`` for a hinge (a rotation about its anchor moves the body
+    origin within that radius), the travel ``max |range - qpos0|`` for a limited slide joint,
+    +inf for an unlimited one."""
+    if model.jnt_type[j] == mujoco.mjtJoint.mjJNT_SLIDE:
+        if not model.jnt_limited[j]:
+            return math.inf
+        q0 = float(model.qpos0[model.jnt_qposadr[j]])
+        return float(np.abs(np.asarray(model.jnt_range[j], dtype=float) - q0).max())
+    return 2.0 * float(np.linalg.norm(model.jnt_pos[j]))
 
 
 def check_joint_limits(value: object, name: str = "robot") -> JointLimits:
@@ -319,11 +335,13 @@ class Robot:
         """(dof,) bound R_i [m/rad] on the speed of any robot geometry point per unit speed of joint i.
 
         R_i bounds the distance from joint i's anchor to every geom carried by the joint
-        (triangle inequality along the kinematic chain: body offsets, joint anchors, geom
-        offsets and bounding radii), so for any two configurations
+        (triangle inequality along the kinematic chain: body offsets, the shifts of the joints
+        after i, including the later joints of i's own body (:func:`joint_shift`), joint i's
+        anchor, geom offsets and bounding radii), so for any two configurations
         ``|x(q') - x(q)| <= sum_i R_i |q'_i - q_i|`` for every point x of the robot.
         For slide joints R_i = 1. This makes clearance 1-Lipschitz in that weighted norm,
         which is what lets the planner certify whole segments from samples.
+        RobotError (MSG_SLIDE_TRAVEL) if an unlimited slide joint makes some R_i infinite.
         """
         m = self.model
         R = np.zeros(self.dof)
@@ -341,7 +359,8 @@ class Robot:
                 while True:
                     jnt_adr = m.body_jntadr[b]
                     for k in range(m.body_jntnum[b]):
-                        length += 2.0 * np.linalg.norm(m.jnt_pos[jnt_adr + k]) if b != jb else 0.0
+                        if b != jb or jnt_adr + k > j:  # joint j's own body: only the joints after j
+                            length += joint_shift(m, jnt_adr + k)
                     if b == jb:
                         length += np.linalg.norm(m.jnt_pos[j])
                         found = True
@@ -352,6 +371,9 @@ class Robot:
                     b = int(m.body_parentid[b])
                 if found:
                     best = max(best, length)
+            if not math.isfinite(best):
+                slide = next(k for k in range(m.njnt) if not math.isfinite(joint_shift(m, k)))
+                raise RobotError(MSG_SLIDE_TRAVEL.format(name=self.name, joint=self.joint_names[slide]))
             R[j] = best
         return R
 
@@ -403,5 +425,5 @@ def load_robot(name_or_path: str | Path, joint_limits: JointLimits = "model", to
 
 
 __all__ = ["Robot", "RobotInfo", "RobotSpec", "load_robot", "check_joint_limits", "JointLimits",
-           "JOINT_LIMIT_MODES", "MSG_JOINT_LIMITS", "MSG_NO_SITE", "MSG_TASK", "ROBOTS", "TASKS",
+           "JOINT_LIMIT_MODES", "MSG_JOINT_LIMITS", "MSG_NO_SITE", "MSG_TASK", "MSG_SLIDE_TRAVEL", "joint_shift", "ROBOTS", "TASKS",
            "MODELS_DIR", "TOOL_SITE"]
