@@ -270,3 +270,59 @@ def test_blocked_piece_same_error(monkeypatch):
     assert all(isinstance(a, str) and "is not collision free (clearance -" in a for a in fast), fast
     _exact_only(monkeypatch)
     assert _outcomes(plan, cases) == fast
+
+
+def test_untrusted_surface_always_checked_exactly(monkeypatch, tmp_path):
+    """Only a plan whose surface is known certified in its scene may skip the exact check: the
+    planner's plan and an intact plan.json do; a plan.json whose content was altered, or a
+    plan run with --force on another scenario's obstacles, run the exact check every time."""
+    import dataclasses
+
+    import fttestbed.planning.escape as esc
+    from fttestbed.planning.plan import Plan
+
+    p = _plan("paper_a")
+    assert p.surface_certified
+    d = p.to_dict()
+    assert Plan.from_dict(d).surface_certified
+    path = tmp_path / "plan.json"
+    path.write_text(__import__("json").dumps(d))
+    assert Plan.load(path).surface_certified
+    altered = dict(d, margin_m=d["margin_m"] * 0.5)
+    untrusted = Plan.from_dict(altered)
+    assert not untrusted.surface_certified
+    assert not dataclasses.replace(p, surface_certified=False).surface_certified
+    exact = esc._check_ends_exact
+    ran = []
+    monkeypatch.setattr(esc, "_check_ends_exact", lambda *a: (ran.append(1), exact(*a))[1])
+    q = p.nominal_path[len(p.nominal_path) // 2]
+    j = p.tolerant_joints[0]
+    p.escape_path(j, q)
+    assert ran == []  # trusted: the bounds pass, the exact check is skipped
+    untrusted.escape_path(j, q)
+    assert ran == [1]
+
+
+def test_forced_plan_on_other_obstacles_is_untrusted(tmp_path):
+    """``simulate --plan P --force`` with a scenario whose obstacles differ from P's: the plan
+    runs (with a warning) in the scenario's scene, and its surface is not trusted there."""
+    import argparse
+    import json
+
+    from fttestbed.cli.sim import load_or_plan
+
+    scenario = ft.load_scenario(SCENARIOS_DIR / "paper_a.toml")
+    p = ft.plan(scenario).bound(scenario, planner_seed=0)  # what `fttestbed plan` writes
+    path = tmp_path / "plan.json"
+    path.write_text(json.dumps(p.to_dict()))
+    args = argparse.Namespace(scenario=str(SCENARIOS_DIR / "paper_a.toml"), plan=str(path), force=False)
+    assert load_or_plan(args)[1].surface_certified
+    other = tmp_path / "paper_a_other_spheres.toml"
+    other.write_text((SCENARIOS_DIR / "paper_a.toml").read_text().replace("seed = 793", "seed = 794"))
+    args.scenario = str(other)
+    with pytest.raises(InputError):  # bound to other inputs: refused without --force
+        load_or_plan(args)
+    args.force = True
+    scenario, forced = load_or_plan(args)
+    assert scenario.obstacles != p.obstacles
+    assert not forced.surface_certified

@@ -69,11 +69,13 @@ def load_or_plan(args):
     if record.robot_name != scenario.robot.name or record.dof != scenario.robot.dof:
         raise InputError(f"{args.plan}: the plan is for robot {record.robot_name!r} ({record.dof} joints), "
                          f"scenario {scenario.name!r} for {scenario.robot.name!r} ({scenario.robot.dof} joints)")
-    for warning in verify_plan(record, d, scenario, str(args.plan), force=getattr(args, "force", False)):
+    warnings = verify_plan(record, d, scenario, str(args.plan), force=getattr(args, "force", False))
+    for warning in warnings:
         print_warning(f"{warning.split('; re-plan')[0]} (--force: running it anyway)")
     data = {f.name: getattr(record, f.name) for f in fields(PlanRecord)}
     data["robot_spec"] = None
-    return scenario, Plan(**data, robot=scenario.robot, scene=scenario.scene())
+    # bound to this scenario and intact: its surface was certified in this scene
+    return scenario, Plan(**data, robot=scenario.robot, scene=scenario.scene(), surface_certified=not warnings)
 
 
 def failure_from_args(args: argparse.Namespace, plan):

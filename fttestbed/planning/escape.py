@@ -8,9 +8,9 @@ edge; its end is moved onto the goal pose by a Newton correction of the other jo
 two pieces not on the surface (q_now to the surface, and the correction) are certified at
 runtime with zero margin.
 
-That runtime check trusts the surface as the escape itself does: every point of it keeps
-the plan's margin ``margin_m`` per geom in ``plan.scene`` (``surface.certify_triangles``; the
-planner and ``Plan.from_record`` give the plan that scene). From this and the
+For a plan whose surface is known to be certified in ``plan.scene``
+(``Plan.surface_certified``: made by the planner, or an intact plan.json), every point of the
+surface keeps the plan's margin ``margin_m`` per geom (``surface.certify_triangles``). From this and the
 clearances of the nominal path's samples (evaluated once per plan), lower bounds of the
 clearances at the pieces' ends follow (clearance is 1-Lipschitz, ``collision.certify``); when
 they already pass the check's test, its evaluated clearances (at least as large) pass too,
@@ -120,7 +120,8 @@ def _hit_path_escape(plan: "Plan", i: int, c: float, q_now: np.ndarray) -> np.nd
 def _check_ends(plan: "Plan", line: np.ndarray, joint: int, walked: bool) -> None:
     """Certify the runtime pieces q_now -> surface (rows 0, 1) and the correction (rows -2, -1)
     of ``line`` (N, dof) with zero margin; PlanningError (MSG_ESCAPE_BLOCKED) if one is not.
-    ``walked``: rows 1..N-2 lie on the surface (a level-set walk, not the hit path).
+    ``walked``: rows 1..N-2 lie on the surface (a level-set walk, not the hit path). Only for a
+    plan with ``surface_certified`` may the bounds below skip the exact check.
 
     The exact check (:func:`_check_ends_exact`) tests each piece a-b per geom g by
     ``c_a >= 0, c_b >= 0, c_a + c_b - w_g(a, b) >= 0`` (``segment_certified``, zero margin)
@@ -132,7 +133,7 @@ def _check_ends(plan: "Plan", line: np.ndarray, joint: int, walked: bool) -> Non
     """
     n = len(line)
     s = plan.margin_m - SURFACE_SLACK_M
-    if walked and n >= 3 and s >= 0.0:
+    if walked and n >= 3 and s >= 0.0 and getattr(plan, "surface_certified", False):
         scene = plan.scene
         P = plan.nominal_path
         T = len(P)

@@ -396,6 +396,13 @@ class Plan(PlanRecord):
 
     robot: Robot
     scene: Scene
+    surface_certified: bool = False
+    """The failure surface is known to be certified in ``scene`` with ``margin_m``: a plan made
+    by the planner, or read from a plan.json whose ``content_digest`` matches its content (then
+    the scene rebuilt from it is the one it was planned in). Escapes may then skip runtime
+    checks that the surface already implies (:func:`~fttestbed.planning.escape.escape_path`);
+    False (the default, e.g. a Plan built by hand or run with ``--force`` on other inputs)
+    keeps every check."""
 
     def __post_init__(self) -> None:
         super().__post_init__()
@@ -405,8 +412,9 @@ class Plan(PlanRecord):
             raise InputError(f"plan: scene/robot do not match the record (robot {self.robot_name!r}, {self.dof} joints)")
 
     @classmethod
-    def from_record(cls, record: PlanRecord, where: str = "plan") -> "Plan":
-        """The live plan of a record: loads its robot and rebuilds its scene."""
+    def from_record(cls, record: PlanRecord, where: str = "plan", surface_certified: bool = False) -> "Plan":
+        """The live plan of a record: loads its robot and rebuilds its scene
+        (``surface_certified``: see the field)."""
         name = record.robot_name
         if record.robot_spec is not None:
             robot = record.robot_spec.load()
@@ -416,7 +424,8 @@ class Plan(PlanRecord):
             raise InputError(MSG_PLAN_DOF.format(where=where, robot=name, dof=robot.dof, plan_dof=record.dof))
         scene = Scene(robot, record.obstacles, margin=record.margin_m, self_collision=record.self_collision,
                       floor=record.floor)
-        return cls(**{f.name: getattr(record, f.name) for f in fields(PlanRecord)}, robot=robot, scene=scene)
+        return cls(**{f.name: getattr(record, f.name) for f in fields(PlanRecord)}, robot=robot, scene=scene,
+                   surface_certified=bool(surface_certified))
 
     @property
     def record(self) -> PlanRecord:
@@ -425,12 +434,15 @@ class Plan(PlanRecord):
 
     @classmethod
     def from_dict(cls, d: Mapping[str, Any], where: str = "plan") -> "Plan":  # type: ignore[override]
-        return cls.from_record(PlanRecord.from_dict(d, where), where)
+        """The live plan of a plan.json dict; ``surface_certified`` if its content digest matches."""
+        from .binding import content_digest
+
+        intact = isinstance(d, Mapping) and d.get("content_digest") == content_digest(d)
+        return cls.from_record(PlanRecord.from_dict(d, where), where, surface_certified=intact)
 
     @classmethod
     def load(cls, path: str | Path) -> "Plan":  # type: ignore[override]
-        where = str(Path(path))
-        return cls.from_record(PlanRecord.from_dict(PlanRecord.read_json(path), where), where)
+        return cls.from_dict(PlanRecord.read_json(path), str(Path(path)))
 
     @cached_property
     def tracer(self) -> LevelSetTracer:

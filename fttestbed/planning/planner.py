@@ -348,6 +348,7 @@ def _search(scenario, opts, rng, deadline, status, robot, scene, checks0, timing
     return Plan(
         robot=robot,
         scene=scene,
+        surface_certified=True,
         robot_name=robot.name,
         robot_path=robot.path,
         joint_limits=robot.joint_limits,
