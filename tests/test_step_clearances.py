@@ -113,7 +113,7 @@ def test_clearance_frames_and_pairs_match_the_sensors(scenes):
     G, K = f.pairs.shape[1:]
     row = np.repeat(np.arange(len(Q)), G * K)
     before = (scene.partial_checks, scene.pair_checks)
-    got = scene.pair_clearances(Q, row, np.tile(np.repeat(np.arange(G), K), len(Q)), np.tile(np.arange(K), len(Q) * G))
+    got = scene._pair_clearances(Q, row, np.tile(np.repeat(np.arange(G), K), len(Q)), np.tile(np.arange(K), len(Q) * G))
     np.testing.assert_array_equal(got, f.pairs.reshape(-1))
     assert (scene.partial_checks - before[0], scene.pair_checks - before[1]) == (len(Q), len(row))
 

@@ -47,7 +47,7 @@ from ..errors import InputError
 STEP_STRIDE = 16
 #: ``step_clearances`` evaluates all undecided rows of an interval at most this long at once.
 REFINE_ALL = 16
-ERR_NO_ROWS = "Q: expected at least one configuration row, got none"
+MSG_NO_ROWS = "Q: expected at least one configuration row, got none"
 #: Projected midpoints between two checks of the active time budget (``budget_check``).
 CHECK_EVERY = 128
 
@@ -262,11 +262,10 @@ def _sphere_pair_motion(ev: _Rows, delta: np.ndarray, s: np.ndarray, g: np.ndarr
     ``|u| <= L . |delta|`` and, by Taylor at q_s, ``n . u <= l . delta + rho`` with
     ``l_i = n . (a_i x (c - o_i))`` at q_s (0 off carry) and
     ``rho = 1/2 sum_ij |delta_i| |delta_j| L_max(i,j) = 1/2 psi . L``,
-    ``psi_j = |delta_j| (|delta_j| + 2 sum_{i<j} |delta_i|)``. The angular velocity
-    ``sum_j delta_j a_j(t)`` of the carrying joints has norm <= ``tau = carry_g . |delta|`` at t = 0
-    and changes at rate <= ``sum_{i<j} |delta_i| |delta_j| <= tau^2 / 2`` (d a_j / dq_i =
-    a_i x a_j), so ``theta <= tau + tau^2 / 4``. Hence
-    ``B = l . delta + rho + (tau + tau^2 / 4) L . |delta|``, plus ``BOUND_SLACK`` for rounding.
+    ``psi_j = |delta_j| (|delta_j| + 2 sum_{i<j} |delta_i|)``. The body's angular velocity
+    ``sum_j delta_j a_j(t)`` over the carrying joints (unit axes) has norm <= ``tau = carry_g .
+    |delta|`` at every t, so ``theta <= tau``. Hence ``B = l . delta + rho + tau L . |delta|``,
+    plus ``BOUND_SLACK`` for rounding.
     B is first-order exact: a geom sliding past an obstacle (the arm's self-motion near an
     obstacle) gets a bound of the clearance's own change, not of the geom's motion. Pairs whose
     centre lies within MIN_AXIS_DISTANCE of the segment get +inf.
@@ -295,7 +294,7 @@ def _sphere_pair_motion(ev: _Rows, delta: np.ndarray, s: np.ndarray, g: np.ndarr
     psc, psw = np.einsum("fd,fcd->cf", psi, cw)
     with np.errstate(divide="ignore", invalid="ignore"):
         lin = _dot(normal, jac) / -dist
-    B = lin + 0.5 * (r * psc + psw) + (tau + 0.25 * tau * tau) * (r * tau + adw) + BOUND_SLACK
+    B = lin + 0.5 * (r * psc + psw) + tau * (r * tau + adw) + BOUND_SLACK
     return np.where(dist > MIN_AXIS_DISTANCE, B, np.inf)
 
 
@@ -368,14 +367,15 @@ def step_clearances(
     ``stride``-th row and the last, then refined level by level: a row ``k`` between evaluated
     neighbours ``a`` and ``b`` has, for every geom g and obstacle o,
     ``c_kgo >= max(c_ago - w_g(a, k), c_bgo - w_g(b, k))`` (per-geom Lipschitz bound, module
-    docstring) and, for a sphere obstacle and a capsule, ``c_kgo >= c_sgo - B`` with B of
-    ``_sphere_pair_motion`` from the nearer neighbour s. A pair whose bound is at least
-    ``floor = max(min so far, 0)`` is settled: it can neither be in contact nor hold the minimum
-    (the minimum only decreases); a row whose pairs (and fixed geoms) are all settled is
-    settled. Each interval
-    still holding unsettled rows has its midpoint evaluated, or, once it spans at most
-    ``REFINE_ALL`` rows, the unsettled pairs of its unsettled rows (``Scene.pair_clearances``;
-    the whole row if a fixed geom is unsettled), until every row is evaluated or settled. Such
+    docstring) and, for a sphere obstacle and a capsule or sphere robot geom (all-hinge robots),
+    ``c_kgo >= c_sgo - B`` with B of ``_sphere_pair_motion`` from the nearer neighbour s. A pair
+    whose bound is at least ``floor = max(min so far, 0)`` is settled: it can neither be in
+    contact nor hold the minimum (the minimum only decreases); a row whose pairs (and fixed
+    geoms) are all settled is settled. An interval of at most ``REFINE_ALL`` rows (every
+    interval at the default stride, so one pass) has the unsettled pairs of its unsettled rows
+    evaluated (``Scene._pair_clearances``; the whole row if a fixed geom is unsettled); a longer
+    one (a larger ``stride``) first has its midpoint evaluated, level by level, until every row
+    is evaluated or settled. Such
     a row's minimum over its evaluated pairs is its clearance whenever that is below ``floor``,
     and it is negative exactly when the row's clearance is, which is all the result needs.
     Evaluations count in ``Scene.checks`` (whole rows), ``Scene.partial_checks`` and
@@ -384,7 +384,7 @@ def step_clearances(
     Q = scene._check_many_shape(Q)
     n = len(Q)
     if n == 0:
-        raise InputError(ERR_NO_ROWS)
+        raise InputError(MSG_NO_ROWS)
     ev = _Rows(scene, Q)
     coarse = np.arange(0, n, max(1, int(stride)))
     if coarse[-1] != n - 1:
@@ -406,7 +406,7 @@ def step_clearances(
         t = (short & ~whole)[i]
         if t.any():  # the open pairs of the rows in short intervals
             r = rows[i[t]]
-            c = scene.pair_clearances(Q, r, g[t], k[t])
+            c = scene._pair_clearances(Q, r, g[t], k[t])
             pair_min = min(pair_min, float(c.min()))
             best = min(best, pair_min)
             if pair_min < 0.0:
@@ -424,4 +424,4 @@ def step_clearances(
             float(ev.geoms[ev.slot[-1]].min()))
 
 
-__all__ = ["budget_check", "tick", "CHECK_EVERY", "segment_certified", "segment_weights", "hull_certified", "certified_polyline", "step_clearances", "STEP_STRIDE"]
+__all__ = ["budget_check", "tick", "CHECK_EVERY", "segment_certified", "segment_weights", "hull_certified", "certified_polyline", "step_clearances", "STEP_STRIDE", "MSG_NO_ROWS", "REFINE_ALL", "BOUND_SLACK", "MIN_AXIS_DISTANCE"]

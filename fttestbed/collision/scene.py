@@ -21,7 +21,7 @@ runs the whole position stage (~5.4 us per configuration on one thread against ~
 (or by using the scene as a context manager).
 The geoms fixed to the world (the base) are measured once, with ``SphereProbe``.
 ``clearance_frames`` returns the per-pair sensor values together with the joint axes, anchors
-and geom frames of the same kinematics, and ``pair_clearances`` evaluates single pairs
+and geom frames of the same kinematics, and ``_pair_clearances`` evaluates single pairs
 (``mj_kinematics`` + ``mj_geomDistance``, bit for bit the sensor's value):
 ``certify.step_clearances`` bounds with the former and fills in with the latter.
 """
@@ -126,8 +126,6 @@ def geom_lipschitz(model: mujoco.MjModel, geoms: Sequence[int]) -> np.ndarray:
     return R
 
 
-_JOINT_DOFS = {int(mujoco.mjtJoint.mjJNT_FREE): 6, int(mujoco.mjtJoint.mjJNT_BALL): 3,
-               int(mujoco.mjtJoint.mjJNT_SLIDE): 1, int(mujoco.mjtJoint.mjJNT_HINGE): 1}
 
 
 def carried_by(model: mujoco.MjModel, geoms: Sequence[int]) -> np.ndarray:
@@ -139,7 +137,7 @@ def carried_by(model: mujoco.MjModel, geoms: Sequence[int]) -> np.ndarray:
         while b != 0:
             for j in range(int(model.body_jntadr[b]), int(model.body_jntadr[b] + model.body_jntnum[b])):
                 dof = int(model.jnt_dofadr[j])
-                out[row, dof : dof + _JOINT_DOFS[int(model.jnt_type[j])]] = True
+                out[row, dof] = True  # hinge and slide joints only (Robot): one dof each
             b = int(model.body_parentid[b])
     return out
 
@@ -251,7 +249,7 @@ class Scene:
         dm = self._dist_model
         self._dist_geom_ids = np.array([dm.geom(n).id for n in self._moving_geoms], dtype=int)
         self._dist_obstacle_ids = np.array([dm.geom(n).id for n in self._obstacle_names], dtype=int)
-        #: the geomdist sensors' cutoff as the model stores it (``pair_clearances`` passes it on)
+        #: the geomdist sensors' cutoff as the model stores it (``_pair_clearances`` passes it on)
         self._sensor_cutoff = float(dm.sensor_cutoff[0]) if dm.nsensor else self.cutoff
         self.pair_geometry = self._pair_geometry()
         self._batches: dict[tuple[str, int], mujoco.batch.Batch] = {}
@@ -263,9 +261,9 @@ class Scene:
         #: with every check or distance sensor evaluated
         self.checks = 0
         #: configurations of which only some robot-obstacle distances were evaluated
-        #: (``pair_clearances``: one ``mj_kinematics`` each), for statistics
+        #: (``_pair_clearances``: one ``mj_kinematics`` each), for statistics
         self.partial_checks = 0
-        #: single robot-obstacle distances evaluated by ``pair_clearances`` (one
+        #: single robot-obstacle distances evaluated by ``_pair_clearances`` (one
         #: ``mj_geomDistance`` each, the work of one geomdist sensor), for statistics
         self.pair_checks = 0
 
@@ -524,7 +522,7 @@ class Scene:
         ids = self._dist_geom_ids
         return ClearanceFrames(pairs, geoms, axis, anchor, xpos[:, ids], xmat[:, ids][:, :, 2::3])
 
-    def pair_clearances(self, Q: np.ndarray, row: np.ndarray, geom: np.ndarray, obstacle: np.ndarray) -> np.ndarray:
+    def _pair_clearances(self, Q: np.ndarray, row: np.ndarray, geom: np.ndarray, obstacle: np.ndarray) -> np.ndarray:
         """(F,) signed distance [m] of moving geom ``geom[f]`` (a ``clearance_geoms`` column) to
         obstacle ``obstacle[f]`` (index into the spheres, then the floor) at configuration
         ``Q[row[f]]`` (Q (R, dof) [rad], unchecked: the caller validated it), bit for bit the
@@ -575,4 +573,4 @@ class Scene:
         return f"Scene({self.robot.name!r}, {len(self.obstacles)} obstacles, margin={self.margin})"
 
 
-__all__ = ["Sphere", "Scene", "CLEARANCE_CAP", "geom_lipschitz", "PairGeometry", "ClearanceFrames"]
+__all__ = ["Sphere", "Scene", "CLEARANCE_CAP", "geom_lipschitz", "PairGeometry", "ClearanceFrames", "carried_by"]

@@ -7,6 +7,7 @@ null space: exactly the corrector the manifold tracer needs.
 from __future__ import annotations
 
 import functools
+import numbers
 from dataclasses import dataclass
 
 import numpy as np
@@ -63,7 +64,7 @@ def newton_project(
     q = np.array(q, dtype=float)
     cols = None
     if fixed is not None:
-        if not 0 <= fixed < robot.dof:
+        if isinstance(fixed, bool) or not isinstance(fixed, numbers.Integral) or not 0 <= fixed < robot.dof:
             raise InputError(MSG_FIXED.format(fixed=fixed, name=robot.name, last=robot.dof - 1))
         cols = _free_columns(robot.dof, int(fixed))
     for it in range(max_iter):

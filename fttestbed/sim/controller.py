@@ -96,7 +96,8 @@ executed row's clearance minus the ``joint_distance`` between the two; that chea
 tried first (for the nominal rows its prefix minimum is kept with the nominal run, once per
 Simulator), and where it falls short the reference rows' exact clearances decide
 (``certify.step_clearances`` after the lock; ``Scene.clearance_many`` of the nominal rows,
-evaluated once per Simulator and nominal trajectory). Otherwise the outcome's
+evaluated once per Simulator and nominal trajectory, or per trial if the nominal run went
+unstable and was not kept). Otherwise the outcome's
 ``execution_note`` says which failed. Kinematic trials execute the rows exactly (tracking
 margin 0) and count contacts row by row; they have no such check.
 """
