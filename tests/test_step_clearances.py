@@ -76,6 +76,15 @@ def test_step_clearances_rejects_no_rows(scenes):
         step_clearances(scenes["near"], np.zeros((0, 7)))
 
 
+def test_step_clearances_rejects_bad_rows(scenes):
+    Q = np.zeros((5, 7))
+    Q[3, 2] = np.nan
+    with pytest.raises(InputError, match=r"^Q: must be finite \(found NaN or inf\)$"):
+        step_clearances(scenes["near"], Q)
+    with pytest.raises(InputError, match=r"^Q: expected shape \(N, 7\), got \(5, 6\)$"):
+        step_clearances(scenes["near"], np.zeros((5, 6)))
+
+
 @pytest.mark.parametrize("name", ["near", "planar"])
 def test_sphere_pair_motion_bounds_every_pair(scenes, name):
     """c_gk(q + d) >= c_gk(q) - B for every sphere-capsule pair, and B is first-order tight:
