@@ -73,7 +73,7 @@ def newton_project(
         if res < tol:
             return q, res, it
         # J at the same q (task_error just ran its kinematics): task_error_and_jacobian's pair
-        q += newton_step(robot._jac_current(), e, active=cols, max_step=MAX_STEP, e_max=res)
+        q += newton_step(robot.last_jacobian(), e, active=cols, max_step=MAX_STEP, e_max=res)
     e = robot.task_error(q, target)
     return q, float(np.abs(e).max()), max_iter
 

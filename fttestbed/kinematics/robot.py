@@ -252,9 +252,10 @@ class Robot:
         d = self._kinematics(q)
         return d.site_xpos[self.site_id].copy(), d.site_xmat[self.site_id].reshape(3, 3).copy()
 
-    def _jac_current(self) -> np.ndarray:
-        """Task Jacobian (task_dim, dof) at the configuration of the last kinematics call (the
-        kinematics module's task_error / task_error_and_jacobian; needs mj_comPos), a new array."""
+    def last_jacobian(self) -> np.ndarray:
+        """Task Jacobian (task_dim, dof), a new array, at the configuration of this robot's last
+        :meth:`task_error` / :meth:`task_error_and_jacobian` / :meth:`jacobian` call, without
+        recomputing its kinematics (a Newton loop that checks the error first, then steps)."""
         d = self._data
         mujoco.mj_comPos(self.model, d)
         if self.task == "pose":  # linear rows, then angular: mj_jacSite fills both halves
@@ -282,7 +283,7 @@ class Robot:
     def jacobian(self, q: Sequence[float]) -> np.ndarray:
         """(task_dim, dof) world-frame task Jacobian from mj_jacSite (linear rows, then angular)."""
         self._kinematics(self.check_q(q))
-        return self._jac_current()
+        return self.last_jacobian()
 
     def task_error_and_jacobian(self, q: np.ndarray, target: Pose) -> tuple[np.ndarray, np.ndarray]:
         """Task error ``e`` (task_dim,) with J dq = e reaching ``target``, and J (task_dim, dof).
@@ -290,7 +291,7 @@ class Robot:
         Position rows in [m]; orientation rows a world-frame rotation vector [rad].
         """
         self._kinematics(q)
-        return self._error_current(target), self._jac_current()
+        return self._error_current(target), self.last_jacobian()
 
     def task_error(self, q: np.ndarray, target: Pose) -> np.ndarray:
         """(task_dim,) task error of ``q`` w.r.t. ``target`` (see task_error_and_jacobian; the
