@@ -25,7 +25,7 @@ PLANAR = SCENARIOS_DIR / "planar3r_a.toml"
 PANDA = SCENARIOS_DIR / "panda_a.toml"  # a Menagerie arm: the simulation model replaces its servos by motors
 
 
-@functools.lru_cache(maxsize=None)
+@functools.cache
 def _plan(path):
     scenario = ft.load_scenario(path)
     return scenario, ft.plan(scenario)

@@ -15,7 +15,7 @@ import fttestbed as ft
 from fttestbed.errors import InputError
 from fttestbed.kinematics.ik import MAX_STEP, MSG_FIXED, newton_project
 from fttestbed.kinematics.newton import newton_step
-from fttestbed.planning.escape import SURFACE_SLACK_M, LevelSetWalk, _check_ends, _check_ends_exact
+from fttestbed.planning.escape import SURFACE_SLACK_M, LevelSetWalk
 from fttestbed.planning.surface import LevelSetTracer, grid_triangles
 from fttestbed.resources import SCENARIOS_DIR
 
@@ -175,7 +175,7 @@ def test_newton_and_task_terms_bit_for_bit(name):
     assert str(err.value) == MSG_FIXED.format(fixed=robot.dof, name=robot.name, last=robot.dof - 1)
 
 
-@functools.lru_cache(maxsize=None)
+@functools.cache
 def _plan(name: str) -> ft.Plan:
     return ft.plan(ft.load_scenario(SCENARIOS_DIR / f"{name}.toml"))
 

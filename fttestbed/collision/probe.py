@@ -10,7 +10,7 @@ whose distance to the obstacles does not depend on the configuration.
 from __future__ import annotations
 
 import math
-from typing import Sequence
+from collections.abc import Sequence
 
 import mujoco
 import numpy as np

@@ -32,7 +32,8 @@ import math
 from contextlib import contextmanager
 from contextvars import ContextVar
 from dataclasses import dataclass
-from typing import Iterable, Iterator, NamedTuple, Sequence
+from typing import NamedTuple
+from collections.abc import Iterable, Iterator, Sequence
 
 import mujoco
 import mujoco.batch
@@ -553,7 +554,7 @@ class Scene:
         """
         self._batches.clear()
 
-    def __enter__(self) -> "Scene":
+    def __enter__(self) -> Scene:
         return self
 
     def __exit__(self, *exc: object) -> None:

@@ -33,7 +33,7 @@ import os
 import time
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Sequence
+from collections.abc import Sequence
 
 import numpy as np
 
@@ -41,7 +41,7 @@ from ..errors import InputError
 from ..kinematics.angles import TWO_PI
 from ..kinematics.ik import newton_project
 from ..planning.binding import scenario_digest
-from .audit_ompl import OUTPUT_STEP_RAD, PLANNERS, plan_escape
+from .audit_ompl import PLANNERS, plan_escape
 
 #: Format tag of audit.json.
 AUDIT_FORMAT = "fttestbed.audit/1"
@@ -155,7 +155,7 @@ class AuditResult:
         }
 
     @classmethod
-    def from_dict(cls, d: dict, where: str = "audit") -> "AuditResult":
+    def from_dict(cls, d: dict, where: str = "audit") -> AuditResult:
         """Parse ``to_dict`` output (InputError naming the field on bad data)."""
         if not isinstance(d, dict) or d.get("format") != AUDIT_FORMAT:
             raise InputError(MSG_AUDIT_FORMAT.format(where=where, fmt=AUDIT_FORMAT))

@@ -19,7 +19,8 @@ import os
 import time
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Any, Callable, Iterator
+from typing import Any
+from collections.abc import Callable, Iterator
 
 from ..errors import InputError
 from ..planning.binding import content_digest, scenario_digest, sha256_of  # noqa: F401 (scenario_digest: campaign.py)
@@ -180,7 +181,7 @@ class LineWriter:
         self._synced = time.monotonic()
 
     @classmethod
-    def create(cls, path: str | Path, header: dict) -> "LineWriter":
+    def create(cls, path: str | Path, header: dict) -> LineWriter:
         """Create ``path`` (must not exist) holding only ``header``."""
         path = Path(path)
         try:
@@ -198,7 +199,7 @@ class LineWriter:
         return w
 
     @classmethod
-    def open(cls, path: str | Path, good_bytes: int) -> "LineWriter":
+    def open(cls, path: str | Path, good_bytes: int) -> LineWriter:
         """Open an existing campaign file for appending after truncating it to ``good_bytes``."""
         path = Path(path)
         fd = os.open(path, os.O_WRONLY | os.O_APPEND)
@@ -241,7 +242,7 @@ class LineWriter:
         os.close(self._fd)  # releases the flock
         self._fd = -1
 
-    def __enter__(self) -> "LineWriter":
+    def __enter__(self) -> LineWriter:
         return self
 
     def __exit__(self, *exc: object) -> None:

@@ -39,7 +39,7 @@ class IKResult:
     iterations: int
 
 
-@functools.lru_cache(maxsize=None)
+@functools.cache
 def _free_columns(dof: int, fixed: int) -> np.ndarray:
     """(dof - 1,) read-only indices of the joints other than ``fixed``."""
     cols = np.arange(dof)

@@ -3,7 +3,7 @@
 from __future__ import annotations
 
 from dataclasses import dataclass, field
-from typing import Sequence
+from collections.abc import Sequence
 
 import numpy as np
 from scipy.spatial.transform import Rotation
@@ -50,7 +50,7 @@ class Pose:
     @classmethod
     def from_euler(
         cls, position: Sequence[float], angles_deg: Sequence[float], convention: str = "ZXZ"
-    ) -> "Pose":
+    ) -> Pose:
         """Pose from Euler angles [deg]; the default "ZXZ" is the paper's System I."""
         if convention not in EULER_CONVENTIONS:
             raise InputError(
@@ -61,7 +61,7 @@ class Pose:
         return cls(as_vector(position, 3, "position"), rot)
 
     @classmethod
-    def from_quaternion(cls, position: Sequence[float], quaternion_wxyz: Sequence[float]) -> "Pose":
+    def from_quaternion(cls, position: Sequence[float], quaternion_wxyz: Sequence[float]) -> Pose:
         """Pose from a (w, x, y, z) unit quaternion (normalised here)."""
         q = as_vector(quaternion_wxyz, 4, "quaternion_wxyz")
         norm = np.linalg.norm(q)
@@ -79,11 +79,11 @@ class Pose:
         x, y, z, w = Rotation.from_matrix(self.rotation).as_quat()
         return np.array([w, x, y, z])
 
-    def position_error(self, other: "Pose") -> float:
+    def position_error(self, other: Pose) -> float:
         """Distance between the two positions [m]."""
         return float(np.linalg.norm(self.position - other.position))
 
-    def orientation_error(self, other: "Pose") -> float:
+    def orientation_error(self, other: Pose) -> float:
         """Angle of the relative rotation between the two frames [rad]."""
         return float(np.linalg.norm(rotation_error(other.rotation, self.rotation)))
 

@@ -23,13 +23,14 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Literal, Sequence, Union
+from typing import Literal, Union
+from collections.abc import Sequence
 
 import mujoco
 import numpy as np
 
 from ..errors import InputError, RobotError
-from .angles import TWO_PI, wrap_delta
+from .angles import wrap_delta
 from .pose import Pose
 
 #: Directory of the bundled MJCF models.
@@ -112,7 +113,7 @@ class RobotSpec:
     joint_limits: JointLimits = "model"
     """Joint-limit mode (module docstring)."""
 
-    def load(self) -> "Robot":
+    def load(self) -> Robot:
         """:func:`load_robot` with these arguments."""
         return load_robot(self.ref, joint_limits=self.joint_limits, tool_site=self.tool_site, task=self.task)
 

@@ -30,7 +30,8 @@ import hashlib
 import json
 import math
 from pathlib import Path
-from typing import TYPE_CHECKING, Any, Mapping
+from typing import TYPE_CHECKING, Any
+from collections.abc import Mapping
 
 import numpy as np
 
@@ -91,7 +92,7 @@ def _pose(p) -> dict:
             "rotation": np.asarray(p.rotation, dtype=float).tolist()}
 
 
-def scenario_inputs(scenario: "Scenario") -> dict[str, Any]:
+def scenario_inputs(scenario: Scenario) -> dict[str, Any]:
     """The canonical data of each :data:`INPUT_FIELDS` entry of ``scenario``."""
     from .. import __version__
 
@@ -118,7 +119,7 @@ def scenario_inputs(scenario: "Scenario") -> dict[str, Any]:
     }
 
 
-def field_digests(scenario: "Scenario") -> dict[str, str]:
+def field_digests(scenario: Scenario) -> dict[str, str]:
     """One sha256 per :data:`INPUT_FIELDS` entry (insertion order = INPUT_FIELDS)."""
     data = scenario_inputs(scenario)
     return {name: sha256_of(data[name]) for name in INPUT_FIELDS}
@@ -129,7 +130,7 @@ def inputs_digest(digests: Mapping[str, str]) -> str:
     return sha256_of({k: digests[k] for k in INPUT_FIELDS})
 
 
-def scenario_digest(scenario: "Scenario") -> str:
+def scenario_digest(scenario: Scenario) -> str:
     """The one digest of a scenario's inputs (:func:`inputs_digest` of its :func:`field_digests`):
     what campaign headers and audit files record."""
     return inputs_digest(field_digests(scenario))
@@ -141,7 +142,7 @@ def content_digest(plan_dict: Mapping[str, Any]) -> str:
 
 
 # ------------------------------------------------------------------ checks
-def _first_record_difference(record: "PlanRecord", scenario: "Scenario") -> str | None:
+def _first_record_difference(record: PlanRecord, scenario: Scenario) -> str | None:
     """The first field of the record itself that differs from the scenario, or None."""
     r = scenario.robot
     if record.robot_name != r.name or record.dof != r.dof or record.joint_limits != r.joint_limits:
@@ -162,7 +163,7 @@ def _first_record_difference(record: "PlanRecord", scenario: "Scenario") -> str 
     return None
 
 
-def check_consistency(record: "PlanRecord", scenario: "Scenario", where: str = "plan") -> None:
+def check_consistency(record: PlanRecord, scenario: Scenario, where: str = "plan") -> None:
     """The cheap re-checks of what the simulator relies on (module docstring, step 3)."""
     robot = scenario.robot
     ts = record.theta_s
@@ -209,7 +210,7 @@ def check_consistency(record: "PlanRecord", scenario: "Scenario", where: str = "
                                                         clearance=float(c[row]), row=row))
 
 
-def verify_plan(record: "PlanRecord", plan_dict: Mapping[str, Any], scenario: "Scenario", where: str = "plan",
+def verify_plan(record: PlanRecord, plan_dict: Mapping[str, Any], scenario: Scenario, where: str = "plan",
                 force: bool = False) -> list[str]:
     """Check a loaded plan against ``scenario`` (module docstring); return the warnings.
 

@@ -10,7 +10,8 @@ starting from its neighbour's, and blocked strips are repaired with a neighbour'
 
 from __future__ import annotations
 
-from typing import NamedTuple, Sequence
+from typing import NamedTuple
+from collections.abc import Sequence
 
 import numpy as np
 

@@ -50,7 +50,7 @@ MSG_ESCAPE_BLOCKED = ("escape for joint {joint}: the piece joining the arm to th
                       "collision free (clearance {c:.4f} m)")
 
 
-def escape_path(plan: "Plan", joint: int, q_now: np.ndarray) -> np.ndarray:
+def escape_path(plan: Plan, joint: int, q_now: np.ndarray) -> np.ndarray:
     """(N, dof) on-surface path keeping ``joint`` (1-based) at q_now's value, ending on M_g.
 
     Row 0 is ``q_now``; the last row reaches the goal pose (task residual <= 1e-9).
@@ -93,7 +93,7 @@ def escape_path(plan: "Plan", joint: int, q_now: np.ndarray) -> np.ndarray:
     return line
 
 
-def _best_walk(walk: "LevelSetWalk", robot: "Robot", level: "LevelSet", e: int, q_now: np.ndarray) -> np.ndarray | None:
+def _best_walk(walk: LevelSetWalk, robot: Robot, level: LevelSet, e: int, q_now: np.ndarray) -> np.ndarray | None:
     """(n + 2, dof): q_now, the walk from edge ``e`` that reaches γ_g (of two, the shorter by
     ``robot.path_length`` with q_now, the first on ties), and a row for the corrected end (a
     copy of q_now until set); None if no walk reaches."""
@@ -104,7 +104,7 @@ def _best_walk(walk: "LevelSetWalk", robot: "Robot", level: "LevelSet", e: int, 
     return lines[0] if lines else None
 
 
-def _hit_path_escape(plan: "Plan", i: int, c: float, q_now: np.ndarray) -> np.ndarray:
+def _hit_path_escape(plan: Plan, i: int, c: float, q_now: np.ndarray) -> np.ndarray:
     """Escape when c lies (numerically) outside the surface's θ_i range: the hit path."""
     F = plan.surface_paths[:, :, i]
     flat = np.flatnonzero(np.abs(F - F[:, :1]).max(axis=1) < 1e-9)
@@ -117,7 +117,7 @@ def _hit_path_escape(plan: "Plan", i: int, c: float, q_now: np.ndarray) -> np.nd
     return np.vstack([q_now[None], P])
 
 
-def _check_ends(plan: "Plan", line: np.ndarray, joint: int, walked: bool) -> None:
+def _check_ends(plan: Plan, line: np.ndarray, joint: int, walked: bool) -> None:
     """Certify the runtime pieces q_now -> surface (rows 0, 1) and the correction (rows -2, -1)
     of ``line`` (N, dof) with zero margin; PlanningError (MSG_ESCAPE_BLOCKED) if one is not.
     ``walked``: rows 1..N-2 lie on the surface (a level-set walk, not the hit path). Only for a
@@ -152,7 +152,7 @@ def _check_ends(plan: "Plan", line: np.ndarray, joint: int, walked: bool) -> Non
     _check_ends_exact(plan, line, joint)
 
 
-def _check_ends_exact(plan: "Plan", line: np.ndarray, joint: int) -> None:
+def _check_ends_exact(plan: Plan, line: np.ndarray, joint: int) -> None:
     """The runtime pieces certified from their evaluated end clearances (the four end points
     in one batch), each refined by ``certified_polyline``; PlanningError if one is blocked."""
     ends = np.vstack([line[:2], line[-2:]])
@@ -184,7 +184,7 @@ class LevelSetWalk:
     only the triangle-to-triangle walk is a loop, over integers.
     """
 
-    def __init__(self, tracer: "LevelSetTracer"):
+    def __init__(self, tracer: LevelSetTracer):
         E = tracer.edges
         self.V = tracer.V
         self.T = tracer.T
@@ -221,7 +221,7 @@ class LevelSetWalk:
         Fa, Fb = self.V[self.E0].T, self.V[self.E1].T
         self.lo = np.ascontiguousarray(np.minimum(Fa, Fb))
         self.hi = np.ascontiguousarray(np.maximum(Fa, Fb))
-        self._path_clear: dict[int, tuple["Scene", np.ndarray]] = {}
+        self._path_clear: dict[int, tuple[Scene, np.ndarray]] = {}
 
     def _steps(self) -> array:
         """The walk's step table, flat: per walk state n = 2 e + k (at edge e, entering its k-th
@@ -277,14 +277,14 @@ class LevelSetWalk:
         return level.ids.searchsorted(edges)
 
     @staticmethod
-    def _row_key(robot: "Robot", points: np.ndarray, cand: np.ndarray, q_now: np.ndarray) -> list[float]:
+    def _row_key(robot: Robot, points: np.ndarray, cand: np.ndarray, q_now: np.ndarray) -> list[float]:
         """``robot.joint_distance(points[n], q_now)`` of each candidate n: one dot product per
         row, as for a single point (the batched product may round differently)."""
         R = robot.lipschitz
         return [float(row @ R) for row in np.abs(points[cand] - q_now)]
 
     @staticmethod
-    def nearest(robot: "Robot", ids: np.ndarray, points: np.ndarray, q_now: np.ndarray, k: int) -> list[int]:
+    def nearest(robot: Robot, ids: np.ndarray, points: np.ndarray, q_now: np.ndarray, k: int) -> list[int]:
         """The ``k`` edge ids whose crossing is nearest to ``q_now`` by ``robot.joint_distance``,
         nearest first (ties in edge order): the tracer's sort of its start points. The distances
         of all points screen the candidates; the order is that of the row-by-row distances."""
@@ -302,7 +302,7 @@ class LevelSetWalk:
         return [sel[n] for n in order[:k]]
 
     @staticmethod
-    def nearest_first(robot: "Robot", ids: np.ndarray, points: np.ndarray, q_now: np.ndarray) -> int | None:
+    def nearest_first(robot: Robot, ids: np.ndarray, points: np.ndarray, q_now: np.ndarray) -> int | None:
         """``nearest(robot, ids, points, q_now, k)[0]`` for any k >= 1 (None if no crossing),
         screened as there: only points within the screen's tolerance of the smallest batched
         distance can hold the smallest row-by-row distance."""
@@ -353,7 +353,7 @@ class LevelSetWalk:
         return [(level.points.take(self.rows(level, edges), axis=0), reached)
                 for edges, reached in self.walk_edges(level, e0)]
 
-    def path_clearances(self, scene: "Scene", k: int) -> np.ndarray:
+    def path_clearances(self, scene: Scene, k: int) -> np.ndarray:
         """(T, G) per-geom clearances [m] (``scene.clearance_geoms``) of surface path k's
         samples, evaluated on first use and kept (a walk belongs to one plan, one scene)."""
         hit = self._path_clear.get(k)

@@ -47,7 +47,7 @@ from __future__ import annotations
 
 from dataclasses import dataclass, field
 from enum import StrEnum
-from typing import Callable, Sequence
+from collections.abc import Callable, Sequence
 
 import mujoco
 import numpy as np
@@ -59,7 +59,7 @@ from ..kinematics.angles import TWO_PI, wrap_to_pi
 from ..kinematics.newton import newton_step
 from ..kinematics.robot import Robot
 from .tracing import (CLOSED, LIMIT, MAX_TURN, SAMPLES, SINGULAR, TRACE_TOL, TRAVEL_TURNS, BatchKinematics,
-                      Component, correct_batch, jump_starts, near_pairs, nearest_distance,
+                      Component, correct_batch, jump_starts, nearest_distance,
                       solve_ik_batch, spread, trace_stitched)
 
 #: Default max ∞-norm joint gap between consecutive samples [rad].

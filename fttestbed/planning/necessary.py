@@ -12,7 +12,8 @@ CRITICAL_EXCURSION) is tolerated too (the coincident-projection exception).
 from __future__ import annotations
 
 from dataclasses import dataclass
-from typing import NamedTuple, Sequence
+from typing import NamedTuple
+from collections.abc import Sequence
 
 import numpy as np
 
@@ -104,7 +105,7 @@ def windows(hits: dict[int, list[float]], limit: int) -> list[tuple[float, float
     return out
 
 
-def shift_multiples(robot: Robot, r: "JointRanges", ts: np.ndarray, critical: set[int] | frozenset[int],
+def shift_multiples(robot: Robot, r: JointRanges, ts: np.ndarray, critical: set[int] | frozenset[int],
                     arc0: np.ndarray) -> np.ndarray:
     """(n, dof) the 2 pi multiples ``shift_arc`` applies for each θ_s row of ``ts`` (n, dof)
     to an arc of ranges ``r`` whose first sample is ``arc0`` (dof,)."""

@@ -13,7 +13,8 @@ import math
 import numbers
 import time
 from dataclasses import asdict, dataclass, field, fields
-from typing import Any, Mapping
+from typing import Any
+from collections.abc import Mapping
 
 import numpy as np
 
@@ -137,7 +138,7 @@ class PlannerOptions:
         return tuple(f.name for f in fields(cls))
 
     @classmethod
-    def from_dict(cls, d: Mapping[str, Any] | None, where: str = "planner", section: str = "planner") -> "PlannerOptions":
+    def from_dict(cls, d: Mapping[str, Any] | None, where: str = "planner", section: str = "planner") -> PlannerOptions:
         """Validated options from a mapping (a scenario's ``[planner]`` table).
 
         Missing keys take their defaults. Raises ScenarioError (one line, naming ``where``,

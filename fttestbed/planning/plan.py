@@ -14,7 +14,8 @@ import math
 from dataclasses import dataclass, fields, replace
 from functools import cached_property
 from pathlib import Path
-from typing import TYPE_CHECKING, Any, Mapping
+from typing import TYPE_CHECKING, Any
+from collections.abc import Mapping
 
 import numpy as np
 
@@ -249,7 +250,7 @@ class PlanRecord:
         return replace(self, inputs=field_digests(scenario), planner_seed=planner_seed)
 
     @classmethod
-    def from_dict(cls, d: Mapping[str, Any], where: str = "plan") -> "PlanRecord":
+    def from_dict(cls, d: Mapping[str, Any], where: str = "plan") -> PlanRecord:
         """Parse a plan.json dict; InputError naming ``where`` and the field if malformed."""
         if not isinstance(d, Mapping):
             raise InputError(MSG_PLAN_FORMAT.format(where=where))
@@ -373,7 +374,7 @@ class PlanRecord:
         return d
 
     @classmethod
-    def load(cls, path: str | Path) -> "PlanRecord":
+    def load(cls, path: str | Path) -> PlanRecord:
         """Read a plan.json file."""
         return PlanRecord.from_dict(PlanRecord.read_json(path), str(Path(path)))
 
@@ -412,7 +413,7 @@ class Plan(PlanRecord):
             raise InputError(f"plan: scene/robot do not match the record (robot {self.robot_name!r}, {self.dof} joints)")
 
     @classmethod
-    def from_record(cls, record: PlanRecord, where: str = "plan", surface_certified: bool = False) -> "Plan":
+    def from_record(cls, record: PlanRecord, where: str = "plan", surface_certified: bool = False) -> Plan:
         """The live plan of a record: loads its robot and rebuilds its scene
         (``surface_certified``: see the field)."""
         name = record.robot_name
@@ -433,7 +434,7 @@ class Plan(PlanRecord):
         return PlanRecord(**{f.name: getattr(self, f.name) for f in fields(PlanRecord)})
 
     @classmethod
-    def from_dict(cls, d: Mapping[str, Any], where: str = "plan") -> "Plan":  # type: ignore[override]
+    def from_dict(cls, d: Mapping[str, Any], where: str = "plan") -> Plan:  # type: ignore[override]
         """The live plan of a plan.json dict; ``surface_certified`` if its content digest matches."""
         from .binding import content_digest
 
@@ -441,7 +442,7 @@ class Plan(PlanRecord):
         return cls.from_record(PlanRecord.from_dict(d, where), where, surface_certified=intact)
 
     @classmethod
-    def load(cls, path: str | Path) -> "Plan":  # type: ignore[override]
+    def load(cls, path: str | Path) -> Plan:  # type: ignore[override]
         return cls.from_dict(PlanRecord.read_json(path), str(Path(path)))
 
     @cached_property
@@ -450,7 +451,7 @@ class Plan(PlanRecord):
         return LevelSetTracer(self.surface_paths)
 
     @cached_property
-    def walk(self) -> "LevelSetWalk":
+    def walk(self) -> LevelSetWalk:
         """The tracer's mesh in array form, for fast escapes (built on first use, once per plan)."""
         from .escape import LevelSetWalk
 

@@ -41,7 +41,6 @@ from ..collision.scene import Scene
 from ..errors import InputError, PlanningError
 from ..kinematics.angles import TWO_PI
 from ..kinematics.ik import newton_project
-from ..kinematics.pose import Pose
 from ..kinematics.robot import Robot
 from ..collision.certify import budget_check
 from .builder import SurfaceBuilder
@@ -166,7 +165,7 @@ class _Progress:
             self.bar.close()
 
 
-def plan(scenario: "Scenario", rng: np.random.Generator | None = None, time_budget_s: float | None = None) -> Plan:
+def plan(scenario: Scenario, rng: np.random.Generator | None = None, time_budget_s: float | None = None) -> Plan:
     """Plan a failure-tolerant motion for a scenario (see module docstring); PlanningError if none.
 
     ``time_budget_s`` [s] overrides ``scenario.planner.time_budget_s`` (CLI ``--time-budget``);

@@ -23,7 +23,7 @@ summed), whichever comes first.
 from __future__ import annotations
 
 from dataclasses import dataclass
-from typing import Callable
+from collections.abc import Callable
 
 import mujoco
 import numpy as np

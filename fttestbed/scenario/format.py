@@ -60,7 +60,8 @@ import math
 import tomllib
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Any, Mapping, Sequence
+from typing import Any
+from collections.abc import Mapping, Sequence
 
 import numpy as np
 
@@ -247,7 +248,7 @@ class Scenario:
         """
         return scenario_toml(self)
 
-    def isclose(self, other: "Scenario", tol: float = 1e-12) -> bool:
+    def isclose(self, other: Scenario, tol: float = 1e-12) -> bool:
         """True if ``other`` describes the same task: name, robot, flags, start, goal,
         obstacles and planner options equal (numbers within ``tol``). ``path`` and the
         random-obstacle provenance are not compared."""

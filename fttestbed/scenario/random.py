@@ -39,7 +39,7 @@ def _pose_table(robot: Robot, pose: Pose) -> dict:
 
 
 def random_scenario(seed: int, robot: str | Robot = "pa10", spread: float = RANDOM_SPREAD_RAD,
-                    far: bool = False) -> "Scenario":
+                    far: bool = False) -> Scenario:
     """A random task like the paper's Section VI examples (all randomness from ``seed``).
 
     Default (paper-like): a random start configuration q_s with the tool at least

@@ -50,7 +50,7 @@ def pose_dict(robot: Robot, pose: Pose | None, config: np.ndarray | None) -> dic
     return d
 
 
-def scenario_toml(scenario: "Scenario") -> str:
+def scenario_toml(scenario: Scenario) -> str:
     """TOML text of ``scenario.to_dict()``; ``load_scenario`` of it gives an equal scenario.
 
     Generated obstacles are written explicitly; the random spec that made them is kept

@@ -5,14 +5,15 @@ from __future__ import annotations
 import math
 import numbers
 from dataclasses import dataclass
-from typing import Any, Mapping, Sequence
+from typing import Any
+from collections.abc import Mapping, Sequence
 
 import numpy as np
 
 from ..errors import InputError, SimulationError
 
 
-def draw_failure(rng: np.random.Generator, joints: Sequence[int], duration: float) -> "LockedJointFailure":
+def draw_failure(rng: np.random.Generator, joints: Sequence[int], duration: float) -> LockedJointFailure:
     """A joint drawn uniformly from ``joints`` (1-based), then a time uniform over [0, duration] [s].
 
     The draw order (joint first, then time) is part of the contract: the same seed gives the
@@ -53,7 +54,7 @@ class LockedJointFailure:
         rng: np.random.Generator | int | None,
         duration: float | None = None,
         joints: tuple[int, ...] | None = None,
-    ) -> "LockedJointFailure":
+    ) -> LockedJointFailure:
         """:func:`draw_failure` over ``joints`` (default ``plan.tolerant_joints``) and [0, duration].
 
         ``duration`` [s] defaults to the nominal motion's duration with the default limits
@@ -73,7 +74,7 @@ class LockedJointFailure:
         return draw_failure(rng, pool, duration)
 
     @classmethod
-    def from_dict(cls, d: Mapping[str, Any]) -> "LockedJointFailure":
+    def from_dict(cls, d: Mapping[str, Any]) -> LockedJointFailure:
         """From ``{"joint": j, "time": t}`` (``time_s`` accepted for ``time``)."""
         if not isinstance(d, Mapping):
             raise InputError(f"failure: expected a mapping with keys joint, time; got {d!r}")

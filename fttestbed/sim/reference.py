@@ -122,7 +122,7 @@ def post_lock_reference(
     *,
     dt: float,
     settle_steps: int,
-    sim: "Simulator | None" = None,
+    sim: Simulator | None = None,
     controller: ComputedTorqueController | None = None,
     bias: np.ndarray | None = None,
     vmax: object = DEFAULT_VMAX,

@@ -86,7 +86,8 @@ import numbers
 import time as _time
 from dataclasses import dataclass
 from enum import StrEnum
-from typing import Any, Mapping, NamedTuple
+from typing import Any, NamedTuple
+from collections.abc import Mapping
 
 import numpy as np
 
@@ -329,7 +330,7 @@ class _Result:
     bound: np.ndarray | None  # (dof,) per-joint tracking-error bound [rad] (controller.tracking_error_bound); None: 0
     escape_rows: np.ndarray | None = None  # (n2, dof) reference after the lock (dynamic mode)
     escape_clear_lb: float = -math.inf  # lower bound [m] on the clearance of every escape row
-    nominal: "_NominalCheck | None" = None  # the phase-1 reference rows to certify (dynamic mode)
+    nominal: _NominalCheck | None = None  # the phase-1 reference rows to certify (dynamic mode)
 
 
 class _NominalReference:
@@ -395,7 +396,7 @@ class _Trial:
         return self.nom.sample_steps(self.dt, n)
 
     # ------------------------------------------------------------- dynamic
-    def _nominal_run(self, sim: Simulator, wn: float) -> "_NominalRun | None":
+    def _nominal_run(self, sim: Simulator, wn: float) -> _NominalRun | None:
         """The whole nominal phase (motion + settle) of this plan on ``sim``, simulated once per
         Simulator and nominal trajectory (:meth:`Simulator.memo`); None if it went unstable."""
 

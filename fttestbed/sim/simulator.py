@@ -177,7 +177,7 @@ class StepRecord(NamedTuple):
     """(n, dof) commanded torques [N m] (before the motors' clamping)."""
 
     @classmethod
-    def empty(cls, n: int, dof: int, nstate: int) -> "StepRecord":
+    def empty(cls, n: int, dof: int, nstate: int) -> StepRecord:
         return cls(np.empty((n, dof)), np.zeros(n, dtype=bool), np.empty((n, nstate)), np.empty((n, dof)))
 
 
@@ -293,7 +293,7 @@ class Simulator:
 
     # ------------------------------------------------------------------ stepping
     def track(self, controller: ComputedTorqueController, Qd: np.ndarray, Vd: np.ndarray,
-              Ad: np.ndarray, record: "StepRecord | None" = None) -> TrackResult:
+              Ad: np.ndarray, record: StepRecord | None = None) -> TrackResult:
         """Step the dynamics once per row of the desired trajectory (``Qd`` [rad], ``Vd`` [rad/s],
         ``Ad`` [rad/s^2], each (n, dof)) with ``controller``'s torques as the motor commands.
 
@@ -385,7 +385,7 @@ class Simulator:
     def closed(self) -> bool:
         return self.model is None
 
-    def __enter__(self) -> "Simulator":
+    def __enter__(self) -> Simulator:
         return self
 
     def __exit__(self, *exc: object) -> None:

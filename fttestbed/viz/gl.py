@@ -12,7 +12,7 @@ append their own geoms (markers, paths, ghosts: see :mod:`fttestbed.viz.overlay`
 from __future__ import annotations
 
 import os
-from typing import Callable
+from collections.abc import Callable
 
 import mujoco
 import numpy as np
@@ -123,7 +123,7 @@ class OffscreenRenderer:
                 pass
             self._gl = None
 
-    def __enter__(self) -> "OffscreenRenderer":
+    def __enter__(self) -> OffscreenRenderer:
         return self
 
     def __exit__(self, *exc) -> None:

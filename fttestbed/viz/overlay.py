@@ -11,7 +11,7 @@ e.g. the translucent ghost of the arm added with ``mjv_addGeoms``).
 from __future__ import annotations
 
 from functools import lru_cache
-from typing import Sequence
+from collections.abc import Sequence
 
 import mujoco
 import numpy as np

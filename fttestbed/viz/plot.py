@@ -19,7 +19,8 @@ import io as _io
 import itertools
 import os
 from pathlib import Path
-from typing import Any, Mapping, NamedTuple, Sequence
+from typing import Any, NamedTuple
+from collections.abc import Mapping, Sequence
 
 import numpy as np
 
@@ -104,7 +105,7 @@ def load_trajectory(path: str | os.PathLike) -> ExecutedPath:
     return ExecutedPath(t, q, fj, ftime)
 
 
-def _executed(value: Any) -> "ExecutedPath | None":
+def _executed(value: Any) -> ExecutedPath | None:
     if value is None or isinstance(value, ExecutedPath):
         return value
     if isinstance(value, (str, os.PathLike)):
@@ -212,7 +213,7 @@ def _breaks(xy: np.ndarray, jump: float = np.pi) -> np.ndarray:
 class _Surface:
     """The plan's arrays, translated to theta_s (and wrapped), ready to draw."""
 
-    def __init__(self, plan: Any, wrap: bool, trajectory: "ExecutedPath | None" = None):
+    def __init__(self, plan: Any, wrap: bool, trajectory: ExecutedPath | None = None):
         rec = _record(plan)
         ts = np.asarray(rec.theta_s, dtype=float)
         if ts.ndim != 1 or len(ts) < 2 or not np.all(np.isfinite(ts)):

@@ -38,7 +38,8 @@ import secrets
 import time as _time
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any, Mapping, Sequence
+from typing import Any
+from collections.abc import Mapping, Sequence
 
 import mujoco
 import numpy as np
@@ -127,7 +128,7 @@ class Verdict:
     """Simulation steps with robot-obstacle penetration."""
 
     @classmethod
-    def of(cls, outcome: Any) -> "Verdict":
+    def of(cls, outcome: Any) -> Verdict:
         """From a sim ``Outcome``, its ``to_dict()``, or a Verdict; InputError otherwise."""
         if isinstance(outcome, Verdict):
             return outcome
@@ -180,7 +181,7 @@ class Track:
     """Panel title (default: the failure, e.g. "joint 3 locks at t = 0.50 s", or "no failure")."""
 
     @classmethod
-    def of(cls, outcome: Any, label: str | None = None) -> "Track":
+    def of(cls, outcome: Any, label: str | None = None) -> Track:
         """The trial of a sim ``Outcome`` (its time, qpos, fail_joint, fail_time and numbers)."""
         f = int(getattr(outcome, "fail_joint", 0) or 0) or None
         return cls(outcome.time, outcome.qpos, f, None if f is None else float(outcome.fail_time), outcome, label)
