@@ -19,7 +19,7 @@ import os
 # Off-screen rendering on CPU: MuJoCo reads MUJOCO_GL when it first creates a GL context.
 os.environ.setdefault("MUJOCO_GL", "egl")
 
-__version__ = "0.2.0"
+from .version import __version__  # noqa: E402
 
 from .errors import (  # noqa: E402
     FTError,

@@ -38,7 +38,7 @@ import argparse
 import sys
 from collections.abc import Callable, Sequence
 
-from .. import __version__
+from ..version import __version__
 from ..errors import FTError
 from . import audit, campaign, demo, info, manifolds, plan, scenario, sim
 from .common import (  # noqa: F401  (EXIT_FAILED re-exported)

@@ -25,7 +25,6 @@ instant, the planner one surface (``bench/baseline.py`` measures the ratio).
 from __future__ import annotations
 
 import csv
-import hashlib
 import io
 import json
 import multiprocessing as mp
@@ -37,11 +36,12 @@ from collections.abc import Sequence
 
 import numpy as np
 
+from ..digest import array_sha256
 from ..errors import InputError
 from ..kinematics.angles import TWO_PI
 from ..kinematics.ik import newton_project
 from ..planning.binding import scenario_digest
-from .audit_ompl import PLANNERS, plan_escape
+from .audit_ompl import OUTPUT_STEP_RAD, PLANNERS, plan_escape  # noqa: F401 (OUTPUT_STEP_RAD: re-exported)
 
 #: Format tag of audit.json.
 AUDIT_FORMAT = "fttestbed.audit/1"
@@ -257,9 +257,8 @@ def _cell_edges(t: np.ndarray) -> np.ndarray:
 
 # ----------------------------------------------------------------------------- inputs
 def path_digest(Q: np.ndarray) -> str:
-    """sha256 (hex) of a path: its shape ``"T,dof;"`` then its float64 little-endian bytes."""
-    Q = np.ascontiguousarray(Q, dtype="<f8")
-    return hashlib.sha256(f"{Q.shape[0]},{Q.shape[1]};".encode() + Q.tobytes()).hexdigest()
+    """``"sha256:<hex>"`` of a ``(T, dof)`` path (:func:`fttestbed.digest.array_sha256`)."""
+    return array_sha256(Q)
 
 
 def load_path(path: str | os.PathLike, dof: int | None = None) -> np.ndarray:

@@ -35,6 +35,7 @@ import numpy as np
 
 from ..collision.scene import batch_threads
 from ..errors import InputError, SimulationError
+from ..version import __version__
 from ..sim.failure import LockedJointFailure, draw_failure
 from ..sim.simulate import simulate
 from ..sim.simulator import Simulator
@@ -475,7 +476,6 @@ def run_campaign(
     """
     from tqdm import tqdm
 
-    from .. import __version__
     from ..planning.planner import plan as make_plan
     from ..scenario.format import load_scenario
     from ..sim import nominal_duration

@@ -26,16 +26,15 @@ a corrupted plan is an error, never a "REACHED".
 
 from __future__ import annotations
 
-import hashlib
-import json
 import math
-from pathlib import Path
 from typing import TYPE_CHECKING, Any
 from collections.abc import Mapping
 
 import numpy as np
 
+from ..digest import canonical_json, file_sha256, sha256_of
 from ..errors import InputError
+from ..version import __version__
 from .measures import CRITICAL_EXCURSION
 
 if TYPE_CHECKING:
@@ -68,25 +67,6 @@ MSG_NOMINAL_CONTACT = (
 )
 
 
-def canonical_json(obj: Any) -> bytes:
-    """Canonical bytes of JSON data: sorted keys, no spaces, floats as repr (NaN/inf as Python's
-    json writes them, so a corrupted plan still hashes -- and then fails its checks)."""
-    return json.dumps(obj, sort_keys=True, separators=(",", ":"), ensure_ascii=True).encode()
-
-
-def sha256_of(obj: Any) -> str:
-    """``"sha256:<hex>"`` of :func:`canonical_json` of ``obj``."""
-    return "sha256:" + hashlib.sha256(canonical_json(obj)).hexdigest()
-
-
-def file_sha256(path: str | Path) -> str:
-    """``"sha256:<hex>"`` of a file's bytes (InputError naming the file if unreadable)."""
-    try:
-        return "sha256:" + hashlib.sha256(Path(path).read_bytes()).hexdigest()
-    except OSError as exc:
-        raise InputError(f"model: cannot read {str(path)!r}: {exc.strerror}") from None
-
-
 def _pose(p) -> dict:
     return {"position": np.asarray(p.position, dtype=float).tolist(),
             "rotation": np.asarray(p.rotation, dtype=float).tolist()}
@@ -94,7 +74,6 @@ def _pose(p) -> dict:
 
 def scenario_inputs(scenario: Scenario) -> dict[str, Any]:
     """The canonical data of each :data:`INPUT_FIELDS` entry of ``scenario``."""
-    from .. import __version__
 
     r = scenario.robot
     planner = scenario.planner.to_dict()
