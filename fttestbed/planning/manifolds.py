@@ -339,7 +339,9 @@ def trace_many(
     starts, group = starts[keep], group[keep]
     _, _, J = correct_batch(kin, starts, tp[group], tR[group], max_iter=0)
     comps = trace_stitched(kin, starts, J, tp[group], tR[group], group, gap, max_samples)
-    return [_manifold(c, gap, plist[c.starts[0]]) for c in comps if c.starts[0] < M]
+    # a component belongs to the row it was assembled from: its smallest start (rows come first);
+    # an open arc lists its starts from its backward end, so its first start may be a jump start
+    return [_manifold(c, gap, plist[min(c.starts)]) for c in comps if min(c.starts) < M]
 
 
 def trace_manifold(
