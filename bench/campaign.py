@@ -51,7 +51,7 @@ def measure(root: Path) -> dict:
     from fttestbed.planning.planner import plan as make_plan
     from fttestbed.scenario.format import load_scenario
     from fttestbed.sim.failure import LockedJointFailure
-    from fttestbed.sim.simulate import simulate
+    from fttestbed.sim.trial import simulate
     from fttestbed.sim.simulator import Simulator
 
     try:

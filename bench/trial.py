@@ -22,7 +22,7 @@ sys.path.insert(0, str(ROOT))
 from fttestbed.planning.planner import plan as make_plan  # noqa: E402
 from fttestbed.scenario.format import load_scenario  # noqa: E402
 from fttestbed.sim.failure import LockedJointFailure  # noqa: E402
-from fttestbed.sim.simulate import simulate  # noqa: E402
+from fttestbed.sim.trial import simulate  # noqa: E402
 from fttestbed.sim.simulator import Simulator  # noqa: E402
 
 

@@ -17,7 +17,7 @@ import fttestbed.env as fenv
 from fttestbed.env import environment as fenv_environment
 from fttestbed.resources import SCENARIOS_DIR
 from fttestbed.sim import LockedJointFailure, simulate
-from fttestbed.sim.simulate import MAX_DRIFT_RAD, POSITION_TOL_M
+from fttestbed.sim.trial import MAX_DRIFT_RAD, POSITION_TOL_M
 from fttestbed.sim.timing import nominal_duration
 
 PA10 = SCENARIOS_DIR / "paper_a.toml"

@@ -15,7 +15,7 @@ import pytest
 
 from fttestbed.planning.planner import plan as make_plan
 from fttestbed.scenario.format import load_scenario
-from fttestbed.sim.simulate import LockedJointFailure, nominal_duration, simulate
+from fttestbed.sim.trial import LockedJointFailure, nominal_duration, simulate
 
 SCENARIOS = Path(__file__).resolve().parent.parent / "scenarios"
 PAPER = ["paper_a", "paper_b", "paper_c"]
@@ -57,7 +57,7 @@ def test_tolerant_failures_reach_goal_without_contact(plans, name):
         assert out.reached, f"goal missed (pos {out.position_error_m:.2e} m); {why}"
         assert out.obstacle_contact_steps == 0, f"{out.obstacle_contact_steps} contact steps; {why}"
         assert out.min_clearance_m > 0.0, why
-        assert out.failure["max_drift_rad"] < DRIFT_TOL, f"drift {out.failure['max_drift_rad']:.2e}; {why}"
+        assert out.failure.max_drift_rad < DRIFT_TOL, f"drift {out.failure.max_drift_rad:.2e}; {why}"
         assert out.expected_tolerant
 
 

@@ -1,4 +1,4 @@
-"""The nominal phase of a dynamic trial is certified at run time (sim.simulate, Certified execution).
+"""The nominal phase of a dynamic trial is certified at run time (sim.trial, Certified execution).
 
 Every reference row of the phase before the lock (or of the whole nominal motion and settle
 without a failure) must keep ``tracking_margin_m`` from the obstacles: its clearance minus half
@@ -12,7 +12,6 @@ radius sets it to rounding).
 from __future__ import annotations
 
 import json
-import sys
 
 import numpy as np
 import pytest
@@ -22,7 +21,7 @@ from fttestbed.resources import SCENARIOS_DIR
 from fttestbed.sim import LockedJointFailure, nominal_duration, steps_for
 from fttestbed.sim.simulator import Simulator
 
-SIM = sys.modules["fttestbed.sim.simulate"]  # the module (fttestbed.sim.simulate is also the function)
+import fttestbed.sim.trial as SIM  # noqa: E402  (the trial module: its private helpers are under test)
 
 
 @pytest.fixture(scope="module")

@@ -212,7 +212,7 @@ def test_panda_scenarios_tolerate_every_joint_in_dynamics(panda_plans, name):
     """The Panda scenarios plan with all seven joints tolerant (none is critical), and a lock
     of each joint at t = 0, mid-motion and a random time reaches the goal in MuJoCo dynamics
     with no obstacle contact and a locked-joint drift < 1e-3 rad."""
-    from fttestbed.sim.simulate import LockedJointFailure, nominal_duration, simulate
+    from fttestbed.sim.trial import LockedJointFailure, nominal_duration, simulate
 
     plan = panda_plans[name]
     assert plan.tolerant_joints == (1, 2, 3, 4, 5, 6, 7)
@@ -227,4 +227,4 @@ def test_panda_scenarios_tolerate_every_joint_in_dynamics(panda_plans, name):
             why = f"replay: fttestbed simulate scenarios/{name}.toml --fail-joint {j} --fail-time {t!r} --mode dynamic"
             assert out.reached, f"goal missed (pos {out.position_error_m:.2e} m); {why}"
             assert out.obstacle_contact_steps == 0, why
-            assert out.failure["max_drift_rad"] < 1e-3, why
+            assert out.failure.max_drift_rad < 1e-3, why

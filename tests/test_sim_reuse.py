@@ -9,7 +9,6 @@ from __future__ import annotations
 
 import dataclasses
 import json
-import sys
 
 import numpy as np
 import pytest
@@ -19,7 +18,7 @@ from fttestbed.resources import SCENARIOS_DIR
 from fttestbed.sim import LockedJointFailure, nominal_duration
 from fttestbed.sim.simulator import Simulator
 
-SIM = sys.modules["fttestbed.sim.simulate"]  # the module (fttestbed.sim.simulate is also the function)
+import fttestbed.sim.trial as SIM  # noqa: E402  (the trial module: its private helpers are under test)
 MSG_START = "plan.nominal_path: does not start at plan.theta_s"
 
 

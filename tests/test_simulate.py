@@ -18,7 +18,7 @@ from scipy.spatial.transform import Rotation, Slerp
 import fttestbed as ft
 from fttestbed.collision.certify import step_clearances
 from fttestbed.kinematics.ik import newton_project, solve_ik
-from fttestbed.sim.simulate import (
+from fttestbed.sim.trial import (
     MAX_DRIFT_RAD,
     ORIENTATION_TOL_RAD,
     POSITION_TOL_M,
@@ -180,34 +180,34 @@ def test_tolerant_lock_holds_and_goal_reached(free_scene, plan):
     f = LockedJointFailure(3, 0.4)
     out = ft.simulate(free_scene, plan, failure=f)
     fi = out.failure
-    assert fi["joint"] == 3 and fi["recovery"] == "escape_path"
-    assert fi["time_s"] == pytest.approx(0.4) and fi["requested_time_s"] == 0.4
-    assert fi["max_drift_rad"] < MAX_DRIFT_RAD
-    assert fi["escape_joint_motion_rad"] == 0.0 and fi["escape_start_gap_rad"] == 0.0
+    assert fi.joint == 3 and fi.recovery == "escape_path"
+    assert fi.time_s == pytest.approx(0.4) and fi.requested_time_s == 0.4
+    assert fi.max_drift_rad < MAX_DRIFT_RAD
+    assert fi.escape_joint_motion_rad == 0.0 and fi.escape_start_gap_rad == 0.0
     assert out.expected_tolerant and out.reached
     assert out.max_tracking_error_rad < TRACKING_BOUND_FAILURE
     # the plan was asked from the actual (simulated) configuration at the lock
     joint, q_now = plan.calls[-1]
-    assert joint == 3 and q_now[2] == fi["locked_value_rad"]
-    k = int(round(fi["time_s"] / out.timestep_s))
+    assert joint == 3 and q_now[2] == fi.locked_value_rad
+    k = int(round(fi.time_s / out.timestep_s))
     assert np.abs(q_now - plan.nominal_path[0]).max() > 0.01  # the arm had moved
     # the recorded joint 3 stays at the lock value after the failure
-    after = out.time >= fi["time_s"]
-    assert np.abs(out.qpos[after, 2] - fi["locked_value_rad"]).max() < MAX_DRIFT_RAD
+    after = out.time >= fi.time_s
+    assert np.abs(out.qpos[after, 2] - fi.locked_value_rad).max() < MAX_DRIFT_RAD
     assert out.fail_joint == 3 and out.fail_time == pytest.approx(k * out.timestep_s)
 
 
 @pytest.mark.parametrize("joint,t", [(1, 0.0), (5, 0.7), (7, 0.95)])
 def test_tolerant_locks_other_joints(free_scene, plan, joint, t):
     out = ft.simulate(free_scene, plan, failure=LockedJointFailure(joint, t))
-    assert out.reached and out.failure["max_drift_rad"] < MAX_DRIFT_RAD
+    assert out.reached and out.failure.max_drift_rad < MAX_DRIFT_RAD
 
 
 def test_critical_joint_does_not_reach_goal(free_scene, plan):
     out = ft.simulate(free_scene, plan, failure=LockedJointFailure(4, 0.5))
     assert not out.expected_tolerant
-    assert out.failure["recovery"] == "best_effort_dls" and "critical" in out.failure["note"]
-    assert out.failure["max_drift_rad"] < MAX_DRIFT_RAD
+    assert out.failure.recovery == "best_effort_dls" and "critical" in out.failure.note
+    assert out.failure.max_drift_rad < MAX_DRIFT_RAD
     assert not out.reached
     assert out.position_error_m > 5 * POSITION_TOL_M
 
@@ -217,7 +217,7 @@ def test_planning_error_falls_back_to_best_effort(free_scene, pa10, pose_pair):
     p = FakePlan(pa10, qs, goal, qg, refuse=(5,))
     out = ft.simulate(free_scene, p, failure=LockedJointFailure(5, 0.5), mode="kinematic")
     assert out.expected_tolerant
-    assert out.failure["recovery"] == "best_effort_dls" and "PlanningError" in out.failure["note"]
+    assert out.failure.recovery == "best_effort_dls" and "PlanningError" in out.failure.note
 
 
 def test_kinematic_mode_agrees(free_scene, plan):
@@ -230,15 +230,15 @@ def test_kinematic_mode_agrees(free_scene, plan):
         assert np.abs(kin.final_qpos - dyn.final_qpos).max() < 1e-3
         assert np.abs(kin.qpos - dyn.qpos).max() < TRACKING_BOUND_FAILURE
         if f is not None:
-            assert kin.failure["max_drift_rad"] == 0.0
-            assert kin.failure["locked_value_rad"] == pytest.approx(dyn.failure["locked_value_rad"], abs=1e-3)
+            assert kin.failure.max_drift_rad == 0.0
+            assert kin.failure.locked_value_rad == pytest.approx(dyn.failure.locked_value_rad, abs=1e-3)
     crit = ft.simulate(free_scene, plan, failure=LockedJointFailure(4, 0.5), mode="kinematic")
     assert not crit.reached
 
 
 def test_escape_from_rest(free_scene, plan):
     out = ft.simulate(free_scene, plan, failure=LockedJointFailure(6, 0.6), escape_start="rest")
-    assert out.failure["escape_start_speed"] == 0.0 and out.reached
+    assert out.failure.escape_start_speed == 0.0 and out.reached
 
 
 def test_contacts_counted_through_a_sphere(pa10, plan):
@@ -274,8 +274,8 @@ def test_kinematic_clearance_refinement_is_exact(pa10, plan):
 def test_same_seed_same_outcome(free_scene, plan):
     a = ft.simulate(free_scene, plan, failure="random", rng=11)
     b = ft.simulate(ft.Scene(free_scene.robot, []), plan, failure="random", rng=np.random.default_rng(11))
-    assert a.failure["joint"] == b.failure["joint"] and a.failure["time_s"] == b.failure["time_s"]
-    assert a.failure["joint"] in plan.tolerant_joints
+    assert a.failure.joint == b.failure.joint and a.failure.time_s == b.failure.time_s
+    assert a.failure.joint in plan.tolerant_joints
     assert np.array_equal(a.qpos, b.qpos) and np.array_equal(a.time, b.time)
     da, db = a.to_dict(), b.to_dict()
     assert "wall_time_s" not in da and da == db
@@ -283,7 +283,7 @@ def test_same_seed_same_outcome(free_scene, plan):
     assert json.dumps(da, indent=1).encode() == json.dumps(db, indent=1).encode()
     assert a.to_dict(timing=True)["wall_time_s"] == a.wall_time_s > 0.0
     f1 = LockedJointFailure.random(plan, 11, nominal_duration(plan))
-    assert (f1.joint, f1.time) == (a.failure["joint"], a.failure["requested_time_s"])
+    assert (f1.joint, f1.time) == (a.failure.joint, a.failure.requested_time_s)
     draws = {LockedJointFailure.random(plan, s).joint for s in range(40)}
     assert draws == set(plan.tolerant_joints)
     times = [LockedJointFailure.random(plan, s).time for s in range(40)]
@@ -353,7 +353,7 @@ def test_scenario_like_object_and_planar_robot(planar3r):
 
     out = ft.simulate(Scenario(), p, failure=LockedJointFailure(2, 0.3))
     assert out.reached and out.orientation_error_rad == 0.0
-    assert out.failure["max_drift_rad"] < MAX_DRIFT_RAD
+    assert out.failure.max_drift_rad < MAX_DRIFT_RAD
 
 
 def test_default_limits_documented():
@@ -444,23 +444,23 @@ def test_reused_simulator_resumes_the_nominal_run_exactly(paper_b_plan):
 
 
 def test_failure_record_json_keys(free_scene, plan, pa10, pose_pair):
-    """The typed FailureRecord serialises to the keys (and order) of the former failure dict."""
+    """The typed FailureRecord serialises to its kind, then the keys (and order) of the former failure dict."""
     from fttestbed.sim.outcome import FailureRecord, Mode, Recovery
 
     out = ft.simulate(free_scene, plan, failure=LockedJointFailure(3, 0.4), mode="kinematic")
     assert isinstance(out.failure, FailureRecord) and out.failure.recovery is Recovery.ESCAPE_PATH
     assert out.mode is Mode.KINEMATIC and out.to_dict()["mode"] == "kinematic"
     assert list(out.to_dict()["failure"]) == [
-        "joint", "time_s", "requested_time_s", "recovery", "escape_start_gap_rad", "escape_joint_motion_rad",
+        "kind", "joint", "time_s", "requested_time_s", "recovery", "escape_start_gap_rad", "escape_joint_motion_rad",
         "escape_duration_s", "escape_points", "escape_start_speed", "locked_value_rad", "max_drift_rad"]
     assert json.loads(json.dumps(out.to_dict()))["failure"]["recovery"] == "escape_path"
     crit = ft.simulate(free_scene, plan, failure=LockedJointFailure(4, 0.5), mode="kinematic")
     assert list(crit.to_dict()["failure"]) == [
-        "joint", "time_s", "requested_time_s", "recovery", "note", "escape_duration_s", "escape_points",
+        "kind", "joint", "time_s", "requested_time_s", "recovery", "note", "escape_duration_s", "escape_points",
         "escape_start_speed", "locked_value_rad", "max_drift_rad"]
-    assert "escape_start_gap_rad" not in crit.failure
-    with pytest.raises(KeyError):
-        crit.failure["escape_start_gap_rad"]
+    assert out.to_dict()["failure"]["kind"] == out.failure.kind == "lock"
+    # a field that does not apply is None and left out of the JSON form
+    assert crit.failure.escape_start_gap_rad is None and "escape_start_gap_rad" not in crit.to_dict()["failure"]
 
 
 def test_draw_failure_order_is_joint_then_time(plan):

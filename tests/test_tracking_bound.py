@@ -17,9 +17,21 @@ import pytest
 
 from fttestbed.planning.planner import plan as make_plan
 from fttestbed.scenario.format import load_scenario
-from fttestbed.sim.controller import discretization_error_bound, tracking_error_bound
+from fttestbed.sim.controller import (
+    ASSUMPTION_DRIFT,
+    ASSUMPTION_SATURATION,
+    BRAKE_GAIN,
+    BRAKE_SAFETY,
+    REFERENCE_ROUNDING_RAD,
+    SATURATION_SAFETY,
+    ArmModel,
+    PhaseTracking,
+    RecoveryTracking,
+    discretization_error_bound,
+    make_controller,
+)
 from fttestbed.sim.failure import LockedJointFailure
-from fttestbed.sim.simulate import simulate
+from fttestbed.sim.trial import simulate
 from fttestbed.sim.simulator import Simulator
 
 SCENARIOS = Path(__file__).resolve().parent.parent / "scenarios"
@@ -99,13 +111,33 @@ def test_blend_profile_and_discrete_reference():
         assert np.abs(q - Q[k + 1]).max() < 1e-9
 
 
-def test_bound_formula():
-    disc = np.full(3, 1e-4)
-    dv = np.array([1.0, -0.5, 0.0])
-    b = tracking_error_bound(disc, dv, 50.0)
-    assert np.allclose(b, 1e-4 + np.abs(dv) / (math.e * 50.0))
-    assert np.allclose(tracking_error_bound(disc, None, 50.0), disc)
-    # the critically damped response to an initial velocity error peaks at dv / (e wn)
+def test_bound_formula(plans):
+    """ComputedTorqueController.tracking_bound composes the documented terms (docs/controller_bound.md)."""
+    plan = plans["paper_a"][1]
+    with Simulator(plan.scene, sensors=False) as sim:
+        c = make_controller(sim.model, 50.0)
+    dof, dt = plan.dof, 0.002
+    amax = np.full(dof, 2.0)
+    disc = discretization_error_bound(amax, dt, 50.0)
+    assert np.allclose(disc, (1.0 + 3.0 / math.e) * 2.0 * dt / 50.0)
+    q0 = np.asarray(plan.theta_s, dtype=float)
+    plain = c.tracking_bound(amax, dt, PhaseTracking(None, q0), None)
+    assert np.array_equal(plain.per_joint, disc) and ASSUMPTION_DRIFT not in plain.assumptions
+    coupling = np.linspace(-0.5, 0.5, dof)
+    coupling[2] = 0.0
+    drift = 4e-4
+    M = c.arm.mass_matrix(q0)
+    rec = c.tracking_bound(amax, dt, PhaseTracking(None, q0), RecoveryTracking(2, drift, coupling, M, None))
+    want = np.maximum(disc, BRAKE_SAFETY * BRAKE_GAIN * np.abs(coupling) * drift + REFERENCE_ROUNDING_RAD)
+    want[2] = max(disc[2], drift)
+    assert np.allclose(rec.per_joint, want, rtol=0, atol=1e-15) and ASSUMPTION_DRIFT in rec.assumptions
+    clipped = np.zeros(dof)
+    clipped[0] = 5.0
+    sat = c.tracking_bound(amax, dt, PhaseTracking(clipped, q0), None)
+    term = SATURATION_SAFETY * np.abs(np.linalg.inv(M)) @ clipped / 50.0 ** 2
+    assert np.allclose(sat.per_joint, disc + term, rtol=1e-12) and ASSUMPTION_SATURATION in sat.assumptions
+    assert isinstance(c.arm, ArmModel)
+    # the critically damped impulse response t exp(-wn t) peaks at 1 / (e wn) (the 2/(e wn) of int |h'|)
     t = np.linspace(0.0, 1.0, 100001)
     assert np.abs(1.0 * t * np.exp(-50.0 * t)).max() == pytest.approx(1.0 / (math.e * 50.0), rel=1e-6)
 

@@ -362,7 +362,7 @@ def test_every_command_and_option_has_help():
 def test_interrupted_simulate_exit_130_no_outputs(plans, tmp_path, capsys, monkeypatch):
     import importlib
 
-    sim_mod = importlib.import_module("fttestbed.sim.simulate")  # the module (the package exports the function)
+    sim_mod = importlib.import_module("fttestbed.sim.trial")  # the trial module
 
     def interrupted(*args, **kwargs):
         raise KeyboardInterrupt

@@ -37,7 +37,7 @@ def _cmd_demo(args) -> int:
     from ..viz.plot import plot_failure_surface
     from ..scenario.format import load_scenario
     from ..sim.failure import LockedJointFailure
-    from ..sim.simulate import simulate
+    from ..sim.trial import simulate
 
     out_dir = Path(args.out)
     scenario = load_scenario(args.scenario)  # before creating anything

@@ -79,10 +79,11 @@ def load_or_plan(args):
 
 
 def failure_from_args(args: argparse.Namespace, plan):
-    """The LockedJointFailure of ``--fail-joint`` / ``--fail-time`` (None for ``none``); random
-    parts come from :func:`~fttestbed.sim.failure.draw_failure` with ``--seed`` (joint first,
-    then time: the same seed gives the same failure as the library and campaigns)."""
-    from ..sim.failure import LockedJointFailure, draw_failure
+    """The Failure (a lock, :data:`~fttestbed.sim.failure.DEFAULT_KIND`) of ``--fail-joint`` /
+    ``--fail-time`` (None for ``none``); random parts come from
+    :func:`~fttestbed.sim.failure.draw_failure` with ``--seed`` (joint first, then time: the
+    same seed gives the same failure as the library and campaigns)."""
+    from ..sim.failure import DEFAULT_KIND, draw_failure, failure_kind
     from ..sim.timing import nominal_duration
 
     rng = np.random.default_rng(args.seed)
@@ -108,9 +109,9 @@ def failure_from_args(args: argparse.Namespace, plan):
         if not np.isfinite(t) or t < 0 or t > duration:
             raise InputError(f"--fail-time: {ft_} is outside the motion; valid: 0..{duration:.3f} [s] or random")
         if len(pool) == 1:
-            return LockedJointFailure(pool[0], t)
-    drawn = draw_failure(rng, pool, duration)
-    return drawn if t is None else LockedJointFailure(drawn.joint, t)
+            return failure_kind(DEFAULT_KIND).make(pool[0], t)
+    drawn = draw_failure(rng, pool, duration, DEFAULT_KIND)
+    return drawn if t is None else failure_kind(DEFAULT_KIND).make(drawn.joint, t)
 
 
 def outcome_lines(out) -> list[str]:
@@ -178,7 +179,7 @@ def _setup_simulate(sub) -> None:
 
 def _cmd_simulate(args) -> int:
     from ..io import atomic_write, staged_outputs
-    from ..sim.simulate import simulate
+    from ..sim.trial import simulate
 
     check_failure_args(args)
     with staged_outputs() as stage:  # unwritable destinations fail here, before any work
@@ -221,7 +222,7 @@ def _cmd_render(args) -> int:
     from pathlib import Path
 
     from ..io import staged_outputs
-    from ..sim.simulate import simulate
+    from ..sim.trial import simulate
     from ..viz.render import parse_size
 
     size = parse_size(args.size)

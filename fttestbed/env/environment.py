@@ -1,11 +1,14 @@
-"""``load(scenario, ...)``: a scenario as a ``dm_env.Environment`` with locked-joint failure injection.
+"""``load(scenario, ...)``: a scenario as a ``dm_env.Environment`` with failure injection.
 
 The environment is a ``dm_control.rl.control.Environment`` whose physics
 (:class:`~fttestbed.env.task.FailurePhysics`) wraps the MjData of the scenario's simulation
-model built by :mod:`fttestbed.sim` (the model ``ft.simulate`` runs: scene robot, obstacles,
-``geomdist`` sensors, one inactive lock equality per joint; the environment owns its own
-instance of it) and whose task is :class:`~fttestbed.env.task.FailureTask`. The scenario is
-planned once, at load (``ft.plan(scenario)``), unless a plan is passed.
+model built by :mod:`fttestbed.sim` (the model ``ft.simulate`` runs, the environment's own
+instance of it) and whose task is :class:`~fttestbed.env.task.FailureTask`. Each episode's
+failure is a :class:`~fttestbed.sim.failure.Failure`: fixed, none, or drawn at every reset
+with the environment's seeded Generator by :func:`~fttestbed.sim.failure.draw_failure` from a
+pool of :data:`~fttestbed.sim.failure.JOINT_POOLS` (the draw of the library, the CLI and
+campaigns). The scenario is planned once, at load (``ft.plan(scenario)``), unless a plan is
+passed.
 """
 
 from __future__ import annotations
@@ -21,23 +24,21 @@ from dm_control.mujoco import wrapper
 from dm_control.rl import control
 
 from ..errors import InputError
-from ..sim.failure import LockedJointFailure, draw_failure
-from ..sim.simulate import SETTLE_TIME_S
+from ..sim.failure import JOINT_POOLS, Failure, draw_failure, joint_pool
+from ..sim.trial import SETTLE_TIME_S
 from ..sim.simulator import Simulator
 from ..sim.timing import nominal_duration
 from .task import ACTIONS, FailurePhysics, FailureTask
 
-#: Failure pools of ``failure="random"``: the plan's tolerant joints, or every joint.
-JOINT_POOLS = ("tolerant", "all")
 #: Default time limit = this factor x (nominal duration + settle time) [s].
 TIME_LIMIT_FACTOR = 3.0
 
-ERR_FAILURE = ("failure: expected 'random', None or a LockedJointFailure, got {value!r}")
+ERR_FAILURE = ("failure: expected 'random', None or a Failure (e.g. a LockedJointFailure), got {value!r}")
 ERR_FAILURE_JOINT = "failure.joint: {joint} is not a joint of {robot!r}; valid: 1..{dof}"
 ERR_JOINTS = "joints: unknown {value!r}; valid: " + ", ".join(JOINT_POOLS)
 ERR_ACTION = "action: unknown {value!r}; valid: " + ", ".join(ACTIONS)
 ERR_NO_TOLERANT = ("joints: the plan has no tolerant joints to draw a random failure from; "
-                   "valid: joints='all' or failure=None / a LockedJointFailure")
+                   "valid: joints='all' or failure=None / a Failure")
 ERR_CONTROL_TIMESTEP = ("control_timestep: {value!r} s is not a positive multiple of the physics "
                         "timestep {dt:g} s")
 ERR_TIME_LIMIT = "time_limit: expected None or a finite number of seconds > 0, got {value!r}"
@@ -54,7 +55,7 @@ def _positive(value: Any) -> bool:
 def load(
     scenario: Any,
     *,
-    failure: LockedJointFailure | str | None = "random",
+    failure: Failure | str | None = "random",
     joints: str = "tolerant",
     action: str = "torque",
     control_timestep: float = 0.01,
@@ -68,7 +69,8 @@ def load(
       scenario: a scenario TOML path or a :class:`fttestbed.Scenario`.
       failure: ``"random"`` (at every reset a joint from ``joints`` and a time uniform over
         the nominal duration, drawn with the environment's RNG: joint first, then time),
-        ``None`` (no failure), or a :class:`fttestbed.LockedJointFailure` used in every episode.
+        ``None`` (no failure), or a :class:`~fttestbed.sim.failure.Failure` (e.g. a
+        :class:`fttestbed.LockedJointFailure`) used in every episode.
       joints: the random failure's pool: ``"tolerant"`` (``plan.tolerant_joints``) or ``"all"``.
       action: ``"torque"`` [N m] or ``"position"`` targets [rad] (see :mod:`fttestbed.env.task`).
       control_timestep: agent step [s], a multiple of the model's timestep (2 ms for the PA-10).
@@ -96,10 +98,10 @@ def load(
     if seed is not None and not isinstance(seed, np.random.Generator) and \
             (isinstance(seed, bool) or not isinstance(seed, numbers.Integral)):
         raise InputError(ERR_SEED.format(value=seed))
-    if not (failure is None or isinstance(failure, LockedJointFailure) or (isinstance(failure, str) and failure == "random")):
+    if not (failure is None or isinstance(failure, Failure) or (isinstance(failure, str) and failure == "random")):
         raise InputError(ERR_FAILURE.format(value=failure))
     robot = scenario.robot
-    if isinstance(failure, LockedJointFailure) and not 1 <= failure.joint <= robot.dof:
+    if isinstance(failure, Failure) and not 1 <= failure.joint <= robot.dof:
         raise InputError(ERR_FAILURE_JOINT.format(joint=failure.joint, robot=robot.name, dof=robot.dof))
     if plan is None:
         from ..planning import plan as make_plan
@@ -127,14 +129,14 @@ def load(
 
 
 def _failure_source(failure: Any, joints: str, plan: Any, dof: int, duration: float,
-                    rng: np.random.Generator) -> Callable[[], LockedJointFailure | None]:
-    if failure is None or isinstance(failure, LockedJointFailure):
+                    rng: np.random.Generator) -> Callable[[], Failure | None]:
+    if failure is None or isinstance(failure, Failure):
         return lambda: failure
-    pool = tuple(int(j) for j in plan.tolerant_joints) if joints == "tolerant" else tuple(range(1, dof + 1))
+    pool = joint_pool(plan, joints)
     if not pool:
         raise InputError(ERR_NO_TOLERANT)
 
     return lambda: draw_failure(rng, pool, duration)
 
 
-__all__ = ["load", "JOINT_POOLS", "TIME_LIMIT_FACTOR"]
+__all__ = ["load", "JOINT_POOLS", "TIME_LIMIT_FACTOR"]  # JOINT_POOLS: re-exported from sim.failure

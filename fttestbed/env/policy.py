@@ -38,10 +38,11 @@ import numpy as np
 
 from ..errors import InputError
 from ..kinematics.angles import wrap_to_pi
-from ..sim.controller import NATURAL_FREQUENCY, ComputedTorqueController
+from ..sim.controller import NATURAL_FREQUENCY, make_controller
+from ..sim.failure import FixedJoint
 from ..sim.outcome import Recovery
-from ..sim.reference import PostLockReference, post_lock_reference
-from ..sim.simulate import SETTLE_TIME_S
+from ..sim.reference import PostLockReference, ReferenceContext, post_lock_reference
+from ..sim.trial import SETTLE_TIME_S
 from ..sim.simulator import Simulator
 from ..sim.timing import DEFAULT_AMAX, DEFAULT_VMAX, nominal_trajectory, steps_for
 from .task import ACTIONS
@@ -77,6 +78,7 @@ class PlanPolicy:
         self.settle_steps = steps_for(float(settle_time), self.dt)
         self._ctrl_lo, self._ctrl_hi = self.sim.ctrl_lo, self.sim.ctrl_hi
         self._wn = float(natural_frequency)
+        self._ctx = ReferenceContext(plan, self.dt, self.settle_steps, vmax, amax, escape_start)
         self.reset()
 
     def reset(self) -> None:
@@ -87,7 +89,7 @@ class PlanPolicy:
         """1-based locked joint once observed."""
         self._lock_step = 0
         self._bias = np.zeros(self.dof)  # qfrc_bias - qfrc_passive of the previous observation
-        self.controller = ComputedTorqueController(self.dof, self._wn)
+        self.controller = make_controller(self.model, self._wn)
         """The computed-torque law of ``ft.simulate`` (reset with the episode)."""
 
     @property
@@ -115,10 +117,10 @@ class PlanPolicy:
             j = int(np.argmax(locked))
             self.locked_joint = j + 1
             self._lock_step = k
-            self.post_lock = post_lock_reference(
-                self.plan, j + 1, q, qd, dt=self.dt, settle_steps=self.settle_steps, sim=self.sim,
-                controller=self.controller, bias=self._bias, vmax=self.vmax, amax=self.amax,
-                escape_start=self.escape_start)
+            self.controller.drive(locked == 0)  # the observed failure's undriven joint
+            self.controller.start_recovery()
+            self.post_lock = post_lock_reference(self._ctx, FixedJoint(j, float(q[j])), q, qd,
+                                                 controller=self.controller, bias=self._bias)
         qr, vr, ar = self.reference(k)
         d = self.data
         d.qpos[:] = q
@@ -129,7 +131,7 @@ class PlanPolicy:
         if self.action == "position":
             return wrap_to_pi(qr, self.robot.wraps)
         ff = self.controller.feedforward(qr[None], vr[None], ar[None])[0]
-        tau = self.controller.torque(self.model, d, ff, np.empty(self.dof))
+        tau = self.controller.torque(d, ff, np.empty(self.dof))
         return np.clip(tau, self._ctrl_lo, self._ctrl_hi)
 
 

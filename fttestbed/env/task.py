@@ -1,59 +1,28 @@
-"""The failure-injection task: one locked-joint failure trial as a ``dm_control`` Task.
+"""The failure-injection task: one failure trial of a plan as a ``dm_control`` Task.
 
-The physics is the scenario's simulation model of :mod:`fttestbed.sim` (the scene's robot,
-obstacles at margin 0, ``geomdist`` sensors and one inactive lock equality per joint), run by
-:class:`FailurePhysics`, a ``dm_control.mujoco.Physics`` whose ``step`` calls the task once per
-physics step, so the lock and the inner control loop act at the model's timestep (2 ms for
-the PA-10) whatever the control timestep.
+The physics is the scenario's simulation model of :mod:`fttestbed.sim` (a
+:class:`~fttestbed.sim.simulator.Simulator`: the scene's robot, obstacles at margin 0,
+``geomdist`` sensors, one inactive lock equality per joint), run by :class:`FailurePhysics`,
+whose ``step`` calls the task once per physics step, so the failure and the inner control loop
+act at the model's timestep whatever the control timestep.
 
-Episode
--------
-At reset the arm is at rest at ``plan.theta_s`` and the episode's failure is drawn (joint
-first, then time, from the environment's seeded ``numpy.random.Generator``;
-:func:`fttestbed.sim.failure.draw_failure`) or taken as given. At the first physics step at
-or after the failure time (``steps_for(time, dt)`` steps, the step grid of ``ft.simulate``)
-the joint is locked exactly as ``ft.simulate`` locks it: its equality gets ``eq_data[i, 0] =
-q_i - qpos0_i`` and is activated, and its motor is switched off (ctrl 0): the locked joint's
-action is ignored from then on.
-
-Observation (``OrderedDict``, every entry float64, ``specs.Array``)
-    ``qpos`` (dof,) [rad], ``qvel`` (dof,) [rad/s]; ``goal_position_error`` (3,) [m] = goal
-    position - tool position (world frame; components outside the task are 0, e.g. z for a
-    planar ``xy`` task); ``goal_orientation_error`` (3,) [rad] = world-frame rotation vector
-    from the tool to the goal orientation (0 for tasks without orientation); ``clearance``
-    (1,) [m] = smallest ``geomdist`` reading of the moving robot geoms to the obstacles
-    (negative when penetrating, at most ``CLEARANCE_CAP`` = 1 m; the fixed base is not
-    observed); ``locked_joint`` (dof,) one-hot of the locked joint (all 0 before the
-    failure); ``time`` (1,) [s] since the start of the motion.
-
-Action (``specs.BoundedArray`` (dof,) float64)
-    ``"torque"``: joint torques [N m] within the motors' ``ctrlrange`` (MuJoCo clamps beyond).
-    ``"position"``: joint position targets [rad] within the joint ranges (``jnt_range`` of a
-    limited joint, [-pi, pi] for an unlimited hinge, whose error is wrapped the short way
-    round). The inner loop, every physics step, is the computed-torque law of ``ft.simulate``
-    with the target as reference and zero reference velocity and acceleration::
-
-        tau = M(q) (Kp (q_target - q) - Kd qd) + qfrc_bias - qfrc_passive,  Kp = wn^2, Kd = 2 wn
-
-    (wn = 50 rad/s): critically damped convergence to the target, gravity compensated.
-
-Reward (one control step of length ``dt_c`` [s])
-    ``r = -dt_c * min(1, |e_p| / POSITION_SCALE_M + |e_o| / ORIENTATION_SCALE_RAD)`` with the
-    pose errors after the step, so a return lies in [-time_limit, 0] and is minus the time
-    integral of the (capped, normalized) pose error. A step with an obstacle contact (a robot
-    geom penetrating an obstacle, dist < 0, at any physics step of it; the contact test of
-    ``ft.simulate``) instead gets ``r = -time_limit``: no contact is ever worth it.
-
-Termination
-    On obstacle contact (discount 0) or once the goal has been held (``|e_p| <= POSITION_TOL_M``
-    and ``|e_o| <= ORIENTATION_TOL_RAD`` at every control step) for ``SETTLE_TIME_S`` = 0.5 s
-    (discount 0: the trial is over and succeeded). The environment truncates at the time limit
-    (discount 1).
+At reset the arm rests at ``plan.theta_s`` and the episode's failure is drawn
+(:func:`fttestbed.sim.failure.draw_failure`, the environment's seeded Generator) or taken as
+given. It is injected exactly as ``ft.simulate`` injects it: at each of its event steps
+:meth:`~fttestbed.sim.failure.Failure.apply` acts on the Simulator (a lock: the joint's lock
+equality at its actual value); from the detection on, the joints the failure leaves undriven
+ignore their action. Observations (``OBSERVATION_KEYS``: joint state, the robot's tool-site
+pose error to the goal, clearance, the one-hot failed joint, time), the ``torque`` or
+``position`` action (the computed-torque inner loop of ``ft.simulate`` toward the target),
+the reward (minus the capped pose error per second, ``-time_limit`` on a contact) and the
+termination (contact, or the goal held for ``SETTLE_TIME_S``) read the tool site of
+``[robot] tool_site``; the README's environment section gives the details.
 """
 
 from __future__ import annotations
 
 import collections
+from collections.abc import Callable
 from typing import Any
 
 import mujoco
@@ -63,12 +32,12 @@ from dm_control.rl import control
 from dm_env import specs
 
 from ..collision.scene import CLEARANCE_CAP
-from ..errors import InputError
+from ..errors import InputError, SimulationError
 from ..kinematics.angles import wrap_delta
 from ..sim.timing import steps_for
-
-from ..sim.controller import NATURAL_FREQUENCY, ComputedTorqueController
-from ..sim.simulate import ORIENTATION_TOL_RAD, POSITION_TOL_M, SETTLE_TIME_S
+from ..sim.controller import NATURAL_FREQUENCY, make_controller
+from ..sim.failure import Failure
+from ..sim.trial import ORIENTATION_TOL_RAD, POSITION_TOL_M, SETTLE_TIME_S
 from ..sim.simulator import Simulator
 
 #: Action kinds.
@@ -113,13 +82,13 @@ class FailurePhysics(dm_mujoco.Physics):
 
 
 class FailureTask(control.Task):
-    """One locked-joint failure trial of a plan's scenario (module docstring).
+    """One failure trial of a plan's scenario (module docstring).
 
     Built by :func:`fttestbed.env.load`; ``failures`` is a callable drawing the episode's
-    :class:`~fttestbed.sim.simulate.LockedJointFailure` (or None) at each reset.
+    :class:`~fttestbed.sim.failure.Failure` (or None) at each reset.
     """
 
-    def __init__(self, plan: Any, sim: Simulator, failures: Any, action: str, control_timestep: float,
+    def __init__(self, plan: Any, sim: Simulator, failures: Callable[[], Failure | None], action: str, control_timestep: float,
                  time_limit: float, natural_frequency: float = NATURAL_FREQUENCY):
         self.plan = plan
         self.robot = plan.robot
@@ -133,7 +102,11 @@ class FailureTask(control.Task):
         self.dt = float(m.opt.timestep)
         self.theta_s = np.array(plan.theta_s, dtype=float)
         self.goal = plan.goal_pose
-        self.site_id = mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_SITE, "tool")
+        self.site_id = mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_SITE, self.robot.tool_site)
+        """The robot's tool site (``[robot] tool_site``) in the simulation model."""
+        if self.site_id < 0:
+            raise SimulationError(f"env: the simulation model has no site {self.robot.tool_site!r} "
+                                  f"(the robot's tool_site)")
         self.settle_steps = steps_for(SETTLE_TIME_S, self.dt)
         self.wraps = np.array([m.jnt_type[i] == mujoco.mjtJoint.mjJNT_HINGE and not m.jnt_limited[i]
                                for i in range(dof)])
@@ -158,14 +131,16 @@ class FailureTask(control.Task):
 
     # ------------------------------------------------------------------ episode state
     def _reset_state(self) -> None:
-        self.failure = None
-        """This episode's LockedJointFailure (1-based joint, requested time [s]) or None."""
+        self.failure: Failure | None = None
+        """This episode's Failure (1-based joint, requested time [s]) or None."""
+        self.events: tuple[int, ...] = ()
+        """Physics steps at which the failure acts (``Failure.event_steps``; the last: detection)."""
         self.lock_step: int | None = None
-        """Physics step at which the failure locks the joint (None: no failure)."""
+        """Physics step of the failure's onset (None: no failure)."""
         self.locked_joint0: int | None = None
-        """0-based locked joint once the lock happened, else None."""
+        """0-based fixed joint once the failure is detected, else None."""
         self.locked_value_rad = float("nan")
-        """Where the joint was locked [rad] (NaN before the lock)."""
+        """Where that joint is fixed [rad] (NaN before the detection)."""
         self.contact_steps = 0
         """Physics steps (of the episode so far) with a robot-obstacle penetration."""
         self.min_clearance_m = float("inf")
@@ -178,7 +153,8 @@ class FailureTask(control.Task):
         self._contact_now = False
         self._action = np.zeros(self.dof)
         self._mask = np.ones(self.dof)
-        self.controller = ComputedTorqueController(self.dof, self._wn)
+        self._next_event = 0
+        self.controller = make_controller(self.sim.model, self._wn)
         """The inner loop of position actions (the controller of ``ft.simulate``)."""
 
     def initialize_episode(self, physics: FailurePhysics) -> None:
@@ -189,23 +165,31 @@ class FailureTask(control.Task):
         physics.data.qvel[:] = 0.0
         self.failure = self._failures()
         if self.failure is not None:
-            self.lock_step = steps_for(self.failure.time, self.dt)
-            if self.lock_step == 0:
-                self._lock(physics)  # after_reset's mj_forward then sees the active equality
+            self.events = self.failure.event_steps(self.dt)
+            self.lock_step = self.events[0]
+            self._inject()  # at step 0: after_reset's mj_forward then sees the active equality
 
     def sim_reset(self, physics: FailurePhysics) -> None:
         """``Simulator.reset``: every lock released, ``mj_resetData`` (the physics wraps its data)."""
         self.sim.reset()
 
-    def _lock(self, physics: FailurePhysics) -> None:
-        """Lock the failure's joint where it is now (``Simulator.lock``) and switch its motor off."""
-        j = self.failure.joint - 1
-        q = float(physics.data.ptr.qpos[j])
-        self.sim.lock(j, q)
-        self.locked_joint0 = j
-        self.locked_value_rad = q
-        self._mask[j] = 0.0
-        self.controller.lock(j)
+    def _inject(self) -> bool:
+        """Apply the failure's events due at the current physics step (``Failure.apply`` on the
+        Simulator, whose data the physics wraps); at the detection the failed joint's action is
+        ignored from then on. True if an event acted."""
+        f = self.failure
+        acted = False
+        while f is not None and self._next_event < len(self.events) and self.steps >= self.events[self._next_event]:
+            f.apply(self.sim, self.events[self._next_event])
+            self._next_event += 1
+            acted = True
+            if self._next_event == len(self.events):  # detected
+                fixed = f.fixed_joint(self.sim.data.qpos)
+                self.locked_joint0, self.locked_value_rad = fixed.joint0, fixed.value
+                driven = f.driven(self.dof)
+                self._mask[~driven] = 0.0
+                self.controller.drive(driven)
+        return acted
 
     # ------------------------------------------------------------------ stepping
     def before_step(self, action: Any, physics: FailurePhysics) -> None:
@@ -228,15 +212,14 @@ class FailureTask(control.Task):
             if self.wraps.any():
                 target = d.qpos + wrap_delta(target - d.qpos, self.wraps)
             ff = self.controller.feedforward(target[None], self._zero, self._zero)[0]
-            self.controller.torque(physics.model.ptr, d, ff, self._tau)
+            self.controller.torque(d, ff, self._tau)
         d.ctrl[:] = self._tau
 
     def after_substep(self, physics: FailurePhysics) -> None:
         """Contacts, clearance and the lock after one physics step."""
         self.steps += 1
         d = physics.data.ptr
-        if self.lock_step is not None and self.locked_joint0 is None and self.steps >= self.lock_step:
-            self._lock(physics)
+        if self._inject():
             mujoco.mj_step1(physics.model.ptr, d)  # the constraint acts on the very next step
         if d.ncon:
             con = d.contact

@@ -36,13 +36,12 @@ import numpy as np
 from ..collision.scene import batch_threads
 from ..errors import InputError, SimulationError
 from ..version import __version__
-from ..sim.failure import LockedJointFailure, draw_failure
-from ..sim.simulate import simulate
+from ..sim.failure import JOINT_POOLS, Failure, draw_failure, failure_from_dict, joint_pool
+from ..sim.outcome import MODES
+from ..sim.trial import simulate
 from ..sim.simulator import Simulator
 from . import campaign_file as cfile
 
-MODES = ("dynamic", "kinematic")
-JOINT_POOLS = ("tolerant", "all")
 
 #: Trials per task of the local pool and of Dask when ``batch`` is not given (dynamic mode).
 POOL_BATCH = 8
@@ -91,9 +90,13 @@ def trial_failure(plan, seed: int, scenario_index: int, trial: int, pool: str, d
     """(joint 1-based, time [s]) of a trial: :func:`~fttestbed.sim.failure.draw_failure` from
     its own Generator ``default_rng([seed, s, k])`` over the joint pool and [0, duration]."""
     rng = np.random.default_rng([int(seed), int(scenario_index), int(trial)])
-    joints = plan.tolerant_joints if pool == "tolerant" else tuple(range(1, plan.dof + 1))
-    f = draw_failure(rng, joints, duration)
+    f = draw_failure(rng, joint_pool(plan, pool), duration)
     return f.joint, f.time
+
+
+def _failure(t: Trial) -> Failure:
+    """The Failure of trial ``t`` (its JSON form: records without ``kind`` are locks)."""
+    return failure_from_dict({"joint": t.joint, "time": t.time})
 
 
 # ============================================================== worker side
@@ -153,8 +156,7 @@ def _base_record(t: Trial, path: str) -> dict:
         "trial": t.trial,
         "seed": t.seed,
         "mode": t.mode,
-        "joint": t.joint,
-        "time_s": t.time,
+        **_failure(t).to_dict(),
     }
 
 
@@ -173,7 +175,7 @@ def failed_record(t: Trial, path: str, error: str) -> dict:
 
 
 def _run_trial(plan: Any, sim: Any, t: Trial, path: str, timing: bool) -> dict:
-    out = simulate(sim, plan, failure=LockedJointFailure(t.joint, t.time), mode=t.mode)
+    out = simulate(sim, plan, failure=_failure(t), mode=t.mode)
     rec = _base_record(t, path)
     rec.update(out.to_dict(timing=timing, final_qpos=False))
     rec["error"] = None

@@ -1,4 +1,4 @@
-"""Simulation: time scaling, locked-joint failures, the controller, the MuJoCo trial and its outcome."""
+"""Simulation: time scaling, the failure and controller seams, the MuJoCo trial and its outcome."""
 
 from __future__ import annotations
 
@@ -17,17 +17,32 @@ from .timing import (
     Trajectory,
 )
 from .failure import (
+    DEFAULT_KIND,
     draw_failure,
+    Failure,
+    FAILURE_KINDS,
+    failure_from_dict,
+    FailureKind,
+    FixedJoint,
+    JOINT_POOLS,
     LockedJointFailure,
+    Plant,
+    register,
+    resolve_failure,
 )
 from .outcome import (
     FailureRecord,
     Mode,
+    MODES,
     Outcome,
     Recovery,
 )
 from .controller import (
+    ArmModel,
     ComputedTorqueController,
+    Controller,
+    make_controller,
+    TrackingBound,
     NATURAL_FREQUENCY,
     BLEND_ACCEL,
     BLEND_ACCEL_MIN,
@@ -51,9 +66,9 @@ from .recovery import (
     RecoveryPath,
 )
 from .reference import (
-    mass_matrix,
     post_lock_reference,
     PostLockReference,
+    ReferenceContext,
 )
 from .simulator import (
     LOCK_SOLIMP,
@@ -61,12 +76,12 @@ from .simulator import (
     Simulator,
     TrackResult,
 )
-from .simulate import (
+from .trial import (
     ESCAPE_STARTS,
     EscapeStart,
     MAX_DRIFT_RAD,
-    MODES,
     NOTE_NOMINAL_CLEARANCE,
+    NOTE_UNDETECTED,
     ORIENTATION_TOL_RAD,
     POSITION_TOL_M,
     RECORD_HZ,
@@ -87,10 +102,21 @@ __all__ = [
     "steps_for",
     "time_parameterize",
     "Trajectory",
+    "DEFAULT_KIND",
     "draw_failure",
+    "Failure",
+    "FAILURE_KINDS",
+    "failure_from_dict",
+    "FailureKind",
+    "FixedJoint",
+    "JOINT_POOLS",
     "LockedJointFailure",
+    "Plant",
+    "register",
+    "resolve_failure",
     "FailureRecord",
     "Mode",
+    "MODES",
     "Outcome",
     "Recovery",
     "BLEND_ACCEL",
@@ -105,7 +131,11 @@ __all__ = [
     "brake_error_bound",
     "discrete_reference",
     "saturation_error_bound",
+    "ArmModel",
     "ComputedTorqueController",
+    "Controller",
+    "make_controller",
+    "TrackingBound",
     "NATURAL_FREQUENCY",
     "best_effort_path",
     "DLS_DAMPING",
@@ -113,9 +143,9 @@ __all__ = [
     "DLS_STEP",
     "recovery_path",
     "RecoveryPath",
-    "mass_matrix",
     "post_lock_reference",
     "PostLockReference",
+    "ReferenceContext",
     "LOCK_SOLIMP",
     "LOCK_TIMECONST_STEPS",
     "Simulator",
@@ -123,8 +153,8 @@ __all__ = [
     "ESCAPE_STARTS",
     "EscapeStart",
     "MAX_DRIFT_RAD",
-    "MODES",
     "NOTE_NOMINAL_CLEARANCE",
+    "NOTE_UNDETECTED",
     "ORIENTATION_TOL_RAD",
     "POSITION_TOL_M",
     "RECORD_HZ",

@@ -1,120 +1,34 @@
-"""Joint-space computed-torque control: the torque law of dynamic-mode trials.
+"""The controller seam: the :class:`Controller` protocol and joint-space computed torque.
 
-::
+A controller turns the measured state and a reference into joint torques, and states the
+tracking-error bound of what it executed together with the assumptions the bound rests on
+(:class:`TrackingBound`). :func:`make_controller` is the one place controllers are built.
 
-    tau = M(q) (qdd_d + Kp (q_d - q) + Kd (qd_d - qd)) + qfrc_bias - qfrc_passive
+The controller computes with its own model of the arm (:class:`ArmModel`: an MjModel and
+MjData of its own, a copy of the simulated plant's at build time) and never with the plant's:
+today the two are equal, so its mass matrix and bias forces are those the plant's
+``mj_step1`` evaluated and are read there; a plant that differs from the model only has to
+build the ArmModel from another spec.
 
-``M(q) v`` comes from ``mj_mulM``; the bias (Coriolis, centrifugal, gravity) and passive
-(damping) forces are those ``mj_step1`` evaluated at the current state, before the control is
-applied. ``Kp = wn^2``, ``Kd = 2 wn`` give critically damped error dynamics per joint with
-natural frequency ``wn`` [rad/s] (:data:`NATURAL_FREQUENCY` = 50 rad/s, ``wn dt = 0.1`` at
-the PA-10's 2 ms step, well inside the discrete-time stability range; an error decays like
-``(1 + wn t) exp(-wn t)``, by ~1e-9 within the 0.5 s settle time). The largest tracking error
-comes right after a lock, when the escape leaves in another direction than the arm was
-moving: a velocity jump ``dv`` gives a peak error of about ``dv / (e wn)`` (7e-3 rad for
-1 rad/s). Higher gains shrink it but ask for more torque at the lock (``2 wn dv`` rad/s^2);
-with 50 rad/s the PA-10's motors did not saturate in any trial measured.
-
-A locked joint gets zero gains and zero torque (its motor is off, the lock equality holds it),
-so the law drives the remaining joints with the constrained (reduced) dynamics.
-
-Tracking-error bound
---------------------
-With the model the controller uses equal to the simulated one, the error ``e = q_d - q`` of
-every driven joint obeys ``e'' + 2 wn e' + wn^2 e = -d`` where ``d`` collects what the law
-cannot see. :func:`tracking_error_bound` adds up three terms per joint ``i`` [rad]:
-
-1. **Discretization** (:func:`discretization_error_bound`). The integrator advances
-   ``v += dt qacc; q += dt v``: with ``qacc = qdd_d`` exactly, ``q`` runs ahead of ``q_d`` by
-   ``qdd_d dt^2 / 2`` per step, a velocity-like bias ``b = qdd_d dt / 2`` with
-   ``|b| <= amax dt / 2``. It enters as ``d = 2 wn b + b'``; with the impulse response
-   ``h(t) = t exp(-wn t)`` (``int h = 1/wn^2``, ``int |h'| = 2 max h = 2/(e wn)``) its effect is at
-   most ``|b|max (2/wn + 2/(e wn))`` = ``(1 + 1/e) amax dt / wn``. The reference
-   acceleration also jumps (by at most ``2 amax``) at the time scaling's grid points; a step
-   whose sample misses a jump carries a velocity defect ``<= 2 amax dt``, whose response peaks
-   at ``2 amax dt / (e wn)``. Sum: ``E_d = (1 + 3/e) amax_i dt / wn`` (1.7e-4 rad for the
-   defaults: 2 rad/s^2, 2 ms, 50 rad/s; measured without a failure: <= 8.2e-5 rad).
-2. **Lock transient** (:func:`lock_velocity_jump`). The lock brakes joint ``j`` from ``v_j``
-   to 0 within a few steps; the constraint force acts on row ``j`` of ``M qacc = ...`` only, so
-   the driven joints ``r`` pick up ``dqacc_r = -M_rr^-1 M_rj qacc_j``: a velocity jump
-   ``M_rr^-1 M_rj v_j``. Were the brake monotone (one sign of ``qacc_j``), its response would be
-   bounded by that of an impulse; the lock's time constant is only 2 steps, so the discrete
-   brake overshoots (the joint's velocity briefly reverses) and the coupling's total variation
-   is up to ``(1 + 2 k) |M_rr^-1 M_rj v_j|`` with the allowance :data:`BRAKE_OVERSHOOT` ``k``
-   (a measured constant, not derived: without it the bound was exceeded by 0.3% in one of 60
-   paper_b joint-2 locks).
-3. **Escape start.** The escape reference starts at ``q_now`` (no position error) with the
-   velocity of its time scaling, ``sdot0 q'(0)`` (the current velocity projected onto the
-   escape tangent): the velocity error right after the lock is
-   ``dv = qd_d(0+) - (v_r + M_rr^-1 M_rj v_j)``. The response of the error dynamics to an
-   initial velocity error ``dv`` is ``dv t exp(-wn t)``, largest at ``t = 1/wn``:
-   ``|dv_i| / (e wn)``.
-
-Phase 1 (nominal motion) bound: ``E_d`` above (and the saturation term below if a torque
-clipped). Terms 2 and 3 above describe the old escape start (kept as
-:func:`tracking_error_bound` / :func:`lock_velocity_jump` for callers); dynamic trials now
-start the escape as follows, which removes both.
-
-Escape start (blend) and phase-2 bound
---------------------------------------
-At the lock the reference restarts at the actual state: position ``q_now`` and the predicted
-post-brake velocity ``v+ = v + M_rr^-1 M_rj v_j`` (:func:`lock_velocity_jump`, M at q_now;
-measured within ~1e-3 rad/s after one step). The escape is time-scaled from ``v+`` projected on
-its tangent; the off-tangent rest ``dv`` is decayed by the blend
-``q_d(t) = q_esc(t) + dv phi(t)``, ``phi = t (1 - t/tau)^3`` (:func:`blend_profile`:
-``phi'(0) = 1``, C2 at ``tau``, ``|dv phi''| <= a_b``), ``tau = 6 |dv|_inf / a_b`` with
-``a_b <= BLEND_ACCEL`` lowered by :func:`blend_accel` until the start torque
-``(M + dt D)(qdd_esc(0) - a_b dv/|dv|) + bias`` is within ``BLEND_TORQUE_FRACTION`` of every
-motor's limit. The reference is fed discretely (:func:`discrete_reference`: velocities and
-accelerations that the semi-implicit Euler step reproduces exactly) and the implicit
-integrators' damping is compensated (``(M + dt D) acc``, :meth:`compensate_implicit_damping`),
-so with the simulated model equal to the controller's, the phase-2 error has one source, the
-lock: the driven joints get ``-G q_j''`` with ``G = M_rr^-1 M_rj``, of which the ideal stop
-(``-G v_j delta``) is in the reference. With ``w(t) = q_j(t) - q_now_j`` (the drift, ``w(0) =
-w'(0-) = 0``) the rest of the error is ``G (w + int h''(t-s) w(s) ds)`` (two integrations by
-parts), so ``|e_r| <= (2 + 2 e^-2) |G_r| max|w|`` (:func:`brake_error_bound`, times
-:data:`BRAKE_SAFETY` = 2 for M varying along the escape and the discrete-time response; the
-drift is measured, the lock requires it < 1e-3 rad). Torque saturation adds the clipped
-torque as a disturbance, ``|e| <= |M^-1| max|clipped| / wn^2`` (``int h = 1/wn^2``; times
-:data:`SATURATION_SAFETY`). The bound reported is ``max(phase 1, phase 2)`` per driven joint
-(the restart resets the error) and the drift on the locked joint.
-
-Through the Lipschitz radii ``R`` (``Robot.lipschitz``), no robot point leaves its reference
-position by more than ``sum_i R_i bound_i`` [m] (the tracking margin). An execution is
-certified when the recovery is the plan's escape, no torque saturated, the tracking margin is
-within the plan's certified margin, and every reference row fed to the controller keeps the
-tracking margin: per phase, the smallest row clearance minus half the largest step between
-consecutive rows (``joint_distance``) is at least the tracking margin. The phases are the
-nominal one (rows 0..L-1 before a lock at step L; the whole motion and settle without a
-failure) and the one after the lock (blend, runtime escape pieces and all). The nominal rows
-need their own check: they sample the PCHIP time scaling of the plan's polyline
-(:mod:`.timing`), which stays inside each segment's joint-space box but can leave the straight
-segments the planner certified (a segment certified whole covers its box, ``w`` being additive
-inside it; one certified only after bisection does not). Clearance is 1-Lipschitz in
-``joint_distance`` (:mod:`fttestbed.collision.certify`), so a reference row keeps at least its
-executed row's clearance minus the ``joint_distance`` between the two; that cheap bound is
-tried first (for the nominal rows its prefix minimum is kept with the nominal run, once per
-Simulator), and where it falls short the reference rows' exact clearances decide
-(``certify.step_clearances`` after the lock; ``Scene.clearance_many`` of the nominal rows,
-evaluated once per Simulator and nominal trajectory, or per trial if the nominal run went
-unstable and was not kept). Otherwise the outcome's
-``execution_note`` says which failed. Kinematic trials execute the rows exactly (tracking
-margin 0) and count contacts row by row; they have no such check.
+:class:`ComputedTorqueController`: ``tau = M (qdd_d + Kp e + Kd e') + bias - passive``,
+``Kp = wn^2``, ``Kd = 2 wn`` (critically damped, :data:`NATURAL_FREQUENCY` = 50 rad/s); its
+bound (discretization, the lock's drift through the mass coupling, torque saturation) and the
+escape-start blend are derived in ``docs/controller_bound.md``.
 """
 
 from __future__ import annotations
 
+import copy
 import math
+from dataclasses import dataclass
+from typing import NamedTuple, Protocol
 
 import mujoco
 import numpy as np
 
 #: Natural frequency of the computed-torque error dynamics [rad/s] (Kp = wn^2, Kd = 2 wn).
 NATURAL_FREQUENCY = 50.0
-#: Allowance k for the lock brake's velocity overshoot (fraction of the braked velocity) of the
-#: velocity-jump form of the brake term (:func:`tracking_error_bound`; kept for callers).
-BRAKE_OVERSHOOT = 0.25
-#: Largest acceleration [rad/s^2] (infinity norm) of the escape-start blend (module docstring).
+#: Largest acceleration [rad/s^2] (infinity norm) of the escape-start blend (docs/controller_bound.md).
 BLEND_ACCEL = 20.0
 #: Smallest blend acceleration [rad/s^2] when the torque check allows less.
 BLEND_ACCEL_MIN = 2.0
@@ -126,43 +40,179 @@ BRAKE_SAFETY = 2.0
 SATURATION_SAFETY = 2.0
 #: Allowance [rad] for rounding in the discrete reference (differences of samples divided by dt).
 REFERENCE_ROUNDING_RAD = 1e-9
-#: ``int |h| + max|h|`` of the brake's drift response (module docstring): 2 + 2 e^-2.
+#: ``int |h| + max|h|`` of the brake's drift response (docs/controller_bound.md): 2 + 2 e^-2.
 BRAKE_GAIN = 2.0 + 2.0 * math.exp(-2.0)
+
+
+#: What every :class:`TrackingBound` of :class:`ComputedTorqueController` assumes.
+ASSUMPTION_MODEL = "the controller's model of the arm equals the simulated plant"
+ASSUMPTION_AMAX = "reference accelerations within the time scaling's amax; the recovery reference fed discretely"
+#: ... when a torque saturated (the clipped torque as a disturbance).
+ASSUMPTION_SATURATION = "saturated torques act as a disturbance of the measured clipped size"
+#: ... after a failure (the fixed joint's drift is measured).
+ASSUMPTION_DRIFT = "the fixed joint drifts at most the measured drift after the failure"
+
+
+class ArmModel:
+    """The controller's model of the arm: an MjModel and MjData of its own (module docstring).
+
+    ``plant_equal`` says the model is a copy of the simulated plant's, so the mass matrix and
+    bias forces the plant's ``mj_step1`` evaluated at the measured state are this model's too
+    and :meth:`ComputedTorqueController.torque` reads them there instead of recomputing them.
+    """
+
+    def __init__(self, model: mujoco.MjModel, *, plant_equal: bool):
+        self.model: mujoco.MjModel = model
+        """The model (not the plant's object)."""
+        self.data: mujoco.MjData = mujoco.MjData(model)
+        """Its scratch state (mass matrix, bias forces)."""
+        self.plant_equal = bool(plant_equal)
+        """The model is a copy of the plant's (module docstring)."""
+        lim = np.where(model.actuator_ctrllimited[:, None].astype(bool), model.actuator_ctrlrange,
+                       [-np.inf, np.inf])
+        self.torque_limit = np.minimum(-lim[:, 0], lim[:, 1])
+        """(nu,) symmetric torque bound of each motor [N m] (the smaller side of its ctrlrange)."""
+
+    @classmethod
+    def copy_of(cls, plant_model: mujoco.MjModel) -> ArmModel:
+        """A model equal to the plant's (a copy: later changes to either do not reach the other)."""
+        return cls(copy.copy(plant_model), plant_equal=True)
+
+    def mass_matrix(self, q: np.ndarray) -> np.ndarray:
+        """(dof, dof) joint-space mass matrix [kg m^2] at ``q`` (dof,) [rad]."""
+        m, d = self.model, self.data
+        d.qpos[:] = q
+        mujoco.mj_kinematics(m, d)
+        mujoco.mj_comPos(m, d)
+        mujoco.mj_makeM(m, d)
+        M = np.empty((m.nv, m.nv))
+        mujoco.mj_fullM(m, d, M)
+        return M
+
+    def evaluate(self, state: mujoco.MjData) -> mujoco.MjData:
+        """The data holding ``M``, ``qfrc_bias`` and ``qfrc_passive`` at ``state``'s ``qpos``,
+        ``qvel``: ``state`` itself when :attr:`plant_equal` (its ``mj_step1`` evaluated them),
+        else this model's data after ``mj_fwdPosition`` / ``mj_fwdVelocity``."""
+        if self.plant_equal:
+            return state
+        m, d = self.model, self.data
+        d.qpos[:] = state.qpos
+        d.qvel[:] = state.qvel
+        mujoco.mj_fwdPosition(m, d)
+        mujoco.mj_fwdVelocity(m, d)
+        return d
+
+
+@dataclass(frozen=True, eq=False)
+class TrackingBound:
+    """A controller's bound on its tracking error over one trial, and what it rests on."""
+
+    per_joint: np.ndarray
+    """(dof,) bound on ``max_k |q_d - q|`` of each joint [rad]."""
+    assumptions: tuple[str, ...]
+    """The conditions under which the bound holds (``ASSUMPTION_*``)."""
+
+
+class PhaseTracking(NamedTuple):
+    """What one tracked phase measured that a bound needs."""
+
+    clipped: np.ndarray | None
+    """(dof,) largest clipped-off torque per motor [N m] if the phase saturated, else None."""
+    q0: np.ndarray
+    """(dof,) configuration at the phase's start [rad] (the saturation term's mass matrix)."""
+
+
+class RecoveryTracking(NamedTuple):
+    """The phase after a failure, as :meth:`ComputedTorqueController.tracking_bound` needs it."""
+
+    joint0: int
+    """0-based fixed joint."""
+    drift: float
+    """Its largest measured drift from the fixed value [rad]."""
+    coupling: np.ndarray
+    """(dof,) ``M_rr^-1 M_rj`` at the failure [-]."""
+    mass: np.ndarray
+    """(dof, dof) mass matrix at the failure [kg m^2]."""
+    clipped: np.ndarray | None
+    """(dof,) largest clipped-off torque per motor [N m] if the phase saturated, else None."""
+
+
+class Controller(Protocol):
+    """Torque from the measured state and a reference; its tracking-error bound."""
+
+    @property
+    def arm(self) -> ArmModel:
+        """The controller's model of the arm (never the plant's object)."""
+        ...
+
+    def drive(self, driven: np.ndarray) -> None:
+        """From now on drive only the joints where ``driven`` (dof,) bool is True (a failure's
+        :meth:`~.failure.Failure.driven`); the others get zero torque."""
+        ...
+
+    def start_recovery(self) -> None:
+        """Switch to the recovery feed (the reference after a failure is fed discretely)."""
+        ...
+
+    def feedforward(self, Qd: np.ndarray, Vd: np.ndarray, Ad: np.ndarray) -> np.ndarray:
+        """(n, dof) per-row precomputation of a reference segment (each (n, dof))."""
+        ...
+
+    def torque(self, state: mujoco.MjData, ff: np.ndarray, out: np.ndarray) -> np.ndarray:
+        """Joint torques [N m] (dof,) into ``out`` for feedforward row ``ff`` at the measured
+        ``state`` (after the plant's ``mj_step1``)."""
+        ...
+
+    def blend_accel(self, mass: np.ndarray, a_esc: np.ndarray, bias: np.ndarray, direction: np.ndarray,
+                    driven: np.ndarray) -> float:
+        """Largest blend acceleration [rad/s^2] whose start torque fits the motors (docs)."""
+        ...
+
+    def tracking_bound(self, amax: np.ndarray, dt: float, nominal: PhaseTracking,
+                       recovery: RecoveryTracking | None) -> TrackingBound:
+        """The bound of a trial's tracking error and its assumptions."""
+        ...
 
 
 class ComputedTorqueController:
     """Computed-torque tracking of a desired joint trajectory (module docstring).
 
-    Usage per step, after ``mj_step1``: ``controller.torque(model, data, ff[k], tau)`` with
+    Usage per step, after ``mj_step1``: ``controller.torque(data, ff[k], tau)`` with
     ``ff = controller.feedforward(Qd, Vd, Ad)`` computed once per trajectory segment.
+    Build it with :func:`make_controller`.
     """
 
-    def __init__(self, dof: int, natural_frequency: float = NATURAL_FREQUENCY):
+    def __init__(self, arm: ArmModel, natural_frequency: float = NATURAL_FREQUENCY):
+        dof = int(arm.model.nv)
         wn = float(natural_frequency)
+        self.arm = arm
+        """The controller's model of the arm."""
         self.natural_frequency = wn
         """wn [rad/s]."""
         self.kp = np.full(dof, wn * wn)
-        """(dof,) position gains [1/s^2] (0 on a locked joint)."""
+        """(dof,) position gains [1/s^2] (0 on an undriven joint)."""
         self.kd = np.full(dof, 2.0 * wn)
-        """(dof,) velocity gains [1/s] (0 on a locked joint)."""
+        """(dof,) velocity gains [1/s] (0 on an undriven joint)."""
         self.mask = np.ones(dof)
-        """(dof,) 1 for a driven joint, 0 for a locked one (its torque is 0)."""
+        """(dof,) 1 for a driven joint, 0 for an undriven one (its torque is 0)."""
         self.implicit_damping: np.ndarray | None = None
-        """(dof,) ``dt * damping`` [kg m^2/s... per step] added as ``dt D acc`` to the torque (the
-        implicit integrators' damping term, :meth:`compensate_implicit_damping`), or None."""
+        """(dof,) ``dt * damping`` [kg m^2/s per step] added as ``dt D acc`` to the torque (the
+        implicit integrators' damping term, :meth:`start_recovery`), or None."""
         self._acc = np.empty(dof)
         self._tmp = np.empty(dof)
 
-    def lock(self, joint0: int) -> None:
-        """Stop driving joint ``joint0`` (0-based): zero gains and zero torque."""
-        self.mask[joint0] = 0.0
-        self.kp[joint0] = 0.0
-        self.kd[joint0] = 0.0
+    def drive(self, driven: np.ndarray) -> None:
+        """Zero gains and zero torque on the joints where ``driven`` (dof,) bool is False."""
+        off = ~np.asarray(driven, dtype=bool)
+        self.mask[off] = 0.0
+        self.kp[off] = 0.0
+        self.kd[off] = 0.0
 
-    def compensate_implicit_damping(self, model: mujoco.MjModel) -> None:
+    def start_recovery(self) -> None:
         """From now on command ``(M + dt D) acc`` instead of ``M acc``: MuJoCo's implicit and
         implicitfast integrators advance the velocity with ``(M + dt D)^-1`` (joint damping
-        ``D``), so the commanded acceleration is then realized exactly (module docstring)."""
+        ``D``), so the commanded acceleration is then realized exactly (docs/controller_bound.md)."""
+        model = self.arm.model
         if model.opt.integrator in (mujoco.mjtIntegrator.mjINT_EULER, mujoco.mjtIntegrator.mjINT_IMPLICIT,
                                     mujoco.mjtIntegrator.mjINT_IMPLICITFAST):
             hd = float(model.opt.timestep) * np.asarray(model.dof_damping, dtype=float)
@@ -173,29 +223,80 @@ class ComputedTorqueController:
         velocities ``Vd`` [rad/s] and accelerations ``Ad`` [rad/s^2], each (n, dof)."""
         return Ad + self.kp * Qd + self.kd * Vd
 
-    def torque(self, model: mujoco.MjModel, data: mujoco.MjData, ff: np.ndarray, out: np.ndarray) -> np.ndarray:
+    def torque(self, state: mujoco.MjData, ff: np.ndarray, out: np.ndarray) -> np.ndarray:
         """Write the joint torques [N m] (dof,) for feedforward row ``ff`` into ``out``.
 
-        Call after ``mj_step1`` (which evaluates ``qfrc_bias`` and ``qfrc_passive``).
+        Call after the plant's ``mj_step1``; ``M``, bias and passive forces come from the
+        controller's model at the measured ``qpos``, ``qvel`` (:meth:`ArmModel.evaluate`).
         """
         acc, tmp = self._acc, self._tmp
-        np.multiply(data.qpos, self.kp, out=acc)
-        np.multiply(data.qvel, self.kd, out=tmp)
+        d = self.arm.evaluate(state)
+        np.multiply(state.qpos, self.kp, out=acc)
+        np.multiply(state.qvel, self.kd, out=tmp)
         acc += tmp
         np.subtract(ff, acc, out=acc)  # qdd_d + Kp (q_d - q) + Kd (qd_d - qd)
-        mujoco.mj_mulM(model, data, out, acc)
+        mujoco.mj_mulM(self.arm.model, d, out, acc)
         if self.implicit_damping is not None:
             np.multiply(acc, self.implicit_damping, out=tmp)
             out += tmp
-        out += data.qfrc_bias
-        out -= data.qfrc_passive
+        out += d.qfrc_bias
+        out -= d.qfrc_passive
         out *= self.mask
         return out
+
+    def blend_accel(self, mass: np.ndarray, a_esc: np.ndarray, bias: np.ndarray, direction: np.ndarray,
+                    driven: np.ndarray) -> float:
+        """:func:`blend_accel` of the start torque ``H a_esc + bias - a H direction`` with
+        ``H = M + diag(dt D)`` (the implicit-damping term when compensated) against the
+        model's motor limits, for the mass matrix ``mass`` (dof, dof) [kg m^2], the escape's
+        start acceleration ``a_esc`` (dof,) [rad/s^2], ``bias`` (dof,) [N m], the unit blend
+        ``direction`` (dof,) and the ``driven`` joints (dof,) bool."""
+        H = mass + np.diag(self.implicit_damping) if self.implicit_damping is not None else mass
+        return blend_accel(H @ a_esc + bias, H @ direction, self.arm.torque_limit, driven)
+
+    def tracking_bound(self, amax: np.ndarray, dt: float, nominal: PhaseTracking,
+                       recovery: RecoveryTracking | None) -> TrackingBound:
+        """Per-joint bound [rad] of a trial (docs/controller_bound.md): phase 1's discretization
+        term for the time scaling's ``amax`` (dof,) [rad/s^2] and the step ``dt`` [s]; after a
+        failure the larger of that and phase 2's brake term per driven joint, and the measured
+        drift on the fixed joint; plus each phase's saturation term when it saturated."""
+        wn = self.natural_frequency
+        disc = discretization_error_bound(amax, dt, wn)
+        bound = np.array(np.broadcast_to(disc, np.shape(disc)), dtype=float)
+        assumptions = [ASSUMPTION_MODEL, ASSUMPTION_AMAX]
+        if recovery is not None:
+            j = recovery.joint0
+            b2 = brake_error_bound(recovery.coupling, recovery.drift) + REFERENCE_ROUNDING_RAD
+            if recovery.clipped is not None:
+                b2 = b2 + SATURATION_SAFETY * saturation_error_bound(np.linalg.inv(recovery.mass),
+                                                                      recovery.clipped[None], wn)
+            bound = np.maximum(bound, b2)
+            bound[j] = max(float(disc[j]), recovery.drift)  # the lock's drift, not the controller's
+            assumptions.append(ASSUMPTION_DRIFT)
+        if nominal.clipped is not None:  # the nominal phase saturated: its error through the clipping
+            Minv0 = np.linalg.inv(self.arm.mass_matrix(nominal.q0))
+            sat = SATURATION_SAFETY * saturation_error_bound(Minv0, nominal.clipped[None], wn)
+            if recovery is not None:
+                keep = bound[recovery.joint0]
+                bound = np.maximum(bound, disc + sat)
+                bound[recovery.joint0] = keep
+            else:
+                bound = disc + sat
+        if nominal.clipped is not None or (recovery is not None and recovery.clipped is not None):
+            assumptions.append(ASSUMPTION_SATURATION)
+        return TrackingBound(bound, tuple(assumptions))
+
+
+def make_controller(plant_model: mujoco.MjModel, natural_frequency: float = NATURAL_FREQUENCY,
+                    arm: ArmModel | None = None) -> ComputedTorqueController:
+    """The one place controllers are built: computed torque with natural frequency ``wn``
+    [rad/s] on ``arm`` (default: a copy of ``plant_model``, :meth:`ArmModel.copy_of`)."""
+    return ComputedTorqueController(ArmModel.copy_of(plant_model) if arm is None else arm, natural_frequency)
 
 
 def discretization_error_bound(amax: object, dt: float, natural_frequency: float) -> np.ndarray:
     """Per-joint bound [rad] on the tracking error from the time discretization (module
-    docstring, term 1): ``(1 + 3/e) amax dt / wn`` for acceleration limits ``amax``
+    docstring): ``(1 + 3/e) amax dt / wn`` for acceleration limits ``amax``
     [rad/s^2] (scalar or (dof,)), timestep ``dt`` [s] and natural frequency ``wn`` [rad/s]."""
     return (1.0 + 3.0 / math.e) * np.asarray(amax, dtype=float) * float(dt) / float(natural_frequency)
 
@@ -203,8 +304,8 @@ def discretization_error_bound(amax: object, dt: float, natural_frequency: float
 def lock_velocity_jump(M: np.ndarray, joint0: int, qvel: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """Joint velocities [rad/s] (dof,) right after joint ``joint0`` (0-based) is braked from
     ``qvel`` (dof,) to rest, for the joint-space mass matrix ``M`` (dof, dof), and the jump
-    (dof,) [rad/s] the brake gives the driven joints, ``M_rr^-1 M_rj v_j`` (module docstring,
-    term 2; the locked joint's entries are 0)."""
+    (dof,) [rad/s] the brake gives the driven joints, ``M_rr^-1 M_rj v_j`` (docs/controller_bound.md;
+    the locked joint's entries are 0)."""
     v = np.array(qvel, dtype=float)
     r = np.arange(len(v)) != joint0
     jump = np.zeros_like(v)
@@ -212,19 +313,6 @@ def lock_velocity_jump(M: np.ndarray, joint0: int, qvel: np.ndarray) -> tuple[np
     v += jump
     v[joint0] = 0.0
     return v, jump
-
-
-def tracking_error_bound(disc: np.ndarray, dv: np.ndarray | None, natural_frequency: float,
-                         brake_jump: np.ndarray | None = None) -> np.ndarray:
-    """(dof,) per-joint tracking-error bound [rad] (module docstring):
-    ``disc + (|dv| + 2 BRAKE_OVERSHOOT |brake_jump|) / (e wn)`` for the discretization bound
-    ``disc`` (dof,) [rad], the velocity error ``dv`` (dof,) [rad/s] right after a lock and the
-    brake's velocity jump ``brake_jump`` (dof,) [rad/s] (both None without a failure)."""
-    b = np.array(np.broadcast_to(disc, np.shape(disc)), dtype=float)
-    if dv is not None:
-        extra = 0.0 if brake_jump is None else 2.0 * BRAKE_OVERSHOOT * np.abs(brake_jump)
-        b = b + (np.abs(dv) + extra) / (math.e * float(natural_frequency))
-    return b
 
 
 def blend_profile(t: np.ndarray, duration: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
@@ -263,14 +351,14 @@ def blend_accel(c: np.ndarray, g: np.ndarray, limit: np.ndarray, driven: np.ndar
 
 
 def brake_error_bound(coupling: np.ndarray, drift: float) -> np.ndarray:
-    """(dof,) bound [rad] on the driven joints' error from the lock (module docstring, term 2):
+    """(dof,) bound [rad] on the driven joints' error from the lock (docs/controller_bound.md, phase 2):
     ``BRAKE_SAFETY BRAKE_GAIN |coupling| drift`` for the coupling ``M_rr^-1 M_rj`` (dof,) and
     the locked joint's largest drift ``drift`` [rad] from its locked value."""
     return BRAKE_SAFETY * BRAKE_GAIN * np.abs(np.asarray(coupling, dtype=float)) * float(drift)
 
 
 def saturation_error_bound(Minv: np.ndarray, clipped: np.ndarray, natural_frequency: float) -> np.ndarray:
-    """(dof,) bound [rad] on the error caused by torque saturation (module docstring, term 3):
+    """(dof,) bound [rad] on the error caused by torque saturation (docs/controller_bound.md, phase 2):
     ``|M^-1| max_k |clipped_k| / wn^2`` for the clipped-off torques ``clipped`` (n, dof) [N m]
     (commanded minus applied) and the inverse mass matrix ``Minv`` (dof, dof)."""
     if len(clipped) == 0:
@@ -283,7 +371,7 @@ def discrete_reference(Qd: np.ndarray, v0: np.ndarray, dt: float) -> tuple[np.nd
     ``v += dt a; q += dt v`` reproduce the samples ``Qd`` (n, dof) [rad] exactly from velocity
     ``v0`` (dof,) [rad/s] at row 0: ``V[k] = (Qd[k] - Qd[k-1]) / dt`` (``V[0] = v0``),
     ``A[k] = (V[k+1] - V[k]) / dt`` (``A[-1] = 0``). Fed to the controller, the reference leaves
-    no discretization error (module docstring, term 1)."""
+    no discretization error (docs/controller_bound.md, phase 1)."""
     V = np.empty_like(Qd)
     V[0] = v0
     V[1:] = np.diff(Qd, axis=0) / dt
@@ -293,6 +381,16 @@ def discrete_reference(Qd: np.ndarray, v0: np.ndarray, dt: float) -> tuple[np.nd
 
 
 __all__ = [
+    "ASSUMPTION_AMAX",
+    "ASSUMPTION_DRIFT",
+    "ASSUMPTION_MODEL",
+    "ASSUMPTION_SATURATION",
+    "ArmModel",
+    "Controller",
+    "PhaseTracking",
+    "RecoveryTracking",
+    "TrackingBound",
+    "make_controller",
     "BLEND_ACCEL",
     "BLEND_ACCEL_MIN",
     "BLEND_TORQUE_FRACTION",
@@ -307,8 +405,6 @@ __all__ = [
     "saturation_error_bound",
     "ComputedTorqueController",
     "NATURAL_FREQUENCY",
-    "BRAKE_OVERSHOOT",
     "discretization_error_bound",
     "lock_velocity_jump",
-    "tracking_error_bound",
 ]

@@ -1,4 +1,11 @@
-"""The record of one simulated trial: :class:`Outcome` and its :class:`FailureRecord`."""
+"""The record of one simulated trial: :class:`Outcome` and its :class:`FailureRecord`.
+
+:class:`Mode` (and :data:`MODES`, its values) says how a trial is simulated; :class:`Recovery`
+which recovery path followed the failure. The failure record carries the failure's kind,
+joint and parameters (from :meth:`~.failure.Failure.to_dict`) with its onset on the step grid
+and what happened after it. ``to_dict`` of a record is reproducible (the same inputs
+give the same JSON bytes); wall-clock time is only added on request.
+"""
 
 from __future__ import annotations
 
@@ -6,21 +13,28 @@ import io
 from dataclasses import dataclass, field, fields
 from enum import StrEnum
 from pathlib import Path
-from typing import Any
-from collections.abc import Iterator
+from typing import TYPE_CHECKING, Any
+from collections.abc import Mapping
 
 import numpy as np
 
 from ..io import atomic_write
 
+if TYPE_CHECKING:  # type only: failure.py does not import this module, but keep outcome light
+    from .failure import Failure
+
 
 class Mode(StrEnum):
-    """How a trial is simulated (see :mod:`fttestbed.sim.simulate`)."""
+    """How a trial is simulated (see :mod:`fttestbed.sim.trial`)."""
 
     DYNAMIC = "dynamic"
     """MuJoCo dynamics with the computed-torque controller and an equality joint lock."""
     KINEMATIC = "kinematic"
     """qpos set to the time-parameterized path; clearance checked per step."""
+
+
+#: Simulation modes (the values of :class:`Mode`): the one list of valid ``mode`` strings.
+MODES = tuple(m.value for m in Mode)
 
 
 class Recovery(StrEnum):
@@ -34,9 +48,12 @@ class Recovery(StrEnum):
 
 @dataclass(frozen=True)
 class FailureRecord:
-    """What happened at and after the lock. Serialised by :meth:`to_dict` in field order;
-    optional fields that do not apply (None) are left out."""
+    """What happened at and after the failure. Serialised by :meth:`to_dict` in field order
+    (``parameters`` after ``requested_time_s``); optional fields that do not apply (None) are
+    left out."""
 
+    kind: str
+    """The failure's kind (``"lock"``, :data:`~.failure.FAILURE_KINDS`)."""
     joint: int
     """Locked joint (1-based)."""
     time_s: float
@@ -66,6 +83,17 @@ class FailureRecord:
     velocity already; :mod:`~fttestbed.sim.controller`, Escape start)."""
     blend_accel_rad_s2: float | None = None
     """Dynamic mode: the blend's largest acceleration [rad/s^2] (infinity norm)."""
+    parameters: tuple[tuple[str, Any], ...] = ()
+    """The kind's own parameters (its JSON form beyond ``kind``, ``joint``, ``time_s``); none for a lock."""
+
+    @classmethod
+    def of(cls, failure: Failure, time_s: float, measured: Mapping[str, Any]) -> FailureRecord:
+        """The record of ``failure`` with onset step time ``time_s`` [s] and the ``measured``
+        fields (recovery, escape, drift, ...)."""
+        spec = failure.to_dict()
+        params = tuple((k, v) for k, v in spec.items() if k not in ("kind", "joint", "time_s"))
+        return cls(kind=str(spec["kind"]), joint=failure.joint, time_s=time_s, requested_time_s=failure.time,
+                   parameters=params, **measured)
 
     def to_dict(self) -> dict[str, Any]:
         """JSON-ready dict (recovery as its string value; None fields omitted)."""
@@ -75,25 +103,13 @@ class FailureRecord:
             if v is None:
                 continue
             out[name] = str(v) if isinstance(v, Recovery) else v
+            if name == "requested_time_s":
+                out.update(self.parameters)
         return out
-
-    # Mapping-style read access, as for the dict this record replaces: record["max_drift_rad"].
-    def __getitem__(self, key: str) -> Any:
-        d = self.to_dict()
-        return d[key]
-
-    def __contains__(self, key: object) -> bool:
-        return key in self.to_dict()
-
-    def __iter__(self) -> Iterator[str]:
-        return iter(self.to_dict())
-
-    def keys(self):
-        return self.to_dict().keys()
 
 
 #: FailureRecord's field names in order (what :meth:`FailureRecord.to_dict` writes).
-_FAILURE_FIELDS = tuple(f.name for f in fields(FailureRecord))
+_FAILURE_FIELDS = tuple(f.name for f in fields(FailureRecord) if f.name != "parameters")
 
 
 @dataclass(frozen=True, eq=False)
@@ -120,7 +136,7 @@ class Outcome:
     tracking_error_bound_rad: float
     """Bound on ``max_tracking_error_rad`` [rad] derived from the controller's error dynamics,
     the time scaling's limits, the timestep and the lock transient
-    (:func:`~fttestbed.sim.controller.tracking_error_bound`; 0 in kinematic mode)."""
+    (:meth:`~fttestbed.sim.controller.ComputedTorqueController.tracking_bound`; 0 in kinematic mode)."""
     tracking_margin_m: float
     """``sum_i R_i bound_i`` [m] (``Robot.lipschitz``): how far any robot point can be from where
     the reference puts it; the clearance margin the execution needs."""
@@ -203,4 +219,4 @@ class Outcome:
         return atomic_write(path, buf.getvalue())
 
 
-__all__ = ["FailureRecord", "Mode", "Outcome", "Recovery"]
+__all__ = ["FailureRecord", "MODES", "Mode", "Outcome", "Recovery"]

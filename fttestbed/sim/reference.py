@@ -1,55 +1,52 @@
-"""The reference after a lock: what the arm is commanded to do from the lock step on.
+"""The reference after a failure: what the arm is commanded to do from the detection step on.
 
-:func:`post_lock_reference` turns (plan, joint, ``q_now``, ``qd_now``, the model state at the
-lock) into the desired ``q``/``qd``/``qdd`` rows of every step after the lock. It is the one
-home of that rule: ``ft.simulate`` (both modes) and :class:`fttestbed.env.PlanPolicy` call it,
-so the environment's reference controller reproduces ``ft.simulate`` step for step.
+:func:`post_lock_reference` turns (a :class:`ReferenceContext`, the failure's fixed joint, the
+state at the detection, in dynamic mode the controller) into the desired ``q``/``qd``/``qdd``
+rows of every step after it. It only computes: locking the plant and reconfiguring the
+controller are the failure's and the caller's (:mod:`.failure`). It is the one home of that
+rule: ``ft.simulate`` (both modes) and :class:`fttestbed.env.PlanPolicy` call it, so the
+environment's reference controller reproduces ``ft.simulate`` step for step.
 
-1. **Recovery path.** :func:`~.recovery.recovery_path`: the plan's on-surface escape for a
+1. **Recovery path** (:func:`~.recovery.recovery_path`): the plan's on-surface escape for a
    tolerant joint, the damped-least-squares best effort otherwise.
-2. **Time scaling.** :func:`~.timing.time_parameterize` of that polyline from the start
-   velocity (``escape_start="velocity"``: the velocity the arm has at the start of the escape,
-   the locked joint's component removed) or from rest (``"rest"``).
-3. **Dynamic mode: the blend** (:mod:`.controller`, "Escape start (blend) and phase-2 bound").
-   The reference restarts at the actual state, ``q_now`` and the predicted post-brake velocity
-   ``v+`` (:func:`~.controller.lock_velocity_jump`, mass matrix at ``q_now``); the escape is
-   time-scaled from ``v+`` and the velocity off its tangent, ``dv``, decays as
-   ``q_d = q_esc + dv t (1 - t/tau)^3`` (:func:`~.controller.blend_profile`) with the blend
-   acceleration chosen within the torque limits (:func:`~.controller.blend_accel`). The rows
-   are fed discretely (:func:`~.controller.discrete_reference`), and the controller gets the
-   locked joint switched off and the implicit-damping compensation
-   (:meth:`~.controller.ComputedTorqueController.compensate_implicit_damping`).
-   **Kinematic mode** (no model state): the time-scaled escape itself, one row per step up to
-   and including its end.
-4. **Locked joint.** Its reference is its value at the lock, with zero velocity and
-   acceleration (its motor is off; the lock equality holds it).
+2. **Time scaling** (:func:`~.timing.time_parameterize`) from the arm's velocity along the
+   escape tangent (the fixed joint's component removed) or from rest.
+3. **Dynamic mode: the blend.** The reference restarts at the actual state with the predicted
+   post-brake velocity (the controller model's mass matrix at ``q_now``) and decays the
+   velocity off the escape tangent within the controller's torque check; the rows are fed
+   discretely (derivation: ``docs/controller_bound.md``). **Kinematic mode**: the time-scaled
+   escape itself, one row per step up to and including its end.
+4. **Fixed joint.** Its reference is its fixed value, with zero velocity and acceleration.
 """
 
 from __future__ import annotations
 
 from dataclasses import dataclass
-from typing import TYPE_CHECKING, Any
+from typing import Any
 
-import mujoco
 import numpy as np
 
-from .controller import ComputedTorqueController, blend_accel, blend_profile, discrete_reference, lock_velocity_jump
+from .controller import Controller, blend_profile, discrete_reference, lock_velocity_jump
+from .failure import FixedJoint
 from .recovery import RecoveryPath, recovery_path
 from .timing import DEFAULT_AMAX, DEFAULT_VMAX, Trajectory, steps_for, time_parameterize
 
-if TYPE_CHECKING:
-    from .simulator import Simulator
+@dataclass(frozen=True)
+class ReferenceContext:
+    """What the reference after a failure needs from the plan and the trial."""
 
-def mass_matrix(model: mujoco.MjModel, data: mujoco.MjData, q: np.ndarray) -> np.ndarray:
-    """(dof, dof) joint-space mass matrix of ``model`` at ``q`` [rad] (``data``'s
-    position-dependent fields are overwritten; the next ``mj_step1`` recomputes them)."""
-    data.qpos[:] = q
-    mujoco.mj_kinematics(model, data)
-    mujoco.mj_comPos(model, data)
-    mujoco.mj_makeM(model, data)
-    M = np.empty((model.nv, model.nv))
-    mujoco.mj_fullM(model, data, M)
-    return M
+    plan: Any
+    """The plan (``robot``, ``tolerant_joints``, ``goal_pose``, ``escape_path``)."""
+    dt: float
+    """The step [s]."""
+    settle_steps: int
+    """Rows held after the motion (dynamic mode)."""
+    vmax: object = DEFAULT_VMAX
+    """Speed limit of the time scaling [rad/s] (scalar or (dof,))."""
+    amax: object = DEFAULT_AMAX
+    """Acceleration limit of the time scaling [rad/s^2] (scalar or (dof,))."""
+    escape_start: str = "velocity"
+    """``"velocity"`` (from the arm's velocity along the escape tangent) or ``"rest"``."""
 
 
 @dataclass(frozen=True, eq=False)
@@ -115,62 +112,53 @@ class PostLockReference:
 
 
 def post_lock_reference(
-    plan: Any,
-    joint: int,
+    ctx: ReferenceContext,
+    fixed: FixedJoint,
     q_now: np.ndarray,
     qd_now: np.ndarray,
     *,
-    dt: float,
-    settle_steps: int,
-    sim: Simulator | None = None,
-    controller: ComputedTorqueController | None = None,
+    controller: Controller | None = None,
     bias: np.ndarray | None = None,
-    vmax: object = DEFAULT_VMAX,
-    amax: object = DEFAULT_AMAX,
-    escape_start: str = "velocity",
     derivatives: bool = True,
 ) -> PostLockReference:
-    """The reference after joint ``joint`` (1-based) locked at ``q_now`` (dof,) [rad] while
-    moving at ``qd_now`` (dof,) [rad/s] (module docstring).
+    """The reference after the failure holds ``fixed`` (the failure's
+    :meth:`~.failure.Failure.fixed_joint`) at the state ``q_now`` (dof,) [rad], ``qd_now``
+    (dof,) [rad/s] (module docstring). It only computes: the plant and the controller are
+    configured by the caller (:meth:`~.failure.Failure.apply`, ``Controller.drive``,
+    ``Controller.start_recovery``), before this call.
 
     Args:
-      plan: the plan (``robot``, ``tolerant_joints``, ``goal_pose``, ``escape_path``).
-      dt: the step [s]; ``settle_steps``: rows held after the motion (dynamic mode).
-      sim: the :class:`~.simulator.Simulator` whose model shapes the dynamic escape start
-        (its data is used as scratch for the mass matrix), or None for kinematic mode.
-      controller: dynamic mode: the trial's controller; the locked joint is switched off and
-        the implicit damping compensated on it here.
+      ctx: the plan, step, settle rows, limits and escape start.
+      controller: dynamic mode: the trial's controller, already in recovery; its model gives
+        the mass matrix at ``q_now`` and its torque check the blend. None: kinematic mode.
       bias: dynamic mode: ``qfrc_bias - qfrc_passive`` (dof,) [N m] of the last step before the
-        lock (the blend's torque check; zeros when the lock is at step 0).
-      vmax, amax: limits of the time scaling [rad/s], [rad/s^2].
-      escape_start: ``"velocity"`` or ``"rest"``.
+        failure's detection (the blend's torque check; zeros at step 0).
       derivatives: kinematic mode: False leaves ``qd`` and ``qdd`` out (None), for callers that
         only read the positions.
     """
-    j = joint - 1
+    j, value = fixed.joint0, fixed.value
+    plan, dt = ctx.plan, ctx.dt
     q_now = np.array(q_now, dtype=float)
     qd_now = np.array(qd_now, dtype=float)
-    rec = recovery_path(plan, plan.robot, joint, q_now)
-    if sim is None:  # kinematic: the arm follows the time-scaled escape exactly
-        traj = _scale(rec, qd_now, j, vmax, amax, escape_start)
+    rec = recovery_path(plan, plan.robot, j + 1, q_now)
+    if controller is None:  # kinematic: the arm follows the time-scaled escape exactly
+        traj = _scale(rec, qd_now, j, ctx)
         Q, V, A = traj.sample_steps(dt, steps_for(traj.duration, dt) + 1, derivatives)
-        Q[:, j] = q_now[j]  # physically locked
+        Q[:, j] = value  # physically fixed
         if derivatives:
             V[:, j] = 0.0
             A[:, j] = 0.0
-        return PostLockReference(Q, V, A, joint, float(q_now[j]), rec, traj, None, None, None, 0.0, 0.0)
-    if controller is None or bias is None:
-        raise TypeError("post_lock_reference: dynamic mode (sim given) needs controller and bias")
-    controller.lock(j)
-    controller.compensate_implicit_damping(sim.model)
-    # the arm's velocity once the brake has acted (mass matrix at q_now)
-    M = mass_matrix(sim.model, sim.data, q_now)
+        return PostLockReference(Q, V, A, j + 1, value, rec, traj, None, None, None, 0.0, 0.0)
+    if bias is None:
+        raise TypeError("post_lock_reference: dynamic mode (a controller given) needs bias")
+    # the arm's velocity once the brake has acted (the controller's mass matrix at q_now)
+    M = controller.arm.mass_matrix(q_now)
     v_after, _ = lock_velocity_jump(M, j, qd_now)
     dof = len(q_now)
     driven = np.arange(dof) != j
     coupling = np.zeros(dof)
     coupling[driven] = np.linalg.solve(M[np.ix_(driven, driven)], M[driven, j])
-    traj = _scale(rec, v_after, j, vmax, amax, escape_start)
+    traj = _scale(rec, v_after, j, ctx)
     # blend: the reference starts at the actual state and decays the velocity off the escape
     # tangent within tau_b with acceleration <= a_b
     _, v_esc, a_esc = traj.sample(0.0)
@@ -179,31 +167,29 @@ def post_lock_reference(
     big = float(np.abs(dv).max())
     tau_b, a_b = 0.0, 0.0
     if big > 0.0:
-        H = M + np.diag(controller.implicit_damping) if controller.implicit_damping is not None else M
-        lim = np.minimum(-sim.ctrl_lo, sim.ctrl_hi)
-        a_b = blend_accel(H @ a_esc + bias, H @ (dv / big), lim, driven)
+        a_b = controller.blend_accel(M, a_esc, bias, dv / big, driven)
         tau_b = 6.0 * big / a_b
-    n2 = max(steps_for(traj.duration, dt), steps_for(tau_b, dt)) + int(settle_steps)
+    n2 = max(steps_for(traj.duration, dt), steps_for(tau_b, dt)) + int(ctx.settle_steps)
     Qd, _, _ = traj.sample_steps(dt, n2)
     if tau_b > 0.0:
         phi = blend_profile(np.arange(n2) * dt, tau_b)[0]
         Qd += phi[:, None] * dv
-    Qd[:, j] = q_now[j]  # the controller's reference of the locked joint: where it locked
+    Qd[:, j] = value  # the controller's reference of the fixed joint
     Vd, Ad = discrete_reference(Qd, v_after, dt)
     Vd[:, j] = 0.0
     Ad[:, j] = 0.0
     Vd[0] = qd_now  # at the lock step the brake's jump is in Ad[0], not yet in qvel
     Vd[0, j] = 0.0
-    return PostLockReference(Qd, Vd, Ad, joint, float(q_now[j]), rec, traj, v_after, coupling, M,
+    return PostLockReference(Qd, Vd, Ad, j + 1, value, rec, traj, v_after, coupling, M,
                              float(tau_b), float(a_b))
 
 
-def _scale(rec: RecoveryPath, v: np.ndarray, j: int, vmax: object, amax: object, escape_start: str) -> Trajectory:
+def _scale(rec: RecoveryPath, v: np.ndarray, j: int, ctx: ReferenceContext) -> Trajectory:
     v0 = None
-    if escape_start == "velocity":
+    if ctx.escape_start == "velocity":
         v0 = v.copy()
         v0[j] = 0.0
-    return time_parameterize(rec.path, vmax, amax, start_velocity=v0)
+    return time_parameterize(rec.path, ctx.vmax, ctx.amax, start_velocity=v0)
 
 
-__all__ = ["post_lock_reference", "PostLockReference", "mass_matrix"]
+__all__ = ["post_lock_reference", "PostLockReference", "ReferenceContext"]

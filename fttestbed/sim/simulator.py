@@ -3,9 +3,9 @@
 :class:`Simulator` owns the compiled ``MjModel`` (the scene's simulation model: obstacles at
 margin 0, the ``geomdist`` sensors unless ``sensors=False``; plus the lock equalities), its
 ``MjData``, the obstacle geom mask and the motors' control limits. The sensors cost about half
-of each ``mj_step1`` among ten obstacles; :func:`~fttestbed.sim.simulate.simulate` builds its
+of each ``mj_step1`` among ten obstacles; :func:`~fttestbed.sim.trial.simulate` builds its
 Simulators without them and takes the clearance of the recorded steps afterwards. Build one per scene and pass it to
-:func:`~fttestbed.sim.simulate.simulate` for repeated trials; it is reset at the start of every
+:func:`~fttestbed.sim.trial.simulate` for repeated trials; it is reset at the start of every
 trial. Not thread-safe (one MjData); use one per thread or process.
 
 Joint lock
@@ -43,7 +43,7 @@ import numpy as np
 
 from ..collision.scene import Scene
 from ..errors import RobotError, SimulationError
-from .controller import ComputedTorqueController
+from .controller import Controller
 from .timing import DEFAULT_AMAX, DEFAULT_VMAX, Trajectory, check_path, nominal_trajectory, plan_attr
 
 #: solref of the lock equality: time constant = this many timesteps, damping ratio 1.
@@ -292,7 +292,7 @@ class Simulator:
                                  mujoco.mjtWarning.mjWARN_BADQVEL) if d.warning[w].number]
 
     # ------------------------------------------------------------------ stepping
-    def track(self, controller: ComputedTorqueController, Qd: np.ndarray, Vd: np.ndarray,
+    def track(self, controller: Controller, Qd: np.ndarray, Vd: np.ndarray,
               Ad: np.ndarray, record: StepRecord | None = None) -> TrackResult:
         """Step the dynamics once per row of the desired trajectory (``Qd`` [rad], ``Vd`` [rad/s],
         ``Ad`` [rad/s^2], each (n, dof)) with ``controller``'s torques as the motor commands.
@@ -322,7 +322,7 @@ class Simulator:
                     contact_steps += 1
                     hit = True
             tau = Tau[k]
-            torque(m, d, FF[k], tau)
+            torque(d, FF[k], tau)
             ctrl[:] = tau
             step2(m, d)
             if record is not None:

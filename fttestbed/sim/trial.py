@@ -1,82 +1,25 @@
-"""Execute a plan in MuJoCo, with an optional locked-joint failure: did the arm reach the goal?
+"""One trial: execute a plan in MuJoCo, with an optional failure; did the arm reach the goal?
 
 ``simulate(scenario_or_scene, plan, failure=..., rng=..., mode=...)`` runs one trial and
-returns an :class:`~fttestbed.sim.outcome.Outcome`. The plan is duck-typed (see
-:func:`simulate`). Where things live: the failure spec and its random draw in
-:mod:`.failure`, the compiled model and the joint lock in :mod:`.simulator`, the torque law
-in :mod:`.controller`, the escape / best-effort choice in :mod:`.recovery`, time scaling in
-:mod:`.timing`, the result record in :mod:`.outcome`. This module is the trial itself.
+returns an :class:`~fttestbed.sim.outcome.Outcome`. Both modes run on the model's step grid:
+the nominal motion up to the failure, the recovery, then the settle time (:data:`SETTLE_TIME_S`),
+and report the same fields, so their outcomes compare step for step.
 
-Modes (:class:`~fttestbed.sim.outcome.Mode`)
---------------------------------------------
-``dynamic`` (default)
-    ``mj_step1``/``mj_step2`` at the model's timestep (2 ms for the PA-10) with gravity, the
-    model's torque motors (their ``ctrlrange`` saturates the command) and joint damping;
-    joint-space computed-torque control (:class:`~.controller.ComputedTorqueController`)
-    tracks the time-parameterized path.
-``kinematic``
-    The same paths, the same failure logic and the same step grid, but ``qpos`` is set
-    directly to the time-parameterized path (no dynamics, tracking error 0, the locked joint
-    exactly frozen). The clearance of every step is known exactly, as if each were evaluated
-    (:func:`~fttestbed.collision.certify.step_clearances`: the scene's ``geomdist`` sensors at
-    every 16th step, then only the robot-obstacle pairs of the steps in between that the
-    per-geom and per-pair bounds cannot rule out); a step counts as an obstacle contact when
-    the clearance is negative (the same test as the contacts of dynamic mode).
-    Fast: meant for campaigns.
+* ``dynamic`` (default): ``mj_step1``/``mj_step2`` with gravity, torque motors and damping;
+  the controller (:func:`~.controller.make_controller`) tracks the reference and states its
+  tracking-error bound; the outcome says whether the plan's certificate covers the run
+  (``execution_certified``, ``docs/nominal_certificate.md``).
+* ``kinematic``: ``qpos`` set to the reference rows (no dynamics, tracking error 0), the
+  clearance of every step known exactly (:func:`~fttestbed.collision.certify.step_clearances`).
+  Fast: meant for campaigns.
 
-Both modes run on the same step grid (the model's timestep): the nominal motion up to the
-lock step, then the escape, then the settle time, and report the same fields, so their
-outcomes can be compared step for step.
-
-Reused Simulator
-----------------
-Given a :class:`~.simulator.Simulator`, the nominal phase of the plan (motion and settle) is
-simulated once, with each step's integration state, bias forces, contact flag and torque
-recorded, and every row's clearance evaluated (:meth:`~.simulator.Simulator.memo`); a trial
-with a lock at step L > 0 resumes that run at step L (``mj_setState``) instead of re-simulating
-it, and its clearance over the steps before the lock is the recorded prefix minimum. The
-kinematic mode keeps the nominal rows and their clearances the same way. Outcomes are those
-of a fresh Simulator, bit for bit (the rows are the same and ``step_clearances`` is exact).
-The checks of a :class:`~fttestbed.planning.plan.Plan`'s arrays (nominal path, ``theta_s``, the
-gap between them) are remembered the same way for that Plan object and those limits: a Plan is a
-frozen dataclass with read-only arrays, so a repeated trial cannot see them change (a plan of
-another type, or whose arrays were made writeable again, is checked on every trial).
-
-Certified execution
--------------------
-A dynamic outcome is ``execution_certified`` when the plan's certificate covers the run
-(:mod:`.controller`, Certified execution): among other things every reference row of the
-nominal phase that ran (rows 0..L-1 before a lock at step L, all motion and settle rows
-without a failure) and of the phase after the lock keeps the tracking margin (row clearance
-minus half the phase's largest row step). The nominal rows are checked cheaply first: per
-row, its executed row's exact clearance minus the ``joint_distance`` between the two rows,
-as a prefix minimum kept with the recorded nominal run (without a failure, where the phase
-is simulated in the trial: its exact minimum over the executed rows minus their largest
-gap), against the prefix maximum of the row step; when that bound falls short, the reference
-rows' exact clearances (``Scene.clearance_many``, evaluated once per Simulator and nominal
-trajectory) decide. Whether a trial is certified depends on the exact test only (the cheap
-bound is a lower bound: it never passes rows the exact test fails), so a reused and a fresh
-Simulator agree. Kinematic outcomes (tracking margin 0, rows executed exactly) have no such
-check.
-
-Failure injection
------------------
-At the first step at or after the failure time, *before* that step's ``mj_step1`` (so the
-constraint acts on that very step), the failed joint's lock equality is activated at the
-joint's actual value (:meth:`~.simulator.Simulator.lock`), its motor is switched off and its
-commanded acceleration is 0 (:meth:`~.controller.ComputedTorqueController.lock`). The
-reference from then on is :func:`~.reference.post_lock_reference` (the one home of that rule,
-shared with :class:`fttestbed.env.PlanPolicy`): the recovery polyline
-(:func:`~.recovery.recovery_path`) time-scaled from the arm's velocity projected onto the
-escape's initial tangent (the locked joint's velocity removed), and in dynamic mode restarted
-at the arm's actual state and blended into the escape within the torque limits. The
-largest drift of the locked joint is reported per trial (:data:`MAX_DRIFT_RAD` = 1e-3 rad is
-the requirement).
-
-After the path ends the final point is held for ``settle_time`` (:data:`SETTLE_TIME_S` =
-0.5 s); the pose error is then measured on the simulated state with ``Robot.pose_errors``.
-The goal counts as reached when the position error is at most :data:`POSITION_TOL_M` (2 mm)
-and the orientation error at most :data:`ORIENTATION_TOL_RAD` (0.5 deg).
+The failure is injected through its seam (:mod:`.failure`): at each event step, before its
+``mj_step1``, :meth:`~.failure.Failure.apply` acts on the plant; at the detection the controller
+drives the :meth:`~.failure.Failure.driven` joints and follows the reference of
+:func:`~.reference.post_lock_reference` for the fixed joint. A reused Simulator resumes the
+nominal run recorded once (same outcomes, bit for bit). Where things live: the compiled model in
+:mod:`.simulator`, the torque law and its bound in :mod:`.controller`, the escape choice in
+:mod:`.recovery`, time scaling in :mod:`.timing`, the result record in :mod:`.outcome`.
 """
 
 from __future__ import annotations
@@ -97,20 +40,12 @@ from ..errors import InputError, SimulationError
 from ..kinematics.pose import Pose
 from ..kinematics.robot import Robot
 from ..planning.plan import Plan
-from .controller import (
-    NATURAL_FREQUENCY,
-    REFERENCE_ROUNDING_RAD,
-    SATURATION_SAFETY,
-    ComputedTorqueController,
-    brake_error_bound,
-    discretization_error_bound,
-    saturation_error_bound,
-    tracking_error_bound,
-)
+from .controller import NATURAL_FREQUENCY, PhaseTracking, RecoveryTracking, make_controller
+from .failure import Failure, resolve_failure
 from .failure import LockedJointFailure as LockedJointFailure  # re-exported (``import ... as`` idiom)
-from .outcome import FailureRecord, Mode, Recovery
+from .outcome import MODES, FailureRecord, Mode, Recovery
 from .outcome import Outcome as Outcome  # re-exported
-from .reference import mass_matrix, post_lock_reference
+from .reference import ReferenceContext, post_lock_reference
 from .simulator import Simulator, StepRecord, _limit_key, summarize_track
 from .timing import (
     DEFAULT_AMAX,
@@ -133,8 +68,8 @@ SETTLE_TIME_S = 0.5
 RECORD_HZ = 100.0
 #: Largest drift of a locked joint [rad] the lock is required to keep (checked by the tests).
 MAX_DRIFT_RAD = 1e-3
-#: Simulation modes (the values of :class:`Mode`).
-MODES = tuple(m.value for m in Mode)
+#: ``execution_note`` when the failure acted ``steps`` steps before the controller knew of it.
+NOTE_UNDETECTED = "the failure went undetected for {steps} steps; the plan's certificate assumes none"
 #: ``execution_note`` when a nominal-phase reference row (row clearance minus half the largest
 #: row step, ``clearance`` [m]) does not keep the tracking margin ``margin`` [m].
 NOTE_NOMINAL_CLEARANCE = ("the nominal reference comes within {clearance:.4g} m of an obstacle, "
@@ -158,7 +93,7 @@ ESCAPE_STARTS = tuple(e.value for e in EscapeStart)
 def simulate(
     scenario_or_scene: Any,
     plan: Any,
-    failure: LockedJointFailure | Mapping | str | None = None,
+    failure: Failure | Mapping | str | None = None,
     rng: np.random.Generator | int | None = None,
     mode: str = "dynamic",
     *,
@@ -178,9 +113,10 @@ def simulate(
       plan: duck-typed plan: ``robot``, ``dof``, ``theta_s`` (dof,), ``goal_pose``,
         ``nominal_path`` (T, dof), ``tolerant_joints`` (1-based), ``escape_path(joint, q_now)``
         -> (N, dof) polyline from q_now with that joint fixed, ending on the goal pose.
-      failure: None (no failure), a :class:`LockedJointFailure`, ``{"joint": j, "time": t}``, or
-        ``"random"`` (a tolerant joint and a time drawn with ``rng``, see
-        :meth:`LockedJointFailure.random`).
+      failure: None (no failure), a :class:`~.failure.Failure` (e.g. a
+        :class:`LockedJointFailure`), its JSON form ``{"kind": "lock", "joint": j, "time": t}``,
+        or ``"random"`` (a lock of a tolerant joint at a time drawn with ``rng``, see
+        :meth:`LockedJointFailure.random`); :func:`~.failure.resolve_failure`.
       rng: seed or Generator for ``failure="random"``.
       mode: ``"dynamic"`` or ``"kinematic"`` (:class:`Mode`).
       settle_time: hold time at the end before the pose error is measured [s].
@@ -213,9 +149,9 @@ def simulate(
     if not isinstance(goal, Pose):
         raise SimulationError(f"plan.goal_pose: expected a fttestbed.Pose, got {type(goal).__name__}")
     nom, tolerant = _checked_plan(given, scene, plan, vmax, amax)
-    fail = _as_failure(failure, plan, rng, nom.duration)
+    fail = resolve_failure(failure, plan, rng, nom.duration)
     if fail is not None:
-        _check_failure(fail, tolerant, robot, nom.duration)
+        _check_failure(fail, tolerant, robot, nom.duration, Mode(mode), float(scene.model.opt.timestep))
     trial = _Trial(scene, plan, nom, tolerant, fail, vmax, amax, settle_time, EscapeStart(escape_start))
     if mode == Mode.KINEMATIC:  # no dynamics: the compiled simulation model is not needed
         res = trial.run_kinematic(given)
@@ -282,26 +218,9 @@ def _as_scene(obj: Any) -> Scene:
     return s
 
 
-def _as_failure(failure: Any, plan: Any, rng: Any, duration: float) -> LockedJointFailure | None:
-    if failure is None:
-        return None
-    if isinstance(failure, LockedJointFailure):
-        return failure
-    if isinstance(failure, str):
-        if failure == "random":
-            return LockedJointFailure.random(plan, rng, duration)
-        if failure == "none":
-            return None
-        raise InputError(f"failure: unknown {failure!r}; valid: None, 'none', 'random', a LockedJointFailure "
-                         "or {joint, time}")
-    if isinstance(failure, Mapping):
-        return LockedJointFailure.from_dict(failure)
-    raise InputError(f"failure: expected None, 'random', a LockedJointFailure or {{joint, time}}, "
-                     f"got {type(failure).__name__}")
-
-
-def _check_failure(f: LockedJointFailure, tol: tuple[int, ...], robot: Robot, duration: float) -> None:
-    """``f`` locks a joint of ``robot`` within the nominal motion (``tol``: the tolerant joints)."""
+def _check_failure(f: Failure, tol: tuple[int, ...], robot: Robot, duration: float, mode: Mode, dt: float) -> None:
+    """``f`` hits a joint of ``robot`` within the nominal motion (``tol``: the tolerant joints),
+    and ``mode`` can execute it (kinematic: a kind that fixes its joint at its one event)."""
     if not 1 <= f.joint <= robot.dof:
         crit = tuple(j for j in range(1, robot.dof + 1) if j not in tol)
         raise SimulationError(
@@ -313,6 +232,8 @@ def _check_failure(f: LockedJointFailure, tol: tuple[int, ...], robot: Robot, du
             f"failure.time: {f.time:g} s is after the end of the nominal motion; "
             f"valid: 0 <= time <= {duration:.6g} s"
         )
+    if mode == Mode.KINEMATIC and (not f.kinematic or len(f.event_steps(dt)) != 1):
+        raise InputError(f"failure: kind {f.kind!r} cannot be executed kinematically; valid: mode='dynamic'")
 
 
 @dataclass
@@ -331,6 +252,7 @@ class _Result:
     escape_rows: np.ndarray | None = None  # (n2, dof) reference after the lock (dynamic mode)
     escape_clear_lb: float = -math.inf  # lower bound [m] on the clearance of every escape row
     nominal: _NominalCheck | None = None  # the phase-1 reference rows to certify (dynamic mode)
+    undetected: int = 0  # steps between the failure's onset and its detection
 
 
 class _NominalReference:
@@ -378,7 +300,7 @@ class _Trial:
     """One trial of a plan: the step grid, the two phases (nominal up to the lock, recovery)."""
 
     def __init__(self, scene: Scene, plan: Any, nom: Trajectory, tolerant: tuple[int, ...],
-                 fail: LockedJointFailure | None, vmax: object, amax: object, settle_time: float,
+                 fail: Failure | None, vmax: object, amax: object, settle_time: float,
                  escape_start: EscapeStart):
         self.scene, self.robot, self.plan = scene, scene.robot, plan
         self.nom, self.fail = nom, fail
@@ -387,8 +309,13 @@ class _Trial:
         self.settle_steps = steps_for(float(settle_time), self.dt)
         self.escape_start = escape_start
         self.tolerant = tolerant
-        self.lock_step = None if fail is None else steps_for(fail.time, self.dt)
+        self.events = () if fail is None else fail.event_steps(self.dt)
+        """Steps at which the failure acts on the plant (the last: its detection)."""
+        self.lock_step = self.events[0] if self.events else None
+        """The failure's onset step (None without a failure)."""
         self.n_nom = steps_for(nom.duration, self.dt)
+        self.ctx = ReferenceContext(plan, self.dt, self.settle_steps, vmax, amax, str(escape_start))
+        """What the reference after the failure needs."""
 
     def _segments(self):
         """Desired (q, qd, qdd) arrays of the first phase (nominal up to the lock or the end)."""
@@ -407,7 +334,7 @@ class _Trial:
             d.qvel[:] = 0.0
             Qd, Vd, Ad = self.nom.sample_steps(self.dt, n)
             rec = StepRecord.empty(n, self.robot.dof, sim.state_size())
-            run = sim.track(ComputedTorqueController(self.robot.dof, wn), Qd, Vd, Ad, record=rec)
+            run = sim.track(make_controller(sim.model, wn), Qd, Vd, Ad, record=rec)
             if sim.unstable() or not np.all(np.isfinite(d.qpos)):
                 return None
             if not n:
@@ -442,66 +369,69 @@ class _Trial:
 
     def run_dynamic(self, sim: Simulator, wn: float) -> _Result:
         dt = self.dt
-        controller = ComputedTorqueController(self.robot.dof, wn)
         L = self.lock_step
         cached = self._nominal_run(sim, wn) if L else None  # L: a failure after step 0
         prefix_clear = None
         if cached is not None:  # resume the run simulated once at the lock step
             d = sim.restore(cached.record.state[L - 1])
+            controller = make_controller(sim.model, wn)
             Qd1 = cached.desired[:L]
             runs = [summarize_track(cached.qpos[:L], int(np.count_nonzero(cached.record.contact[:L])),
                                     cached.record.tau[:L], sim.ctrl_lo, sim.ctrl_hi)]
             prefix_clear = float(cached.low[L - 1])
         else:
             d = sim.reset()
+            controller = make_controller(sim.model, wn)
             d.qpos[:] = self.nom.path[0]
             d.qvel[:] = 0.0
             Qd1, Vd1, Ad1 = self._segments()
             runs = [sim.track(controller, Qd1, Vd1, Ad1)]
         desired = [Qd1]
         finfo = None
-        disc = discretization_error_bound(self.nom.amax, dt, wn)
-        bound = tracking_error_bound(disc, None, wn)
+        recovery = None
         escape_rows = None
+        undetected = 0
         if self.fail is not None:
-            j = self.fail.joint - 1
-            q_now = d.qpos.copy()
-            qd_now = d.qvel.copy()
             # at the last step (the torque check's estimate)
             bias = cached.record.bias[L - 1].copy() if cached is not None else d.qfrc_bias - d.qfrc_passive
-            sim.lock(j, q_now[j])
-            ref = post_lock_reference(self.plan, self.fail.joint, q_now, qd_now, dt=dt,
-                                      settle_steps=self.settle_steps, sim=sim, controller=controller, bias=bias,
-                                      vmax=self.vmax, amax=self.amax, escape_start=str(self.escape_start))
-            M, coupling = ref.mass, ref.coupling
+            step = self.events[0]
+            for e in self.events:  # the plant's events; the controller learns of the failure at the last
+                if e > step:  # undetected: the controller keeps tracking the nominal reference
+                    Qm, Vm, Am = self.nom.sample_steps(dt, e)
+                    runs.append(sim.track(controller, Qm[step:], Vm[step:], Am[step:]))
+                    desired.append(Qm[step:])
+                    bias = d.qfrc_bias - d.qfrc_passive
+                    undetected += e - step
+                    step = e
+                self.fail.apply(sim, e)
+            q_now = d.qpos.copy()
+            qd_now = d.qvel.copy()
+            fixed = self.fail.fixed_joint(q_now)
+            j = fixed.joint0
+            controller.drive(self.fail.driven(self.robot.dof))
+            controller.start_recovery()
+            ref = post_lock_reference(self.ctx, fixed, q_now, qd_now, controller=controller, bias=bias)
             runs.append(sim.track(controller, ref.q, ref.qd, ref.qdd))
             desired.append(ref.q)
             escape_rows = ref.q
             finfo = ref.failure_fields()
             Qpost = np.vstack([runs[-1].qpos, d.qpos[None]])
-            drift = float(np.abs(Qpost[:, j] - q_now[j]).max())
+            drift = float(np.abs(Qpost[:, j] - fixed.value).max())
             finfo["max_drift_rad"] = drift
-            b2 = brake_error_bound(coupling, drift) + REFERENCE_ROUNDING_RAD
-            if runs[-1].saturated_steps:
-                b2 = b2 + SATURATION_SAFETY * saturation_error_bound(np.linalg.inv(M), runs[-1].clipped[None], wn)
-            bound = np.maximum(bound, b2)
-            bound[j] = max(float(disc[j]), drift)  # the lock's drift, not the controller's
+            assert ref.mass is not None and ref.coupling is not None  # dynamic mode
+            recovery = RecoveryTracking(j, drift, ref.coupling, ref.mass,
+                                        runs[-1].clipped if runs[-1].saturated_steps else None)
         bad = sim.unstable()
         if bad or not np.all(np.isfinite(d.qpos)):
             raise SimulationError(f"simulation: unstable ({', '.join(bad) or 'non-finite qpos'}); "
                                   "the trial has no valid outcome")
         final = d.qpos.copy()
-        if runs[0].saturated_steps:  # the nominal phase saturated: its error through the clipping
-            Minv0 = np.linalg.inv(mass_matrix(sim.model, sim.data, self.nom.path[0]))
-            sat = SATURATION_SAFETY * saturation_error_bound(Minv0, runs[0].clipped[None], wn)
-            keep = bound.copy() if self.fail is not None else None
-            bound = np.maximum(bound, disc + sat) if keep is not None else disc + sat
-            if keep is not None:
-                bound[self.fail.joint - 1] = keep[self.fail.joint - 1]
+        nominal_phase = PhaseTracking(runs[0].clipped if runs[0].saturated_steps else None, self.nom.path[0])
+        bound = controller.tracking_bound(self.nom.amax, dt, nominal_phase, recovery).per_joint
         Q = np.vstack([r.qpos for r in runs])
         Qd = np.vstack(desired)
         if prefix_clear is not None:  # rows before the lock: known exactly; the rest as usual
-            Q2 = runs[-1].qpos
+            Q2 = runs[-1].qpos if len(runs) == 2 else np.vstack([r.qpos for r in runs[1:]])
             min_clear = step_clearances(self.scene, Q2, known_min=prefix_clear)[0] if len(Q2) else prefix_clear
         else:
             min_clear = step_clearances(self.scene, Q)[0] if len(Q) else float("inf")
@@ -523,7 +453,7 @@ class _Trial:
             escape_lb = float(min_clear) - gap
         return _Result((Q,), 0, Qd, final, sum(r.contact_steps for r in runs), min(min_clear, clear0),
                        sum(r.saturated_steps for r in runs), self.lock_step, finfo, bound, escape_rows, escape_lb,
-                       nominal)
+                       nominal, undetected)
 
     # ------------------------------------------------------------- kinematic
     def run_kinematic(self, sim: Simulator | None = None) -> _Result:
@@ -537,9 +467,7 @@ class _Trial:
                 q_now, qd_now = rows[0][L], rows[3][L]
             else:
                 q_now, qd_now, _ = self.nom.sample(self.lock_step * self.dt)
-            ref = post_lock_reference(self.plan, self.fail.joint, q_now, qd_now, dt=self.dt,
-                                      settle_steps=self.settle_steps, vmax=self.vmax, amax=self.amax,
-                                      escape_start=str(self.escape_start), derivatives=False)
+            ref = post_lock_reference(self.ctx, self.fail.fixed_joint(q_now), q_now, qd_now, derivatives=False)
             Qd2 = ref.q
             finfo = ref.failure_fields()
             finfo["max_drift_rad"] = 0.0
@@ -561,10 +489,12 @@ class _Trial:
 
     # ------------------------------------------------------------- summary
     def _certificate(self, res: _Result, record: FailureRecord | None, margin: float, cert_margin: float) -> str | None:
-        """None if the plan's certificate covers this execution, else why not (module docstring,
-        Certified execution)."""
+        """None if the plan's certificate covers this execution, else why not
+        (docs/nominal_certificate.md)."""
         if record is not None and record.recovery != Recovery.ESCAPE_PATH:
             return "the recovery is best effort, not the plan's escape"
+        if res.undetected:
+            return NOTE_UNDETECTED.format(steps=res.undetected)
         if res.saturated:
             return f"torque saturated in {res.saturated} steps"
         if margin > cert_margin:
@@ -608,8 +538,7 @@ class _Trial:
             fail_joint = self.fail.joint
             fail_time = res.lock_step * dt
             expected = self.fail.joint in self.tolerant
-            record = FailureRecord(joint=self.fail.joint, time_s=float(fail_time),
-                                   requested_time_s=self.fail.time, **res.failure)
+            record = FailureRecord.of(self.fail, float(fail_time), res.failure)
         if res.bound is None:  # a zero bound: margin sum_i R_i * 0 = 0 (R finite, >= 0)
             bound = margin = 0.0
         else:
@@ -674,6 +603,6 @@ __all__ = [
     "SETTLE_TIME_S",
     "RECORD_HZ",
     "MAX_DRIFT_RAD",
-    "MODES",
     "NOTE_NOMINAL_CLEARANCE",
+    "NOTE_UNDETECTED",
 ]
