@@ -7,6 +7,7 @@ from __future__ import annotations
 
 import functools
 
+import mujoco
 import numpy as np
 import pytest
 from absl.testing import absltest
@@ -15,7 +16,7 @@ from dm_env import test_utils
 import fttestbed as ft
 import fttestbed.env as fenv
 from fttestbed.env import environment as fenv_environment
-from fttestbed.resources import SCENARIOS_DIR
+from fttestbed.resources import MODELS_DIR, SCENARIOS_DIR
 from fttestbed.sim import LockedJointFailure, simulate
 from fttestbed.sim.trial import MAX_DRIFT_RAD, POSITION_TOL_M
 from fttestbed.sim.timing import nominal_duration
@@ -105,6 +106,54 @@ def test_planar_observation_zeroes_what_the_task_ignores():
     o = env.reset().observation
     assert o["goal_position_error"][2] == 0.0 and not o["goal_orientation_error"].any()
     assert o["goal_position_error"][:2].any()
+
+
+def _two_site_scenario(tmp_path):
+    """planar3r_a on a copy of the planar 3R whose tool site is "tip" and whose site named "tool"
+    is a decoy at the middle of link 1 (MjSpec edit of the bundled model)."""
+    spec = mujoco.MjSpec.from_file(str(MODELS_DIR / "planar3r.xml"))
+    tool = next(site for site in spec.sites if site.name == "tool")
+    tool.name = "tip"
+    decoy = spec.body("link1").add_site()
+    decoy.name = "tool"
+    decoy.pos = [0.5, 0.0, 0.0]
+    (tmp_path / "arm.xml").write_text(spec.to_xml())
+    text = (SCENARIOS_DIR / "planar3r_a.toml").read_text()
+    text = text.replace('robot = "planar3r"\n', '[robot]\npath = "arm.xml"\ntool_site = "tip"\n')
+    (tmp_path / "two_sites.toml").write_text(text)
+    return ft.load_scenario(tmp_path / "two_sites.toml")
+
+
+def test_env_reads_the_robot_tool_site_not_the_site_named_tool(tmp_path):
+    """With ``[robot] tool_site`` on a model with several sites, observations, reward and
+    termination read the robot's tool site (issue 19: they read the site named "tool")."""
+    scenario = _two_site_scenario(tmp_path)
+    assert scenario.robot.tool_site == "tip"
+    plan = ft.plan(scenario)
+    env = fenv.load(scenario, plan=plan, failure=None, control_timestep=0.002)
+    m = env.physics.model.ptr
+    tip = mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_SITE, "tip")
+    decoy = mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_SITE, "tool")
+    assert tip >= 0 and decoy >= 0 and env.task.site_id == tip
+    ts = env.reset()
+    d = env.physics.data.ptr
+    want = np.array(plan.goal_pose.position, dtype=float) - d.site_xpos[tip]
+    want[2] = 0.0  # planar task
+    assert np.allclose(ts.observation["goal_position_error"], want, atol=1e-12)
+    # the robot's own forward kinematics agrees with the observed tool position
+    ep, _ = scenario.robot.pose_errors(np.asarray(plan.theta_s, dtype=float), plan.goal_pose)
+    assert np.linalg.norm(ts.observation["goal_position_error"]) == pytest.approx(ep, abs=1e-9)
+    # following the plan, the tool (not the decoy) holds the goal: the episode ends GOAL_HELD
+    policy = fenv.PlanPolicy(plan)
+    rewards = []
+    while not ts.last():
+        ts = env.step(policy(ts))
+        rewards.append(ts.reward)
+    assert env.task.termination == fenv.GOAL_HELD and ts.discount == 0.0
+    assert np.linalg.norm(ts.observation["goal_position_error"]) <= POSITION_TOL_M
+    assert np.linalg.norm(d.site_xpos[decoy][:2] - np.array(plan.goal_pose.position)[:2]) > 0.1
+    assert rewards[-1] == pytest.approx(-0.002 * np.linalg.norm(ts.observation["goal_position_error"]) / 0.1,
+                                        abs=1e-12)
 
 
 # ---------------------------------------------------------------- failures and seeds
