@@ -30,6 +30,7 @@ position-target action), wrapped to [-pi, pi) on unlimited hinges.
 
 from __future__ import annotations
 
+from collections.abc import Mapping
 from typing import Any
 
 import dm_env
@@ -105,7 +106,7 @@ class PlanPolicy:
 
     def __call__(self, time_step: dm_env.TimeStep) -> np.ndarray:
         obs = getattr(time_step, "observation", None)
-        if not hasattr(time_step, "first") or not hasattr(obs, "keys") or "locked_joint" not in obs:
+        if not hasattr(time_step, "first") or not isinstance(obs, Mapping) or "locked_joint" not in obs:
             raise InputError(ERR_NOT_TIMESTEP.format(type=type(time_step).__name__))
         if time_step.first():
             self.reset()

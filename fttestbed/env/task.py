@@ -88,8 +88,8 @@ class FailureTask(control.Task):
     :class:`~fttestbed.sim.failure.Failure` (or None) at each reset.
     """
 
-    def __init__(self, plan: Any, sim: Simulator, failures: Callable[[], Failure | None], action: str, control_timestep: float,
-                 time_limit: float, natural_frequency: float = NATURAL_FREQUENCY):
+    def __init__(self, plan: Any, sim: Simulator, failures: Callable[[], Failure | None], action: str,
+                 control_timestep: float, time_limit: float, natural_frequency: float = NATURAL_FREQUENCY):
         self.plan = plan
         self.robot = plan.robot
         self.sim = sim

@@ -171,7 +171,7 @@ class Outcome:
     """Failed joint (1-based), 0 for none."""
     fail_time: float = float("nan")
     """Lock time [s] (NaN for none)."""
-    final_qpos: np.ndarray = field(default=None, repr=False)  # type: ignore[assignment]
+    final_qpos: np.ndarray | None = field(default=None, repr=False)
     """(dof,) configuration at the end of the settle time [rad]."""
     tolerant_joints: tuple[int, ...] = ()
     """The plan's tolerated joints (1-based): a lock of any other joint is a negative control."""
@@ -180,7 +180,7 @@ class Outcome:
         """JSON-ready summary (no trajectory arrays). Same inputs and seed give the same dict
         (and JSON bytes); ``timing=True`` adds the wall-clock ``wall_time_s``, which does not;
         ``final_qpos=False`` leaves out ``final_qpos`` (the last key; campaign records)."""
-        out = {
+        out: dict[str, Any] = {
             "reached": bool(self.reached),
             "position_error_m": float(self.position_error_m),
             "orientation_error_rad": float(self.orientation_error_rad),
@@ -202,7 +202,7 @@ class Outcome:
             "nominal_duration_s": float(self.nominal_duration_s),
             "saturated_steps": int(self.saturated_steps),
         }
-        if final_qpos:
+        if final_qpos and self.final_qpos is not None:
             out["final_qpos"] = [float(x) for x in self.final_qpos]
         if timing:
             out["wall_time_s"] = float(self.wall_time_s)

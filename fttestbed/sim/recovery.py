@@ -87,9 +87,9 @@ def best_effort_path(
     (0-based) held; the negative control for a critical joint.
 
     Each iteration is one :func:`~fttestbed.kinematics.newton.newton_step` of the other joints,
-    ``J_r^T (J_r J_r^T + damping^2 I)^-1 e`` capped at ``step`` rad in the infinity norm; it stops when a step falls below 1e-7 rad or the
-    task error below 1e-10. Obstacles are ignored (contacts, if any, are counted by the
-    simulation).
+    ``J_r^T (J_r J_r^T + damping^2 I)^-1 e`` capped at ``step`` rad in the infinity norm; it
+    stops when a step falls below 1e-7 rad or the task error below 1e-10. Obstacles are ignored
+    (contacts, if any, are counted by the simulation).
     """
     q = np.array(q0, dtype=float)
     active = np.ones(robot.dof, dtype=bool)

@@ -86,6 +86,8 @@ class PostLockReference:
     def row(self, k: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """(q_d, qd_d, qdd_d) each (dof,) at step ``k`` >= 0 after the lock; past the last row
         the last position is held at rest."""
+        if self.qd is None or self.qdd is None:
+            raise TypeError("PostLockReference.row: made with derivatives=False (positions only)")
         if k < len(self.q):
             return self.q[k].copy(), self.qd[k].copy(), self.qdd[k].copy()
         z = np.zeros(self.q.shape[1])

@@ -82,7 +82,7 @@ def _is_torque_motor(m: mujoco.MjModel, a: int) -> bool:
 
 def is_direct_torque(m: mujoco.MjModel, dof: int) -> bool:
     """True if actuator ``i`` is a torque motor on joint ``i`` with gain 1 and gear 1, for all i."""
-    return (m.nu == dof and all(_joint_actuators(m, i) == [i] for i in range(dof))
+    return bool(m.nu == dof and all(_joint_actuators(m, i) == [i] for i in range(dof))
             and all(_is_torque_motor(m, a) for a in range(dof))
             and np.all(m.actuator_gear[:, 0] == 1.0) and np.all(m.actuator_gainprm[:, 0] == 1.0))
 
@@ -376,8 +376,8 @@ class Simulator:
     # ------------------------------------------------------------------ lifetime
     def close(self) -> None:
         """Release the model and data (the scene is not closed: it is the caller's)."""
-        self.model = None  # type: ignore[assignment]
-        self.data = None  # type: ignore[assignment]
+        self.model = None
+        self.data = None
         self._nominal = None
         self._memo = {}
 

@@ -134,7 +134,8 @@ def simulate(
     for name, v in (("settle_time", settle_time), ("natural_frequency", natural_frequency), ("record_hz", record_hz)):
         if isinstance(v, bool) or not isinstance(v, numbers.Real) or not math.isfinite(v) or v < 0 \
                 or (v == 0 and name != "settle_time"):
-            raise InputError(f"{name}: expected a finite number {'>= 0' if name == 'settle_time' else '> 0'}, got {v!r}")
+            bound = ">= 0" if name == "settle_time" else "> 0"
+            raise InputError(f"{name}: expected a finite number {bound}, got {v!r}")
     given = scenario_or_scene if isinstance(scenario_or_scene, Simulator) else None
     scene = given.scene if given is not None else _as_scene(scenario_or_scene)
     robot = scene.robot
@@ -200,7 +201,7 @@ def _checked_plan(given: Simulator | None, scene: Scene, plan: Any, vmax: object
         raise SimulationError("plan.nominal_path: does not start at plan.theta_s "
                               f"(gap {np.abs(nom.path[0] - theta_s).max():.3g} rad)")
     tolerant = tuple(int(j) for j in plan.tolerant_joints)
-    if key is not None:  # after nominal_trajectory: an entry lives as long as this nominal trajectory
+    if key is not None and given is not None:  # after nominal_trajectory: lives as long as this nominal trajectory
         given.memo(key, lambda: _CheckedPlan(plan, scene, limits, nom, tolerant))
     return nom, tolerant
 
@@ -317,10 +318,15 @@ class _Trial:
         self.ctx = ReferenceContext(plan, self.dt, self.settle_steps, vmax, amax, str(escape_start))
         """What the reference after the failure needs."""
 
-    def _segments(self):
+    def _segments(self) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """Desired (q, qd, qdd) arrays of the first phase (nominal up to the lock or the end)."""
-        n = self.n_nom + self.settle_steps if self.fail is None else self.lock_step
-        return self.nom.sample_steps(self.dt, n)
+        return self._nominal_rows(self.n_nom + self.settle_steps if self.lock_step is None else self.lock_step)
+
+    def _nominal_rows(self, n: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """Desired (q, qd, qdd), each (n, dof), of the nominal phase's steps 0..n-1."""
+        Q, V, A = self.nom.sample_steps(self.dt, n)
+        assert V is not None and A is not None  # derivatives=True
+        return Q, V, A
 
     # ------------------------------------------------------------- dynamic
     def _nominal_run(self, sim: Simulator, wn: float) -> _NominalRun | None:
@@ -332,7 +338,7 @@ class _Trial:
             d = sim.reset()
             d.qpos[:] = self.nom.path[0]
             d.qvel[:] = 0.0
-            Qd, Vd, Ad = self.nom.sample_steps(self.dt, n)
+            Qd, Vd, Ad = self._nominal_rows(n)
             rec = StepRecord.empty(n, self.robot.dof, sim.state_size())
             run = sim.track(make_controller(sim.model, wn), Qd, Vd, Ad, record=rec)
             if sim.unstable() or not np.all(np.isfinite(d.qpos)):
@@ -359,8 +365,9 @@ class _Trial:
         if sim is None:
             return None
 
-        def build() -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        def build() -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
             Q, V, _ = self.nom.sample_steps(self.dt, self.n_nom + 1)
+            assert V is not None  # derivatives=True
             c = self.scene.clearance_many(Q[:-1]) if self.n_nom else np.zeros(0)
             low = np.minimum.accumulate(c) if len(c) else c
             return Q, low, np.cumsum(c < 0.0), V
@@ -369,7 +376,7 @@ class _Trial:
 
     def run_dynamic(self, sim: Simulator, wn: float) -> _Result:
         dt = self.dt
-        L = self.lock_step
+        L = self.lock_step or 0
         cached = self._nominal_run(sim, wn) if L else None  # L: a failure after step 0
         prefix_clear = None
         if cached is not None:  # resume the run simulated once at the lock step
@@ -397,7 +404,7 @@ class _Trial:
             step = self.events[0]
             for e in self.events:  # the plant's events; the controller learns of the failure at the last
                 if e > step:  # undetected: the controller keeps tracking the nominal reference
-                    Qm, Vm, Am = self.nom.sample_steps(dt, e)
+                    Qm, Vm, Am = self._nominal_rows(e)
                     runs.append(sim.track(controller, Qm[step:], Vm[step:], Am[step:]))
                     desired.append(Qm[step:])
                     bias = d.qfrc_bias - d.qfrc_passive
@@ -411,6 +418,7 @@ class _Trial:
             controller.drive(self.fail.driven(self.robot.dof))
             controller.start_recovery()
             ref = post_lock_reference(self.ctx, fixed, q_now, qd_now, controller=controller, bias=bias)
+            assert ref.qd is not None and ref.qdd is not None and ref.mass is not None and ref.coupling is not None
             runs.append(sim.track(controller, ref.q, ref.qd, ref.qdd))
             desired.append(ref.q)
             escape_rows = ref.q
@@ -418,7 +426,6 @@ class _Trial:
             Qpost = np.vstack([runs[-1].qpos, d.qpos[None]])
             drift = float(np.abs(Qpost[:, j] - fixed.value).max())
             finfo["max_drift_rad"] = drift
-            assert ref.mass is not None and ref.coupling is not None  # dynamic mode
             recovery = RecoveryTracking(j, drift, ref.coupling, ref.mass,
                                         runs[-1].clipped if runs[-1].saturated_steps else None)
         bad = sim.unstable()
@@ -439,12 +446,12 @@ class _Trial:
         nominal = None
         if len(Qd1) and (len(self.scene.obstacle_geom_ids) or self.scene.floor):  # phase-1 reference rows
             if cached is not None:
-                ref = self._nominal_reference(sim, cached.desired)
-                nominal = _NominalCheck(ref, L, float(cached.desired_low[L - 1]))
+                nref = self._nominal_reference(sim, cached.desired)
+                nominal = _NominalCheck(nref, L, float(cached.desired_low[L - 1]))
             else:  # the executed rows keep min_clear: reference row k keeps min_clear - w(Qd_k, Q_k)
                 gap = float(self.robot.joint_distance(Qd1, runs[0].qpos).max())
-                ref = self._nominal_reference(sim, Qd1) if self.fail is None else _NominalReference(self.scene, Qd1)
-                nominal = _NominalCheck(ref, len(Qd1), float(min_clear) - gap)
+                nref = self._nominal_reference(sim, Qd1) if self.fail is None else _NominalReference(self.scene, Qd1)
+                nominal = _NominalCheck(nref, len(Qd1), float(min_clear) - gap)
         escape_lb = -math.inf
         if escape_rows is not None and len(escape_rows):
             # every executed row k keeps min_clear, and clearance is 1-Lipschitz in joint_distance
@@ -458,15 +465,16 @@ class _Trial:
     # ------------------------------------------------------------- kinematic
     def run_kinematic(self, sim: Simulator | None = None) -> _Result:
         rows = self._kinematic_rows(sim) if self.fail is not None else None
-        L = self.lock_step
+        L = self.lock_step or 0
         Qd1 = rows[0][:min(L, self.n_nom)] if rows is not None else self._segments()[0]
         finfo = None
         held = self.settle_steps + 1
+        moving: tuple[np.ndarray, ...]
         if self.fail is not None:
             if rows is not None and L <= self.n_nom:  # the same numbers as nom.sample(L * dt) (elementwise arithmetic)
                 q_now, qd_now = rows[0][L], rows[3][L]
             else:
-                q_now, qd_now, _ = self.nom.sample(self.lock_step * self.dt)
+                q_now, qd_now, _ = self.nom.sample(L * self.dt)
             ref = post_lock_reference(self.ctx, self.fail.fixed_joint(q_now), q_now, qd_now, derivatives=False)
             Qd2 = ref.q
             finfo = ref.failure_fields()
@@ -478,14 +486,16 @@ class _Trial:
             final = self.nom.path[-1].copy()  # the end point, at rest
         if rows is not None:  # rows before the lock: known exactly; the escape as usual
             # Qd2 = escape rows + final; with the prefix's exact minimum as the known minimum
-            c_min, n_contact, c_end = step_clearances(self.scene, Qd2, known_min=float(rows[1][L - 1]) if L else math.inf)
+            known = float(rows[1][L - 1]) if L else math.inf
+            c_min, n_contact, c_end = step_clearances(self.scene, Qd2, known_min=known)
             if L:
                 n_contact += int(rows[2][L - 1])
         else:
             c_min, n_contact, c_end = step_clearances(self.scene, np.vstack([*moving, final[None]]))
         contact = n_contact - int(c_end < 0.0) + (held - 1) * int(c_end < 0.0)
         # the held rows (settle) are the final point; only `held - 1` of them are steps before the end
-        return _Result(moving, held - 1, None, final, contact, c_min, 0, self.lock_step, finfo, None)  # no tracking error
+        # no tracking error (bound None)
+        return _Result(moving, held - 1, None, final, contact, c_min, 0, self.lock_step, finfo, None)
 
     # ------------------------------------------------------------- summary
     def _certificate(self, res: _Result, record: FailureRecord | None, margin: float, cert_margin: float) -> str | None:
@@ -535,6 +545,7 @@ class _Trial:
         fail_joint, fail_time = 0, float("nan")
         expected = True
         if self.fail is not None:
+            assert res.lock_step is not None and res.failure is not None  # a failure was run
             fail_joint = self.fail.joint
             fail_time = res.lock_step * dt
             expected = self.fail.joint in self.tolerant
