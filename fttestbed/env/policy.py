@@ -1,31 +1,22 @@
 """PlanPolicy: the planner's answer as a dm_env policy (the reference controller of the env).
 
 ``PlanPolicy(plan)`` maps a ``dm_env.TimeStep`` of :func:`fttestbed.env.load`'s environment to
-an action. Before a failure it tracks the time-parameterized nominal path
-(:func:`fttestbed.sim.timing.nominal_trajectory`); at the first observation with a
-``locked_joint`` it takes ``q_now``, ``qd_now`` from that observation and switches to the
-reference of ``ft.simulate`` after a lock, :func:`fttestbed.sim.reference.post_lock_reference`
-(the one home of that rule): the plan's on-surface escape for a tolerant joint or the
-damped-least-squares best effort (:func:`fttestbed.sim.recovery.recovery_path`), restarted at
-the observed state with the predicted post-brake velocity and blended into the escape within
-the torque limits, fed as a discrete reference. Each step's torque is the computed-torque law
-of ``ft.simulate`` (same gains, zero gains and torque on the locked joint, implicit-damping
-compensation after the lock), evaluated on the policy's own MjData of the scenario's
-simulation model (a :class:`fttestbed.sim.simulator.Simulator` of ``plan.scene``, built as
-``ft.simulate`` builds it) at the observed ``qpos``, ``qvel``.
+an action. Before a failure it tracks the time-parameterized nominal path; at the first
+observation with a ``locked_joint`` it drives the other joints along the reference of
+``ft.simulate`` after a failure (:func:`fttestbed.sim.reference.post_lock_reference`, the one
+home of that rule), restarted at the observed state. Its controller is ``ft.simulate``'s
+(:func:`fttestbed.sim.controller.make_controller`), computing with its own model of the arm
+at the observed ``qpos``, ``qvel``; the policy's Simulator of ``plan.scene`` is never stepped.
 
 With ``control_timestep`` equal to the physics timestep the policy acts every physics step,
-exactly like ``ft.simulate``'s loop, and env + PlanPolicy reproduce ``ft.simulate``'s trial for
-the same failure (the same states, bit for bit: the blend's torque check uses the bias forces
-of the previous observation, as ``ft.simulate`` uses those of the step before the lock). With a
-longer control timestep the torque is held over the control interval (zero-order hold) and the
-lock is seen at the next control step, so the escape starts from a later ``q_now`` and may take
-another route on the failure surface (measured on paper_a, joint 1 locking at 0.3 of the
-nominal duration, 10 ms control step: states up to 0.2 rad apart mid-escape, the goal still
-reached to 6e-7 m).
-
-``action="position"`` returns the reference position q_d(t) instead (for the env's
-position-target action), wrapped to [-pi, pi) on unlimited hinges.
+like ``ft.simulate``'s loop, and env + PlanPolicy reproduce ``ft.simulate``'s trial bit for bit
+(the blend's torque check uses the bias forces of the previous observation, as ``ft.simulate``
+uses those of the step before the lock). With a longer control timestep the torque is held
+over the control interval and the lock is seen at the next control step, so the escape may
+take another route on the failure surface (paper_a, joint 1 locking at 0.3 of the nominal
+duration, 10 ms control step: states up to 0.2 rad apart mid-escape, the goal still reached
+to 6e-7 m). ``action="position"`` returns the reference position q_d(t) instead, wrapped to
+[-pi, pi) on unlimited hinges.
 """
 
 from __future__ import annotations

@@ -1,4 +1,14 @@
-"""Simulation: time scaling, the failure and controller seams, the MuJoCo trial and its outcome."""
+"""Simulation: execute a plan in MuJoCo with a joint failure and judge the outcome.
+
+One concept per module: :mod:`.timing` (time scaling of joint-space paths), :mod:`.failure`
+(the Failure seam: what a failure does to the plant, the controller and the recovery; its
+JSON form and random draw), :mod:`.controller` (the Controller seam: torque law, its model
+of the arm and its tracking-error bound), :mod:`.simulator` (the plant: compiled model,
+locks, motors), :mod:`.recovery` (escape or best effort), :mod:`.reference` (the reference
+after a failure), :mod:`.trial` (``simulate``: one trial in either mode) and
+:mod:`.outcome` (its record). Derivations: ``docs/controller_bound.md``,
+``docs/nominal_certificate.md``.
+"""
 
 from __future__ import annotations
 

@@ -1,5 +1,10 @@
 """The record of one simulated trial: :class:`Outcome` and its :class:`FailureRecord`.
 
+An outcome is what a trial measured and what it means: whether the goal was reached (the
+final tool pose within tolerance), the obstacle contacts and smallest clearance, the
+tracking error next to the controller's bound and the margin it implies, and whether the
+plan's certificate covers the execution. Joints are 1-based in every field.
+
 :class:`Mode` (and :data:`MODES`, its values) says how a trial is simulated; :class:`Recovery`
 which recovery path followed the failure. The failure record carries the failure's kind,
 joint and parameters (from :meth:`~.failure.Failure.to_dict`) with its onset on the step grid

@@ -1,37 +1,20 @@
-"""The simulation model of a scene: compiled once, with one inactive lock equality per joint.
+"""The simulated plant of a scene: its compiled MuJoCo model, state, joint locks and motors.
 
 :class:`Simulator` owns the compiled ``MjModel`` (the scene's simulation model: obstacles at
-margin 0, the ``geomdist`` sensors unless ``sensors=False``; plus the lock equalities), its
-``MjData``, the obstacle geom mask and the motors' control limits. The sensors cost about half
-of each ``mj_step1`` among ten obstacles; :func:`~fttestbed.sim.trial.simulate` builds its
-Simulators without them and takes the clearance of the recorded steps afterwards. Build one per scene and pass it to
-:func:`~fttestbed.sim.trial.simulate` for repeated trials; it is reset at the start of every
-trial. Not thread-safe (one MjData); use one per thread or process.
+margin 0, the ``geomdist`` sensors unless ``sensors=False``, one inactive lock equality per
+joint), its ``MjData``, the obstacle geom mask and the motors' control limits. It is the
+*plant*: failures act on it (:meth:`Simulator.lock`, the :class:`~.failure.Plant` protocol)
+and controllers read its measured state, but compute with their own model of the arm
+(:class:`~.controller.ArmModel`). Build one per scene and pass it to
+:func:`~fttestbed.sim.trial.simulate` for repeated trials (it is reset at the start of each,
+and remembers the plan's nominal run, :meth:`Simulator.memo`). Not thread-safe (one MjData).
 
-Joint lock
-----------
-Equality ``fttestbed_lock{i}`` constrains joint ``i`` alone (``joint1`` = that joint,
-polycoef 0) with ``solref = (2 dt, 1)`` and ``solimp = (0.99, 0.999, 0.001)``. :meth:`lock`
-sets ``eq_data[i, 0] = q_i - qpos0_i`` and activates it: the joint is braked where it is. With
-these constants the brake stops a joint moving at 1 rad/s within one step; the measured drift
-of a locked joint stays below 1e-4 rad.
-
-Actuators
----------
-Dynamic mode sends computed torques (:mod:`.controller`) as ``ctrl``, which means torque only
-for a direct torque motor per joint (``motor``: joint transmission, fixed gain 1, no bias,
-gear 1), as in the bundled models. Any other actuation (MuJoCo Menagerie arms ship position
-servos, ``general`` with ``biastype="affine"``, whose ``ctrl`` is a joint angle) is replaced in
-the simulation model by :func:`motorize`: the arm's actuators are deleted and one torque motor
-per joint is added, bounded by :func:`torque_limits` -- the model's own torque bounds where it
-has them (a motor's ``ctrlrange`` x gear x gain, else the actuator's ``forcerange``, else the
-joint's ``actuatorfrcrange``), else the published limits of :data:`TORQUE_LIMITS_NM`, else an
-error naming the arm. A position servo's ``ctrlrange`` is a position range [rad], never a
-torque bound. A geared drive also has rotor inertia reflected to its joint: a replaced joint
-whose MJCF declares no ``armature`` gets :data:`MOTOR_ARMATURE` (the bundled PA-10's and
-Panda's value; without it the light distal joints of Menagerie's iiwa 14 take the reaction of
-a lock on joint 1 as a 2e-2 rad tracking transient, with it < 5e-3 rad). The robot's own
-model (kinematics, planning) is not changed.
+Dynamic mode commands torque, so an arm whose actuators are not one direct torque motor per
+joint (MuJoCo Menagerie arms ship position servos) gets them replaced in the simulation
+model by :func:`motorize`, bounded by :func:`torque_limits`; the robot's own model
+(kinematics, planning) is not changed. The sensors cost about half of each ``mj_step1``
+among ten obstacles, so ``simulate`` builds its Simulators without them and takes the
+clearance of the recorded steps afterwards.
 """
 
 from __future__ import annotations
@@ -60,7 +43,7 @@ TORQUE_LIMITS_NM: dict[str, tuple[float, ...]] = {
 #: The state a run is resumed from (time, qpos, qvel, act, ctrl, applied forces, eq_active,
 #: mocap, userdata, plugin state and the solver's warm start): ``mjSTATE_INTEGRATION``.
 STATE_SPEC = int(mujoco.mjtState.mjSTATE_INTEGRATION)
-#: Rotor inertia [kg m^2] given to a replaced joint whose MJCF declares armature 0 (module docstring).
+#: Rotor inertia [kg m^2] given to a replaced joint whose MJCF declares armature 0 (:func:`motorize`).
 MOTOR_ARMATURE = 0.1
 MSG_NO_TORQUE_LIMITS = (
     "robot {name!r}: dynamic mode needs joint torque limits and the model has none for joint {joint} "
@@ -88,7 +71,7 @@ def is_direct_torque(m: mujoco.MjModel, dof: int) -> bool:
 
 
 def torque_limits(model: mujoco.MjModel, name: str | None = None) -> np.ndarray:
-    """(dof, 2) joint torque limits [N m] of an arm model (module docstring: the sources, in order).
+    """(dof, 2) joint torque limits [N m] of an arm model (:func:`motorize`: the sources, in order).
 
     ``name`` looks up :data:`TORQUE_LIMITS_NM` (default: the MJCF model name); RobotError naming
     the arm and joint when no source has a bound.
@@ -122,7 +105,23 @@ def torque_limits(model: mujoco.MjModel, name: str | None = None) -> np.ndarray:
 def motorize(spec: mujoco.MjSpec, limits: np.ndarray, armature: float = MOTOR_ARMATURE) -> None:
     """Replace the actuators of ``spec`` by one torque motor per joint (in joint order), gain 1,
     gear 1, ``ctrlrange = limits[i]`` [N m] ((dof, 2)); keyframe ``ctrl`` becomes zeros (dof,);
-    joints with armature 0 get ``armature`` [kg m^2]."""
+    joints with armature 0 get ``armature`` [kg m^2].
+
+    Dynamic mode sends computed torques (:mod:`.controller`) as ``ctrl``, which means torque only
+    for a direct torque motor per joint (``motor``: joint transmission, fixed gain 1, no bias,
+    gear 1), as in the bundled models. Any other actuation (MuJoCo Menagerie arms ship position
+    servos, ``general`` with ``biastype="affine"``, whose ``ctrl`` is a joint angle) is replaced in
+    the simulation model by :func:`motorize`: the arm's actuators are deleted and one torque motor
+    per joint is added, bounded by :func:`torque_limits` -- the model's own torque bounds where it
+    has them (a motor's ``ctrlrange`` x gear x gain, else the actuator's ``forcerange``, else the
+    joint's ``actuatorfrcrange``), else the published limits of :data:`TORQUE_LIMITS_NM`, else an
+    error naming the arm. A position servo's ``ctrlrange`` is a position range [rad], never a
+    torque bound. A geared drive also has rotor inertia reflected to its joint: a replaced joint
+    whose MJCF declares no ``armature`` gets :data:`MOTOR_ARMATURE` (the bundled PA-10's and
+    Panda's value; without it the light distal joints of Menagerie's iiwa 14 take the reaction of
+    a lock on joint 1 as a 2e-2 rad tracking transient, with it < 5e-3 rad). The robot's own
+    model (kinematics, planning) is not changed.
+    """
     for act in list(spec.actuators):
         spec.delete(act)
     joints = list(spec.joints)
@@ -279,7 +278,14 @@ class Simulator:
         return self.data
 
     def lock(self, joint0: int, value: float) -> None:
-        """Lock joint ``joint0`` (0-based) at ``value`` [rad] from the next ``mj_step1`` on."""
+        """Lock joint ``joint0`` (0-based) at ``value`` [rad] from the next ``mj_step1`` on.
+
+        Equality ``fttestbed_lock{i}`` constrains joint ``i`` alone (``joint1`` = that joint,
+        polycoef 0) with ``solref = (2 dt, 1)`` and ``solimp = (0.99, 0.999, 0.001)``. :meth:`lock`
+        sets ``eq_data[i, 0] = q_i - qpos0_i`` and activates it: the joint is braked where it is. With
+        these constants the brake stops a joint moving at 1 rad/s within one step; the measured drift
+        of a locked joint stays below 1e-4 rad.
+        """
         self._check_open()
         eq = self.eq_ids[joint0]
         self.model.eq_data[eq, 0] = value - self.model.qpos0[joint0]

@@ -5,27 +5,10 @@ trajectory ``q_d(t)``, ``qd_d(t)``, ``qdd_d(t)`` that starts and ends at rest (o
 given speed along the path, for an escape that begins while the arm moves), passes through
 every vertex, and respects the limits ``|qd_i| <= vmax_i`` and ``|qdd_i| <= amax_i``.
 
-Method
-------
-1. **Geometric curve.** The vertices are parameterized by cumulative chord length ``s`` [rad]
-   (Euclidean norm in joint space) and interpolated by a shape-preserving piecewise cubic
-   Hermite curve (PCHIP, Fritsch-Carlson). The curve is C1 (so joint velocity is continuous),
-   passes through every vertex, and on each polyline segment every coordinate is monotone
-   between the segment's end values: the curve never leaves the joint-space box spanned by a
-   segment's end points, a coordinate that is constant along the polyline (the locked joint of
-   an escape path) stays exactly constant, and per-joint monotone paths (the paper's
-   monotonic paths) stay monotone. For a dense planner polyline the deviation from the
-   certified straight segments is bounded by the box, i.e. by ``Robot.joint_distance`` of the
-   segment's ends in the workspace.
-2. **Time scaling** ``s(t)`` by the phase-plane method: on a grid of ``s`` (every vertex plus
-   subdivisions no longer than :data:`GRID_STEP`) the speed ``u = sdot^2`` is piecewise linear
-   in ``s`` (constant ``sddot`` per grid interval). With ``q' = dq/ds`` and ``q'' = d2q/ds2``,
-   ``qd = q' sdot`` and ``qdd = q'' sdot^2 + q' sddot``; on each interval the exact maxima of
-   ``|q_i'|`` (a quadratic) and ``|q_i''|`` (linear) bound ``u`` by the velocity limit and by
-   half the acceleration limit, and ``sddot`` by the acceleration budget that remains. A
-   forward (accelerate) and a backward (brake) pass, vectorized as min-plus prefix sums, give
-   the fastest such profile: trapezoidal in ``s`` on straight stretches, slowing down where
-   the path bends. The limits hold exactly (up to rounding), not only at grid points.
+Method (:func:`time_parameterize`): a shape-preserving PCHIP curve through the vertices
+(it stays inside each segment's joint-space box, so a joint constant along the polyline, the
+locked joint of an escape, stays exactly constant), then the fastest phase-plane time scaling
+under the limits, which hold exactly, not only at grid points.
 
 ``q_d(0)`` is exactly the first vertex and ``q_d(T)`` exactly the last one. Position and
 velocity are continuous; acceleration is piecewise continuous (it jumps at grid points).
@@ -336,7 +319,27 @@ def time_parameterize(
     amax: object = DEFAULT_AMAX,
     start_velocity: object | None = None,
 ) -> Trajectory:
-    """Time-parameterize a polyline ``path`` (N, dof) [rad]; see the module docstring.
+    """Time-parameterize a polyline ``path`` (N, dof) [rad] (module docstring).
+
+    1. **Geometric curve.** The vertices are parameterized by cumulative chord length ``s`` [rad]
+       (Euclidean norm in joint space) and interpolated by a shape-preserving piecewise cubic
+       Hermite curve (PCHIP, Fritsch-Carlson). The curve is C1 (so joint velocity is continuous),
+       passes through every vertex, and on each polyline segment every coordinate is monotone
+       between the segment's end values: the curve never leaves the joint-space box spanned by a
+       segment's end points, a coordinate that is constant along the polyline (the locked joint of
+       an escape path) stays exactly constant, and per-joint monotone paths (the paper's
+       monotonic paths) stay monotone. For a dense planner polyline the deviation from the
+       certified straight segments is bounded by the box, i.e. by ``Robot.joint_distance`` of the
+       segment's ends in the workspace.
+    2. **Time scaling** ``s(t)`` by the phase-plane method: on a grid of ``s`` (every vertex plus
+       subdivisions no longer than :data:`GRID_STEP`) the speed ``u = sdot^2`` is piecewise linear
+       in ``s`` (constant ``sddot`` per grid interval). With ``q' = dq/ds`` and ``q'' = d2q/ds2``,
+       ``qd = q' sdot`` and ``qdd = q'' sdot^2 + q' sddot``; on each interval the exact maxima of
+       ``|q_i'|`` (a quadratic) and ``|q_i''|`` (linear) bound ``u`` by the velocity limit and by
+       half the acceleration limit, and ``sddot`` by the acceleration budget that remains. A
+       forward (accelerate) and a backward (brake) pass, vectorized as min-plus prefix sums, give
+       the fastest such profile: trapezoidal in ``s`` on straight stretches, slowing down where
+       the path bends. The limits hold exactly (up to rounding), not only at grid points.
 
     Args:
       path: vertices [rad]; N = 1 gives a trajectory of duration 0.

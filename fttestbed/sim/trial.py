@@ -14,12 +14,10 @@ and report the same fields, so their outcomes compare step for step.
   Fast: meant for campaigns.
 
 The failure is injected through its seam (:mod:`.failure`): at each event step, before its
-``mj_step1``, :meth:`~.failure.Failure.apply` acts on the plant; at the detection the controller
-drives the :meth:`~.failure.Failure.driven` joints and follows the reference of
-:func:`~.reference.post_lock_reference` for the fixed joint. A reused Simulator resumes the
-nominal run recorded once (same outcomes, bit for bit). Where things live: the compiled model in
-:mod:`.simulator`, the torque law and its bound in :mod:`.controller`, the escape choice in
-:mod:`.recovery`, time scaling in :mod:`.timing`, the result record in :mod:`.outcome`.
+``mj_step1``, :meth:`~.failure.Failure.apply` acts on the plant; from the detection on the
+controller drives the :meth:`~.failure.Failure.driven` joints along
+:func:`~.reference.post_lock_reference`. A reused Simulator resumes the nominal run recorded
+once (same outcomes, bit for bit); the plant is :mod:`.simulator`, the record :mod:`.outcome`.
 """
 
 from __future__ import annotations
