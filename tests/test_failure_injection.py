@@ -15,7 +15,9 @@ import pytest
 
 from fttestbed.planning.planner import plan as make_plan
 from fttestbed.scenario.format import load_scenario
-from fttestbed.sim.trial import LockedJointFailure, nominal_duration, simulate
+from fttestbed.sim.failure import LockedJointFailure
+from fttestbed.sim.timing import nominal_duration
+from fttestbed.sim.trial import simulate
 
 SCENARIOS = Path(__file__).resolve().parent.parent / "scenarios"
 PAPER = ["paper_a", "paper_b", "paper_c"]

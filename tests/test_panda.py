@@ -212,7 +212,7 @@ def test_panda_scenarios_tolerate_every_joint_in_dynamics(panda_plans, name):
     """The Panda scenarios plan with all seven joints tolerant (none is critical), and a lock
     of each joint at t = 0, mid-motion and a random time reaches the goal in MuJoCo dynamics
     with no obstacle contact and a locked-joint drift < 1e-3 rad."""
-    from fttestbed.sim.trial import LockedJointFailure, nominal_duration, simulate
+    from fttestbed.sim import LockedJointFailure, nominal_duration, simulate
 
     plan = panda_plans[name]
     assert plan.tolerant_joints == (1, 2, 3, 4, 5, 6, 7)

@@ -18,15 +18,9 @@ from scipy.spatial.transform import Rotation, Slerp
 import fttestbed as ft
 from fttestbed.collision.certify import step_clearances
 from fttestbed.kinematics.ik import newton_project, solve_ik
-from fttestbed.sim.trial import (
-    MAX_DRIFT_RAD,
-    ORIENTATION_TOL_RAD,
-    POSITION_TOL_M,
-    SETTLE_TIME_S,
-    LockedJointFailure,
-    nominal_duration,
-)
-from fttestbed.sim.timing import DEFAULT_AMAX, DEFAULT_VMAX, time_parameterize
+from fttestbed.sim.failure import LockedJointFailure
+from fttestbed.sim.timing import DEFAULT_AMAX, DEFAULT_VMAX, nominal_duration, time_parameterize
+from fttestbed.sim.trial import MAX_DRIFT_RAD, ORIENTATION_TOL_RAD, POSITION_TOL_M, SETTLE_TIME_S
 
 #: Bound on the dynamic tracking error [rad]. Justification: the PA-10's Lipschitz radii
 #: (Robot.lipschitz) sum to 5.67 m/rad, so 1e-3 rad on every joint moves any robot point by at

@@ -40,9 +40,7 @@ from ..kinematics.robot import Robot
 from ..planning.plan import Plan
 from .controller import NATURAL_FREQUENCY, PhaseTracking, RecoveryTracking, make_controller
 from .failure import Failure, resolve_failure
-from .failure import LockedJointFailure as LockedJointFailure  # re-exported (``import ... as`` idiom)
-from .outcome import MODES, FailureRecord, Mode, Recovery
-from .outcome import Outcome as Outcome  # re-exported
+from .outcome import MODES, FailureRecord, Mode, Outcome, Recovery
 from .reference import ReferenceContext, post_lock_reference
 from .simulator import Simulator, StepRecord, _limit_key, summarize_track
 from .timing import (
@@ -50,7 +48,6 @@ from .timing import (
     DEFAULT_VMAX,
     PLAN_ATTRIBUTES,
     Trajectory,
-    nominal_duration as nominal_duration,  # re-exported: callers import it from here
     nominal_trajectory,
     plan_attr,
     steps_for,
@@ -112,9 +109,9 @@ def simulate(
         ``nominal_path`` (T, dof), ``tolerant_joints`` (1-based), ``escape_path(joint, q_now)``
         -> (N, dof) polyline from q_now with that joint fixed, ending on the goal pose.
       failure: None (no failure), a :class:`~.failure.Failure` (e.g. a
-        :class:`LockedJointFailure`), its JSON form ``{"kind": "lock", "joint": j, "time": t}``,
+        :class:`~.failure.LockedJointFailure`), its JSON form ``{"kind": "lock", "joint": j, "time": t}``,
         or ``"random"`` (a lock of a tolerant joint at a time drawn with ``rng``, see
-        :meth:`LockedJointFailure.random`); :func:`~.failure.resolve_failure`.
+        :meth:`~.failure.LockedJointFailure.random`); :func:`~.failure.resolve_failure`.
       rng: seed or Generator for ``failure="random"``.
       mode: ``"dynamic"`` or ``"kinematic"`` (:class:`Mode`).
       settle_time: hold time at the end before the pose error is measured [s].
