@@ -16,7 +16,7 @@ pose error to the goal, clearance, the one-hot failed joint, time), the ``torque
 ``position`` action (the computed-torque inner loop of ``ft.simulate`` toward the target),
 the reward (minus the capped pose error per second, ``-time_limit`` on a contact) and the
 termination (contact, or the goal held for ``SETTLE_TIME_S``) read the tool site of
-``[robot] tool_site``; the README's environment section gives the details.
+``[robot] tool_site``; :class:`FailureTask` gives the details.
 """
 
 from __future__ import annotations
@@ -86,6 +86,40 @@ class FailureTask(control.Task):
 
     Built by :func:`fttestbed.env.load`; ``failures`` is a callable drawing the episode's
     :class:`~fttestbed.sim.failure.Failure` (or None) at each reset.
+
+    Observation (``OrderedDict``, every entry float64, ``specs.Array``)
+        ``qpos`` (dof,) [rad], ``qvel`` (dof,) [rad/s]; ``goal_position_error`` (3,) [m] = goal
+        position - position of the robot's ``tool_site`` (world frame; components outside the
+        task are 0, e.g. z for a planar ``xy`` task); ``goal_orientation_error`` (3,) [rad] = world-frame rotation vector
+        from the tool to the goal orientation (0 for tasks without orientation); ``clearance``
+        (1,) [m] = smallest ``geomdist`` reading of the moving robot geoms to the obstacles
+        (negative when penetrating, at most ``CLEARANCE_CAP`` = 1 m; the fixed base is not
+        observed); ``locked_joint`` (dof,) one-hot of the failed joint (all 0 before the
+        failure's detection); ``time`` (1,) [s] since the start of the motion.
+
+    Action (``specs.BoundedArray`` (dof,) float64)
+        ``"torque"``: joint torques [N m] within the motors' ``ctrlrange`` (MuJoCo clamps beyond).
+        ``"position"``: joint position targets [rad] within the joint ranges (``jnt_range`` of a
+        limited joint, [-pi, pi] for an unlimited hinge, whose error is wrapped the short way
+        round). The inner loop, every physics step, is the computed-torque law of ``ft.simulate``
+        with the target as reference and zero reference velocity and acceleration::
+
+            tau = M(q) (Kp (q_target - q) - Kd qd) + qfrc_bias - qfrc_passive,  Kp = wn^2, Kd = 2 wn
+
+        (wn = 50 rad/s): critically damped convergence to the target, gravity compensated.
+
+    Reward (one control step of length ``dt_c`` [s])
+        ``r = -dt_c * min(1, |e_p| / POSITION_SCALE_M + |e_o| / ORIENTATION_SCALE_RAD)`` with the
+        pose errors after the step, so a return lies in [-time_limit, 0] and is minus the time
+        integral of the (capped, normalized) pose error. A step with an obstacle contact (a robot
+        geom penetrating an obstacle, dist < 0, at any physics step of it; the contact test of
+        ``ft.simulate``) instead gets ``r = -time_limit``: no contact is ever worth it.
+
+    Termination
+        On obstacle contact (discount 0) or once the goal has been held (``|e_p| <= POSITION_TOL_M``
+        and ``|e_o| <= ORIENTATION_TOL_RAD`` at every control step) for ``SETTLE_TIME_S`` = 0.5 s
+        (discount 0: the trial is over and succeeded). The environment truncates at the time limit
+        (discount 1).
     """
 
     def __init__(self, plan: Any, sim: Simulator, failures: Callable[[], Failure | None], action: str,
