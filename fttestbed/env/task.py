@@ -90,8 +90,9 @@ class FailureTask(control.Task):
     Observation (``OrderedDict``, every entry float64, ``specs.Array``)
         ``qpos`` (dof,) [rad], ``qvel`` (dof,) [rad/s]; ``goal_position_error`` (3,) [m] = goal
         position - position of the robot's ``tool_site`` (world frame; components outside the
-        task are 0, e.g. z for a planar ``xy`` task); ``goal_orientation_error`` (3,) [rad] = world-frame rotation vector
-        from the tool to the goal orientation (0 for tasks without orientation); ``clearance``
+        task are 0, e.g. z for a planar ``xy`` task); ``goal_orientation_error`` (3,) [rad] =
+        world-frame rotation vector from the tool to the goal orientation (0 for tasks without
+        orientation); ``clearance``
         (1,) [m] = smallest ``geomdist`` reading of the moving robot geoms to the obstacles
         (negative when penetrating, at most ``CLEARANCE_CAP`` = 1 m; the fixed base is not
         observed); ``locked_joint`` (dof,) one-hot of the failed joint (all 0 before the
