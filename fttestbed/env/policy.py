@@ -1,35 +1,27 @@
 """PlanPolicy: the planner's answer as a dm_env policy (the reference controller of the env).
 
 ``PlanPolicy(plan)`` maps a ``dm_env.TimeStep`` of :func:`fttestbed.env.load`'s environment to
-an action. Before a failure it tracks the time-parameterized nominal path
-(:func:`fttestbed.sim.timing.nominal_trajectory`); at the first observation with a
-``locked_joint`` it takes ``q_now``, ``qd_now`` from that observation and switches to the
-reference of ``ft.simulate`` after a lock, :func:`fttestbed.sim.reference.post_lock_reference`
-(the one home of that rule): the plan's on-surface escape for a tolerant joint or the
-damped-least-squares best effort (:func:`fttestbed.sim.recovery.recovery_path`), restarted at
-the observed state with the predicted post-brake velocity and blended into the escape within
-the torque limits, fed as a discrete reference. Each step's torque is the computed-torque law
-of ``ft.simulate`` (same gains, zero gains and torque on the locked joint, implicit-damping
-compensation after the lock), evaluated on the policy's own MjData of the scenario's
-simulation model (a :class:`fttestbed.sim.simulator.Simulator` of ``plan.scene``, built as
-``ft.simulate`` builds it) at the observed ``qpos``, ``qvel``.
+an action. Before a failure it tracks the time-parameterized nominal path; at the first
+observation with a ``locked_joint`` it drives the other joints along the reference of
+``ft.simulate`` after a failure (:func:`fttestbed.sim.reference.post_lock_reference`, the one
+home of that rule), restarted at the observed state. Its controller is ``ft.simulate``'s
+(:func:`fttestbed.sim.controller.make_controller`), computing with its own model of the arm
+at the observed ``qpos``, ``qvel``; the policy's Simulator of ``plan.scene`` is never stepped.
 
 With ``control_timestep`` equal to the physics timestep the policy acts every physics step,
-exactly like ``ft.simulate``'s loop, and env + PlanPolicy reproduce ``ft.simulate``'s trial for
-the same failure (the same states, bit for bit: the blend's torque check uses the bias forces
-of the previous observation, as ``ft.simulate`` uses those of the step before the lock). With a
-longer control timestep the torque is held over the control interval (zero-order hold) and the
-lock is seen at the next control step, so the escape starts from a later ``q_now`` and may take
-another route on the failure surface (measured on paper_a, joint 1 locking at 0.3 of the
-nominal duration, 10 ms control step: states up to 0.2 rad apart mid-escape, the goal still
-reached to 6e-7 m).
-
-``action="position"`` returns the reference position q_d(t) instead (for the env's
-position-target action), wrapped to [-pi, pi) on unlimited hinges.
+like ``ft.simulate``'s loop, and env + PlanPolicy reproduce ``ft.simulate``'s trial bit for bit
+(the blend's torque check uses the bias forces of the previous observation, as ``ft.simulate``
+uses those of the step before the lock). With a longer control timestep the torque is held
+over the control interval and the lock is seen at the next control step, so the escape may
+take another route on the failure surface (paper_a, joint 1 locking at 0.3 of the nominal
+duration, 10 ms control step: states up to 0.2 rad apart mid-escape, the goal still reached
+to 6e-7 m). ``action="position"`` returns the reference position q_d(t) instead, wrapped to
+[-pi, pi) on unlimited hinges.
 """
 
 from __future__ import annotations
 
+from collections.abc import Mapping
 from typing import Any
 
 import dm_env
@@ -38,10 +30,11 @@ import numpy as np
 
 from ..errors import InputError
 from ..kinematics.angles import wrap_to_pi
-from ..sim.controller import NATURAL_FREQUENCY, ComputedTorqueController
+from ..sim.controller import NATURAL_FREQUENCY, make_controller
+from ..sim.failure import FixedJoint
 from ..sim.outcome import Recovery
-from ..sim.reference import PostLockReference, post_lock_reference
-from ..sim.simulate import SETTLE_TIME_S
+from ..sim.reference import PostLockReference, ReferenceContext, post_lock_reference
+from ..sim.trial import SETTLE_TIME_S
 from ..sim.simulator import Simulator
 from ..sim.timing import DEFAULT_AMAX, DEFAULT_VMAX, nominal_trajectory, steps_for
 from .task import ACTIONS
@@ -77,6 +70,7 @@ class PlanPolicy:
         self.settle_steps = steps_for(float(settle_time), self.dt)
         self._ctrl_lo, self._ctrl_hi = self.sim.ctrl_lo, self.sim.ctrl_hi
         self._wn = float(natural_frequency)
+        self._ctx = ReferenceContext(plan, self.dt, self.settle_steps, vmax, amax, escape_start)
         self.reset()
 
     def reset(self) -> None:
@@ -87,7 +81,7 @@ class PlanPolicy:
         """1-based locked joint once observed."""
         self._lock_step = 0
         self._bias = np.zeros(self.dof)  # qfrc_bias - qfrc_passive of the previous observation
-        self.controller = ComputedTorqueController(self.dof, self._wn)
+        self.controller = make_controller(self.model, self._wn)
         """The computed-torque law of ``ft.simulate`` (reset with the episode)."""
 
     @property
@@ -103,7 +97,7 @@ class PlanPolicy:
 
     def __call__(self, time_step: dm_env.TimeStep) -> np.ndarray:
         obs = getattr(time_step, "observation", None)
-        if not hasattr(time_step, "first") or not hasattr(obs, "keys") or "locked_joint" not in obs:
+        if not hasattr(time_step, "first") or not isinstance(obs, Mapping) or "locked_joint" not in obs:
             raise InputError(ERR_NOT_TIMESTEP.format(type=type(time_step).__name__))
         if time_step.first():
             self.reset()
@@ -115,10 +109,10 @@ class PlanPolicy:
             j = int(np.argmax(locked))
             self.locked_joint = j + 1
             self._lock_step = k
-            self.post_lock = post_lock_reference(
-                self.plan, j + 1, q, qd, dt=self.dt, settle_steps=self.settle_steps, sim=self.sim,
-                controller=self.controller, bias=self._bias, vmax=self.vmax, amax=self.amax,
-                escape_start=self.escape_start)
+            self.controller.drive(locked == 0)  # the observed failure's undriven joint
+            self.controller.start_recovery()
+            self.post_lock = post_lock_reference(self._ctx, FixedJoint(j, float(q[j])), q, qd,
+                                                 controller=self.controller, bias=self._bias)
         qr, vr, ar = self.reference(k)
         d = self.data
         d.qpos[:] = q
@@ -129,7 +123,7 @@ class PlanPolicy:
         if self.action == "position":
             return wrap_to_pi(qr, self.robot.wraps)
         ff = self.controller.feedforward(qr[None], vr[None], ar[None])[0]
-        tau = self.controller.torque(self.model, d, ff, np.empty(self.dof))
+        tau = self.controller.torque(d, ff, np.empty(self.dof))
         return np.clip(tau, self._ctrl_lo, self._ctrl_hi)
 
 

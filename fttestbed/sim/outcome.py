@@ -1,4 +1,16 @@
-"""The record of one simulated trial: :class:`Outcome` and its :class:`FailureRecord`."""
+"""The record of one simulated trial: :class:`Outcome` and its :class:`FailureRecord`.
+
+An outcome is what a trial measured and what it means: whether the goal was reached (the
+final tool pose within tolerance), the obstacle contacts and smallest clearance, the
+tracking error next to the controller's bound and the margin it implies, and whether the
+plan's certificate covers the execution. Joints are 1-based in every field.
+
+:class:`Mode` (and :data:`MODES`, its values) says how a trial is simulated; :class:`Recovery`
+which recovery path followed the failure. The failure record carries the failure's kind,
+joint and parameters (from :meth:`~.failure.Failure.to_dict`) with its onset on the step grid
+and what happened after it. ``to_dict`` of a record is reproducible (the same inputs
+give the same JSON bytes); wall-clock time is only added on request.
+"""
 
 from __future__ import annotations
 
@@ -6,21 +18,28 @@ import io
 from dataclasses import dataclass, field, fields
 from enum import StrEnum
 from pathlib import Path
-from typing import Any
-from collections.abc import Iterator
+from typing import TYPE_CHECKING, Any
+from collections.abc import Mapping
 
 import numpy as np
 
 from ..io import atomic_write
 
+if TYPE_CHECKING:  # type only: failure.py does not import this module, but keep outcome light
+    from .failure import Failure
+
 
 class Mode(StrEnum):
-    """How a trial is simulated (see :mod:`fttestbed.sim.simulate`)."""
+    """How a trial is simulated (see :mod:`fttestbed.sim.trial`)."""
 
     DYNAMIC = "dynamic"
     """MuJoCo dynamics with the computed-torque controller and an equality joint lock."""
     KINEMATIC = "kinematic"
     """qpos set to the time-parameterized path; clearance checked per step."""
+
+
+#: Simulation modes (the values of :class:`Mode`): the one list of valid ``mode`` strings.
+MODES = tuple(m.value for m in Mode)
 
 
 class Recovery(StrEnum):
@@ -34,9 +53,12 @@ class Recovery(StrEnum):
 
 @dataclass(frozen=True)
 class FailureRecord:
-    """What happened at and after the lock. Serialised by :meth:`to_dict` in field order;
-    optional fields that do not apply (None) are left out."""
+    """What happened at and after the failure. Serialised by :meth:`to_dict` in field order
+    (``parameters`` after ``requested_time_s``); optional fields that do not apply (None) are
+    left out."""
 
+    kind: str
+    """The failure's kind (``"lock"``, :data:`~.failure.FAILURE_KINDS`)."""
     joint: int
     """Locked joint (1-based)."""
     time_s: float
@@ -66,6 +88,17 @@ class FailureRecord:
     velocity already; :mod:`~fttestbed.sim.controller`, Escape start)."""
     blend_accel_rad_s2: float | None = None
     """Dynamic mode: the blend's largest acceleration [rad/s^2] (infinity norm)."""
+    parameters: tuple[tuple[str, Any], ...] = ()
+    """The kind's own parameters (its JSON form beyond ``kind``, ``joint``, ``time_s``); none for a lock."""
+
+    @classmethod
+    def of(cls, failure: Failure, time_s: float, measured: Mapping[str, Any]) -> FailureRecord:
+        """The record of ``failure`` with onset step time ``time_s`` [s] and the ``measured``
+        fields (recovery, escape, drift, ...)."""
+        spec = failure.to_dict()
+        params = tuple((k, v) for k, v in spec.items() if k not in ("kind", "joint", "time_s"))
+        return cls(kind=str(spec["kind"]), joint=failure.joint, time_s=time_s, requested_time_s=failure.time,
+                   parameters=params, **measured)
 
     def to_dict(self) -> dict[str, Any]:
         """JSON-ready dict (recovery as its string value; None fields omitted)."""
@@ -75,25 +108,13 @@ class FailureRecord:
             if v is None:
                 continue
             out[name] = str(v) if isinstance(v, Recovery) else v
+            if name == "requested_time_s":
+                out.update(self.parameters)
         return out
-
-    # Mapping-style read access, as for the dict this record replaces: record["max_drift_rad"].
-    def __getitem__(self, key: str) -> Any:
-        d = self.to_dict()
-        return d[key]
-
-    def __contains__(self, key: object) -> bool:
-        return key in self.to_dict()
-
-    def __iter__(self) -> Iterator[str]:
-        return iter(self.to_dict())
-
-    def keys(self):
-        return self.to_dict().keys()
 
 
 #: FailureRecord's field names in order (what :meth:`FailureRecord.to_dict` writes).
-_FAILURE_FIELDS = tuple(f.name for f in fields(FailureRecord))
+_FAILURE_FIELDS = tuple(f.name for f in fields(FailureRecord) if f.name != "parameters")
 
 
 @dataclass(frozen=True, eq=False)
@@ -120,7 +141,7 @@ class Outcome:
     tracking_error_bound_rad: float
     """Bound on ``max_tracking_error_rad`` [rad] derived from the controller's error dynamics,
     the time scaling's limits, the timestep and the lock transient
-    (:func:`~fttestbed.sim.controller.tracking_error_bound`; 0 in kinematic mode)."""
+    (:meth:`~fttestbed.sim.controller.ComputedTorqueController.tracking_bound`; 0 in kinematic mode)."""
     tracking_margin_m: float
     """``sum_i R_i bound_i`` [m] (``Robot.lipschitz``): how far any robot point can be from where
     the reference puts it; the clearance margin the execution needs."""
@@ -155,7 +176,7 @@ class Outcome:
     """Failed joint (1-based), 0 for none."""
     fail_time: float = float("nan")
     """Lock time [s] (NaN for none)."""
-    final_qpos: np.ndarray = field(default=None, repr=False)  # type: ignore[assignment]
+    final_qpos: np.ndarray | None = field(default=None, repr=False)
     """(dof,) configuration at the end of the settle time [rad]."""
     tolerant_joints: tuple[int, ...] = ()
     """The plan's tolerated joints (1-based): a lock of any other joint is a negative control."""
@@ -164,7 +185,7 @@ class Outcome:
         """JSON-ready summary (no trajectory arrays). Same inputs and seed give the same dict
         (and JSON bytes); ``timing=True`` adds the wall-clock ``wall_time_s``, which does not;
         ``final_qpos=False`` leaves out ``final_qpos`` (the last key; campaign records)."""
-        out = {
+        out: dict[str, Any] = {
             "reached": bool(self.reached),
             "position_error_m": float(self.position_error_m),
             "orientation_error_rad": float(self.orientation_error_rad),
@@ -186,7 +207,7 @@ class Outcome:
             "nominal_duration_s": float(self.nominal_duration_s),
             "saturated_steps": int(self.saturated_steps),
         }
-        if final_qpos:
+        if final_qpos and self.final_qpos is not None:
             out["final_qpos"] = [float(x) for x in self.final_qpos]
         if timing:
             out["wall_time_s"] = float(self.wall_time_s)
@@ -203,4 +224,4 @@ class Outcome:
         return atomic_write(path, buf.getvalue())
 
 
-__all__ = ["FailureRecord", "Mode", "Outcome", "Recovery"]
+__all__ = ["FailureRecord", "MODES", "Mode", "Outcome", "Recovery"]
