@@ -5,7 +5,7 @@ panda_a, panda_b), records each plan's JSON digest, and runs 63 seeded random fa
 scenario in each mode (6 x 2 x 63 = 756 trials) through the public API, recording every
 outcome's JSON and a digest of its executed trajectory (plans: their content without the absolute
 robot path, the digests, the legacy robot fields and the format tag). ``python bench/snapshot.py --compare
-A.json B.json`` prints the number of differing plans and trials (exit 1 if any differ), so a
+A.json B.json [--ignore KEY,...]`` prints the number of differing plans and trials (exit 1 if any differ), so a
 refactor can show that results did not change. Uses only ``fttestbed``'s flat API.
 """
 
@@ -59,11 +59,29 @@ def snapshot() -> dict:
     return out
 
 
+def _strip(record: str | None, keys: set[str]) -> object:
+    """The outcome record with ``keys`` removed at any depth (an added field is a named change)."""
+    if record is None or not keys:
+        return record
+
+    def drop(x: object) -> object:
+        if isinstance(x, dict):
+            return {k: drop(v) for k, v in x.items() if k not in keys}
+        if isinstance(x, list):
+            return [drop(v) for v in x]
+        return x
+
+    return drop(json.loads(record))
+
+
 def main(argv: list[str]) -> int:
     if argv[:1] == ["--compare"]:
         a, b = (json.loads(Path(x).read_text()) for x in argv[1:3])
+        ignore = set(argv[argv.index("--ignore") + 1].split(",")) if "--ignore" in argv else set()
         dp = [n for n in a["plans"] if a["plans"][n] != b["plans"].get(n)]
-        dt = [k for k in a["trials"] if a["trials"][k] != b["trials"].get(k)]
+        dt = [k for k in a["trials"] if _strip(a["trials"][k], ignore) != _strip(b["trials"].get(k), ignore)]
+        if ignore:
+            print(f"ignoring keys {sorted(ignore)} at any depth of the outcome records")
         print(f"plans: {len(a['plans'])} compared, {len(dp)} differ {dp}")
         print(f"trials: {len(a['trials'])} compared, {len(dt)} differ {dt[:10]}")
         return 1 if dp or dt else 0
