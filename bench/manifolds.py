@@ -32,7 +32,7 @@ import numpy as np  # noqa: E402
 import fttestbed as ft  # noqa: E402
 from fttestbed.kinematics.ik import random_configuration  # noqa: E402
 from fttestbed.planning.manifolds import self_motion_manifolds, trace_many  # noqa: E402
-from fttestbed.planning.tracing import BatchKinematics  # noqa: E402
+from fttestbed.kinematics.batch import BatchKinematics  # noqa: E402
 
 FLOOR_S = 1.0
 FLOOR_RATIO = 1.5

@@ -78,7 +78,7 @@ def termination_check(seed: int) -> None:
     m = trace_manifold(robot, robot.forward(q), q, max_samples=CHECK_SAMPLES)
     dt = time.perf_counter() - t0
     per = dt / max(len(m.configs), 1)
-    print(f"\n== termination check: load_robot(panda.xml) (joint_limits={robot.joint_limits}, "
+    print(f"\n== termination check: load_robot(panda.xml) (joint_limits={robot.joint_limits_mode}, "
           f"enforced={robot.enforced.any()}, wraps={robot.wraps.all()}), budget {CHECK_SAMPLES}")
     print(f"  end reasons {m.end_reasons}, {len(m.configs)} samples in {dt:.2f} s; "
           f"joint range swept {np.round(np.degrees(m.configs.max(0) - m.configs.min(0)), 0).tolist()} deg; "

@@ -18,7 +18,8 @@ import pytest
 import fttestbed as ft
 from fttestbed.kinematics.ik import random_configuration, solve_ik
 from fttestbed.planning.manifolds import branch_flips, self_motion_manifolds, trace_manifold
-from fttestbed.planning.tracing import BatchKinematics, solve_ik_batch
+from fttestbed.kinematics.batch import BatchKinematics
+from fttestbed.kinematics.ik import solve_ik_batch
 
 DATA = Path(__file__).parent / "data"
 GAP = 0.02
@@ -194,3 +195,19 @@ def test_lockstep_discovery_names_unreachable_pose(pa10):
     far = ft.Pose(np.array([3.0, 0.0, 0.5]))
     with pytest.raises(ft.UnreachableError, match=r"^start: position \[3\.0, 0\.0, 0\.5\] \[m\] is unreachable"):
         ft.planning.self_motion_manifolds_many(pa10, [ok, far], np.random.default_rng(0), names=["goal", "start"])
+
+
+def test_batch_ik_is_solve_ik_lane_for_lane():
+    """One algorithm: the batched solver takes the same iterations as ``solve_ik`` on every
+    lane (same constants, step and success rule), on a limited and an unlimited arm."""
+    for name in ("pa10", "panda"):
+        robot = ft.load_robot(name)
+        rng = np.random.default_rng(11)
+        pose = robot.forward(random_configuration(robot, rng))
+        seeds = random_configuration(robot, rng, 8)
+        Q, ok, res = solve_ik_batch(BatchKinematics(robot), pose, seeds)
+        for k, s in enumerate(seeds):
+            ref = solve_ik(robot, pose, s)
+            assert ok[k] == ref.success and abs(res[k] - ref.residual) < 1e-12
+            if ok[k]:
+                assert np.abs(robot.wrap_delta(Q[k] - ref.q)).max() < 1e-9

@@ -15,6 +15,7 @@ import fttestbed as ft
 from fttestbed.errors import InputError
 from fttestbed.kinematics.ik import MAX_STEP, MSG_FIXED, newton_project
 from fttestbed.kinematics.newton import newton_step
+from fttestbed.kinematics.task import TaskKind
 from fttestbed.planning.escape import SURFACE_SLACK_M, LevelSetWalk
 from fttestbed.planning.surface import LevelSetTracer, grid_triangles
 from fttestbed.resources import SCENARIOS_DIR
@@ -148,9 +149,9 @@ def _task_reference(robot, q, target):
     quat, vel = np.empty(4), np.empty(3)
     mujoco.mju_mat2Quat(quat, (target.rotation @ rot.T).ravel())
     mujoco.mju_quat2Vel(vel, quat, 1.0)
-    if robot.task == "pose":
+    if robot.task == TaskKind.POSE:
         return np.concatenate([target.position - pos, vel]), np.vstack([jp, jr])
-    if robot.task == "position":
+    if robot.task == TaskKind.POSITION:
         return target.position - pos, jp
     return target.position[:2] - pos[:2], jp[:2]
 

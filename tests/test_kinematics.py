@@ -163,3 +163,78 @@ def test_lipschitz_bounds_every_collision_point(name):
         assert moved <= bound + 1e-12
         worst = max(worst, moved / bound)
     assert worst > 0.3  # the bound is not vacuous
+
+
+# ----------------------------------------------------------------------------- one home per rule
+def test_task_kind_is_a_str_enum_that_serializes_as_its_value():
+    import json
+
+    from fttestbed.kinematics.task import TASKS, TaskKind
+
+    assert [k.value for k in TaskKind] == ["pose", "position", "xy"]
+    assert {k: k.dim for k in TaskKind} == {"pose": 6, "position": 3, "xy": 2} == TASKS
+    for name in ("pa10", "planar3r"):
+        robot = ft.load_robot(name)
+        assert isinstance(robot.task, TaskKind) and robot.task_dim == robot.task.dim
+        assert json.dumps({"task": robot.task}) == json.dumps({"task": robot.task.value})
+    with pytest.raises(ft.RobotError, match="valid: pose, position, xy"):
+        ft.load_robot("pa10", task="orientation")
+
+
+@pytest.mark.parametrize("name,task", [("pa10", "pose"), ("pa10", "position"), ("planar3r", "xy")])
+def test_pose_error_and_task_error_agree(name, task):
+    """The (3,) + (3,) pose error (the env's reading) holds the task error's rows, zero where
+    the task does not constrain; the batched error equals the single one to rounding."""
+    from fttestbed.kinematics.task import pose_error, task_error, task_errors
+
+    robot = ft.load_robot(name, task=task)
+    rng = np.random.default_rng(4)
+    target = robot.forward(rng.uniform(-2, 2, robot.dof))
+    Q = rng.uniform(-2, 2, (5, robot.dof))
+    frames = [robot.site_frame(q) for q in Q]
+    E = task_errors(robot.task, target.position, target.rotation, np.array([f[0] for f in frames]),
+                    np.array([f[1] for f in frames]))
+    for q, (p, R), e_batch in zip(Q, frames, E):
+        e = task_error(robot.task, target.position, target.rotation, p, R)
+        assert np.array_equal(e, robot.task_error(q, target))
+        assert np.abs(e - e_batch).max() < 1e-12
+        ep, eo = pose_error(robot.task, target.position, target.rotation, p, R)
+        assert np.array_equal(np.concatenate([ep, eo])[: len(e)] if task == "pose" else ep[: len(e)], e)
+        if task != "pose":
+            assert not eo.any()
+        if task == "xy":
+            assert ep[2] == 0.0
+        assert max(robot.pose_errors(q, target)) == pytest.approx(
+            max(np.linalg.norm(ep), np.linalg.norm(eo)), abs=1e-15)
+
+
+def test_wrap_distance_is_the_short_way_round():
+    from fttestbed.kinematics.angles import wrap_delta, wrap_distance
+
+    wraps = np.array([True, False, True])
+    d = np.array([[3.5 * np.pi, 3.5 * np.pi, -0.2], [0.1, -7.0, 2 * np.pi + 0.3]])
+    got = wrap_distance(d, wraps)
+    assert np.allclose(got, [[0.5 * np.pi, 3.5 * np.pi, 0.2], [0.1, 7.0, 0.3]], atol=1e-12)
+    assert np.allclose(got, np.abs(wrap_delta(d, wraps)), atol=1e-12)
+    assert np.all(got[:, wraps] <= np.pi)
+
+
+def test_within_limits_is_the_one_rule():
+    robot = ft.load_robot("panda")  # all 7 limits enforced
+    lo, hi = robot.limits[:, 0], robot.limits[:, 1]
+    mid = 0.5 * (lo + hi)
+    assert robot.within_limits(mid) is True
+    assert robot.within_limits(lo) and robot.within_limits(hi)  # closed ranges
+    q = mid.copy()
+    q[3] = hi[3] + 1e-11
+    assert robot.outside_limits(q).tolist() == [False] * 3 + [True] + [False] * 3
+    assert robot.within_limits(q) is False and robot.within_limits(q, tol=1e-10) is True
+    q[3] = np.nan
+    assert robot.within_limits(q) is False
+    assert robot.within_limits(np.vstack([mid, q])).tolist() == [True, False]
+    free = ft.load_robot("pa10")  # none enforced: everything is inside
+    assert free.within_limits(np.full(7, 100.0)) is True and not free.outside_limits(np.full(7, 100.0)).any()
+    # IK success uses it: a solution outside the enforced range is not a success
+    from fttestbed.kinematics.ik import _solved
+
+    assert _solved(robot, mid, 0.0, 1e-12) and not _solved(robot, q, 0.0, 1e-12)

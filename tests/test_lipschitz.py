@@ -93,3 +93,58 @@ def test_unlimited_slide_below_a_hinge_is_refused(tmp_path: Path) -> None:
     with pytest.raises(RobotError) as err:
         ft.load_robot(str(xml), task="xy")
     assert str(err.value) == MSG_SLIDE_TRAVEL.format(name="slide", joint="j2")
+
+
+def _per_joint_chain_sum(m: mujoco.MjModel) -> np.ndarray:
+    """Independent reference: for each hinge j, the largest chain length from j's anchor to any
+    geom it carries, summed joint by joint (the former Robot._lipschitz walk); slides 1."""
+    from fttestbed.kinematics.robot import joint_shift
+
+    R = np.zeros(m.nv)
+    for j in range(m.njnt):
+        if m.jnt_type[j] == mujoco.mjtJoint.mjJNT_SLIDE:
+            R[j] = 1.0
+            continue
+        jb = int(m.jnt_bodyid[j])
+        for g in range(m.ngeom):
+            b = int(m.geom_bodyid[g])
+            length = np.linalg.norm(m.geom_pos[g]) + m.geom_rbound[g]
+            while True:
+                adr = m.body_jntadr[b]
+                for k in range(m.body_jntnum[b]):
+                    if b != jb or adr + k > j:
+                        length += joint_shift(m, adr + k)
+                if b == jb:
+                    R[j] = max(R[j], length + np.linalg.norm(m.jnt_pos[j]))
+                    break
+                if b == 0:
+                    break
+                length += np.linalg.norm(m.body_pos[b])
+                b = int(m.body_parentid[b])
+    return R
+
+
+@pytest.mark.parametrize("ref", MODELS, ids=lambda r: Path(str(r)).stem)
+def test_one_chain_walk_gives_all_three_bounds(ref) -> None:
+    """Robot.lipschitz, Scene.geom_lipschitz and carried_by come from one walk (chain_reach):
+    the robot bound is the max of the per-geom rows, carried_by is where the walk passed, and
+    the robot bound equals the per-joint chain sum exactly (bit for bit)."""
+    from fttestbed.collision.scene import carried_by, geom_lipschitz
+    from fttestbed.kinematics.robot import chain_reach
+
+    robot = _robot(ref)
+    m = robot.model
+    W = geom_lipschitz(m, list(range(m.ngeom)))
+    carry = carried_by(m, list(range(m.ngeom)))
+    assert np.array_equal(robot.lipschitz, np.maximum(W.max(axis=0), 0.0))
+    assert np.array_equal(robot.lipschitz, _per_joint_chain_sum(m))
+    for g in range(m.ngeom):
+        c, r = chain_reach(m, g)
+        assert np.array_equal(c, carry[g]) and np.array_equal(r, W[g])
+        assert not np.any(r[~c])  # no reach off the chain
+        b = int(m.geom_bodyid[g])
+        chain = set()
+        while b != 0:
+            chain |= {int(m.jnt_dofadr[j]) for j in range(m.body_jntadr[b], m.body_jntadr[b] + m.body_jntnum[b])}
+            b = int(m.body_parentid[b])
+        assert set(np.flatnonzero(c).tolist()) == chain

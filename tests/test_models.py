@@ -74,7 +74,7 @@ def test_pa10_joint_ranges_recorded_not_enforced():
     np.testing.assert_allclose(np.degrees(free.model.jnt_range[:, 0]), -np.array(PA10_RANGE_DEG), atol=0.01)
     assert not free.model.jnt_limited.any() and free.wraps.all()
     limited = ft.load_robot("pa10", joint_limits=True)
-    assert limited.model.jnt_limited.all() and limited.limited.all() and not limited.wraps.any()
+    assert limited.model.jnt_limited.all() and limited.enforced.all() and not limited.wraps.any()
     np.testing.assert_allclose(limited.limits, free.limits, atol=0)
 
 

@@ -114,7 +114,7 @@ def test_published_joint_and_torque_limits(panda):
     m = panda.model
     np.testing.assert_allclose(m.jnt_range, LIMITS_RAD, atol=0)
     np.testing.assert_allclose(np.degrees(m.jnt_range), LIMITS_DEG, atol=0.01)
-    assert m.jnt_limited.all() and panda.limited.all() and not panda.wraps.any()
+    assert m.jnt_limited.all() and panda.enforced.all() and not panda.wraps.any()
     assert np.all(panda.home > LIMITS_RAD[:, 0]) and np.all(panda.home < LIMITS_RAD[:, 1])
     assert m.nu == 7
     for i in range(7):

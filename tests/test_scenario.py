@@ -61,7 +61,7 @@ def test_good_file_loads(tmp_path):
     p = write(tmp_path, GOOD, "paper_a.toml")
     s = S.load_scenario(p)
     assert s.name == "paper_a" and s.path == str(p)
-    assert s.robot.name == "pa10" and s.robot.dof == 7 and not s.robot.joint_limits
+    assert s.robot.name == "pa10" and s.robot.dof == 7 and not s.robot.enforced.any()
     assert not s.self_collision and not s.floor
     np.testing.assert_allclose(s.start_pose.position, [0.4, -0.5, 0.6], atol=1e-15)
     np.testing.assert_allclose(s.start_pose.rotation, system_i(-63.4, 126.9, 63.4), atol=1e-12)
@@ -80,7 +80,7 @@ def test_good_file_loads(tmp_path):
 def test_name_and_flags(tmp_path):
     text = 'name = "custom"\njoint_limits = true\nself_collision = true\nfloor = true\n' + PA10_START
     s = S.load_scenario(write(tmp_path, text))
-    assert s.name == "custom" and s.robot.joint_limits and s.self_collision and s.floor
+    assert s.name == "custom" and s.robot.enforced.all() and s.self_collision and s.floor
     assert s.obstacles == () and s.obstacles_random is None
 
 

@@ -42,7 +42,7 @@ def _cmd_info(args: argparse.Namespace) -> int:
         lo, hi = np.degrees(robot.limits[j]) if jtype == "hinge" else robot.limits[j]
         lim = f"[{lo:.1f}, {hi:.1f}]" if lo < hi else "none"
         if lo < hi:
-            lim += " on" if robot.limited[j] else " off"
+            lim += " on" if robot.enforced[j] else " off"
         out.append(f"  {j + 1:>2} {robot.joint_names[j]:<10} {jtype:<6} {axis:<16} {lim:<20} "
                    f"{robot.lipschitz[j]:>11.3f}")
     out.append("links (offset from the parent body [m], mass [kg]):")

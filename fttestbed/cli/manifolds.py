@@ -13,13 +13,14 @@ from ..errors import InputError
 from ..io import atomic_write
 from ..kinematics.pose import Pose
 from ..kinematics.robot import TOOL_SITE, load_robot
+from ..kinematics.task import TaskKind
 from .common import EXIT_OK, finite_float, nonneg_int
 
 
 def _pose_from_args(robot, position: Sequence[float], euler: Sequence[float] | None):
     """The task pose of ``--position`` / ``--euler-zxz`` for ``robot`` (InputError if they do not fit)."""
     pos = np.asarray(position, dtype=float)
-    if robot.task == "pose":
+    if robot.task == TaskKind.POSE:
         if len(pos) != 3:
             raise InputError(f"--position: robot {robot.name!r} needs X Y Z [m], got {len(pos)} numbers")
         if euler is None:
@@ -27,7 +28,7 @@ def _pose_from_args(robot, position: Sequence[float], euler: Sequence[float] | N
         return Pose.from_euler(pos, euler, "ZXZ")
     if euler is not None:
         raise InputError(f"--euler-zxz: robot {robot.name!r} has a position-only task {robot.task!r}; remove it")
-    if robot.task == "xy":
+    if robot.task == TaskKind.XY:
         if len(pos) not in (2, 3):
             raise InputError(f"--position: robot {robot.name!r} needs X Y [m], got {len(pos)} numbers")
         if len(pos) == 2:
@@ -81,7 +82,7 @@ def _cmd_manifolds(args: argparse.Namespace) -> int:
     ms = self_motion_manifolds(robot, pose, np.random.default_rng(args.seed))
     meas = tolerance_measures(ms)
     out = [f"robot: {robot.name}, pose: position {np.round(pose.position, 4).tolist()} m"
-           + (f", euler_zxz {np.round(pose.euler('ZXZ'), 3).tolist()} deg" if robot.task == "pose" else ""),
+           + (f", euler_zxz {np.round(pose.euler('ZXZ'), 3).tolist()} deg" if robot.task == TaskKind.POSE else ""),
            f"manifolds: {len(ms)}"]
     for k, m in enumerate(ms):
         ex = " ".join(f"{v:6.1f}" for v in np.degrees(m.excursion))

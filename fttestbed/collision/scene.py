@@ -40,9 +40,8 @@ import mujoco.batch
 import numpy as np
 
 from ..errors import InputError
-from ..kinematics.robot import joint_shift
 from ..kinematics.pose import as_vector
-from ..kinematics.robot import Robot
+from ..kinematics.robot import Robot, chain_reach
 from .probe import CUTOFF_SLACK, SphereProbe, fixed_to_world, model_reach
 
 #: Upper clip [m] of the clearance *observation* of the dm_env task (env/task.py), whose spec
@@ -103,43 +102,20 @@ class Sphere:
 
 def geom_lipschitz(model: mujoco.MjModel, geoms: Sequence[int]) -> np.ndarray:
     """(len(geoms), nv) bound R_gi [m/rad] on the speed of any point of geom g per unit speed
-    of joint i: Robot.lipschitz's chain bound (body offsets, twice the anchors of the joints
-    passed, the joint's own anchor, the geom offset and bounding radius) restricted to one geom;
-    0 for joints that do not carry the geom, 1 for a slide joint that does. A body's joints are
-    walked from the last to the first: each earlier joint's anchor also sees the frame shifts
-    of the later ones (:func:`~fttestbed.kinematics.robot.joint_shift`)."""
+    of joint i: the reach of :func:`~fttestbed.kinematics.robot.chain_reach` per geom (0 for
+    joints that do not carry it, 1 for a slide joint that does)."""
     R = np.zeros((len(geoms), model.nv))
     for row, g in enumerate(geoms):
-        b = int(model.geom_bodyid[g])
-        length = float(np.linalg.norm(model.geom_pos[g]) + model.geom_rbound[g])
-        while b != 0:
-            adr = int(model.body_jntadr[b])
-            n = int(model.body_jntnum[b])
-            for j in range(adr + n - 1, adr - 1, -1):
-                dof = int(model.jnt_dofadr[j])
-                if model.jnt_type[j] == mujoco.mjtJoint.mjJNT_SLIDE:
-                    R[row, dof] = 1.0
-                else:
-                    R[row, dof] = length + float(np.linalg.norm(model.jnt_pos[j]))
-                length += joint_shift(model, j)
-            length += float(np.linalg.norm(model.body_pos[b]))
-            b = int(model.body_parentid[b])
+        R[row] = chain_reach(model, int(g))[1]
     return R
-
-
 
 
 def carried_by(model: mujoco.MjModel, geoms: Sequence[int]) -> np.ndarray:
     """(len(geoms), nv) bool: dof i moves geom g (its joint lies on the chain from g's body to
-    the world)."""
+    the world; :func:`~fttestbed.kinematics.robot.chain_reach`)."""
     out = np.zeros((len(geoms), model.nv), dtype=bool)
     for row, g in enumerate(geoms):
-        b = int(model.geom_bodyid[g])
-        while b != 0:
-            for j in range(int(model.body_jntadr[b]), int(model.body_jntadr[b] + model.body_jntnum[b])):
-                dof = int(model.jnt_dofadr[j])
-                out[row, dof] = True  # hinge and slide joints only (Robot): one dof each
-            b = int(model.body_parentid[b])
+        out[row] = chain_reach(model, int(g))[0]
     return out
 
 

@@ -65,6 +65,7 @@ from dm_env import specs
 from ..collision.scene import CLEARANCE_CAP
 from ..errors import InputError
 from ..kinematics.angles import wrap_delta
+from ..kinematics.task import pose_error
 from ..sim.timing import steps_for
 
 from ..sim.controller import NATURAL_FREQUENCY, ComputedTorqueController
@@ -259,18 +260,8 @@ class FailureTask(control.Task):
     def goal_errors(self, physics: FailurePhysics) -> tuple[np.ndarray, np.ndarray]:
         """(position error (3,) [m], orientation error (3,) [rad] rotation vector) of the tool."""
         d = physics.data.ptr
-        pos = d.site_xpos[self.site_id]
-        ep = np.array(self.goal.position, dtype=float) - pos
-        eo = np.zeros(3)
-        task = self.robot.task
-        if task == "pose":
-            quat = np.empty(4)
-            rot = d.site_xmat[self.site_id].reshape(3, 3)
-            mujoco.mju_mat2Quat(quat, (self.goal.rotation @ rot.T).ravel())
-            mujoco.mju_quat2Vel(eo, quat, 1.0)
-        elif task == "xy":
-            ep[2] = 0.0
-        return ep, eo
+        return pose_error(self.robot.task, self.goal.position, self.goal.rotation, d.site_xpos[self.site_id],
+                          d.site_xmat[self.site_id].reshape(3, 3))
 
     def pose_errors(self, physics: FailurePhysics) -> tuple[float, float]:
         """(position error [m], orientation error [rad]) of the tool w.r.t. the goal."""

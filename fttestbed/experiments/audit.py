@@ -53,6 +53,8 @@ DEFAULT_TIME_LIMIT = 1.0
 DEFAULT_PLANNER = "RRTConnect"
 #: Max pose error of a path's first / last row from the start / goal pose ([m] and [rad]).
 PATH_POSE_TOL = 1e-4
+#: Slack [rad] of a path row's enforced limits (a saved path may round its values).
+PATH_LIMIT_TOL = 1e-9
 #: |θ_i - c| [rad] below which a manifold sample counts as lying in the hyperplane θ_i = c.
 HIT_TOL = 1e-9
 #: Max task residual of a goal target after the fixed-joint Newton refinement.
@@ -332,13 +334,11 @@ def check_path(scenario, Q: object, where: str = "path") -> np.ndarray:
     first row on the start pose and last row on the goal pose (within PATH_POSE_TOL)."""
     robot = scenario.robot
     Q = _check_array(Q, robot.dof, where)
-    if robot.enforced.any():
-        lo, hi = robot.limits[:, 0], robot.limits[:, 1]
-        out = robot.enforced & ((Q < lo - 1e-9) | (Q > hi + 1e-9))
-        if out.any():
-            r, j = (int(x) for x in np.argwhere(out)[0])
-            raise InputError(MSG_PATH_LIMITS.format(where=where, row=r, joint=j + 1, value=Q[r, j],
-                                                    lo=lo[j], hi=hi[j]))
+    out = robot.outside_limits(Q, tol=PATH_LIMIT_TOL)
+    if out.any():
+        r, j = (int(x) for x in np.argwhere(out)[0])
+        lo, hi = robot.limits[j]
+        raise InputError(MSG_PATH_LIMITS.format(where=where, row=r, joint=j + 1, value=Q[r, j], lo=lo, hi=hi))
     err0 = max(robot.pose_errors(Q[0], scenario.start_tool_pose()))
     if err0 > PATH_POSE_TOL:
         raise InputError(MSG_PATH_START.format(where=where, error=err0, tol=PATH_POSE_TOL))
@@ -439,13 +439,12 @@ def goal_targets(robot, scene, arcs: Sequence[np.ndarray], joint0: int, value: f
                 q[i] = v
                 raw.append(q)
     out: list[np.ndarray] = []
-    lo, hi = robot.limits[:, 0], robot.limits[:, 1]
     for q in raw:
         qr, res, _ = newton_project(robot, q, pose, tol=1e-12, max_iter=30, fixed=i)
         if not res < TARGET_TOL or np.abs(qr - q).max() > 0.5:
             continue
         qr[i] = c
-        if np.any(robot.enforced & ((qr < lo) | (qr > hi))):
+        if not robot.within_limits(qr, tol=0.0):
             continue
         if any(np.abs(robot.wrap_delta(qr - o)).max() < 1e-9 for o in out):
             continue

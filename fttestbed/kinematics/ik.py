@@ -1,20 +1,31 @@
 """Inverse kinematics onto a task pose: damped least squares, then Newton (min-norm) polish.
 
-The Newton steps use ``J^+ e`` (the minimum-norm correction), which is orthogonal to the
-null space: exactly the corrector the manifold tracer needs.
+One algorithm, in two shapes: ``solve_ik`` (one seed, Robot's MuJoCo kinematics) and
+``solve_ik_batch`` (B seeds in lockstep, ``BatchKinematics``), with the same constants
+(DLS_DAMPING, DLS_TOL, MAX_STEP, POLISH_ITER), the same step (``newton.newton_step`` /
+``newton_steps``) and the same success rule (``_solved``: residual below tolerance and inside
+the enforced limits, ``Robot.within_limits``). Wrapping joints are returned in [-pi, pi).
+
+The damped phase brings a random seed into the basin of a solution robustly (bounded steps
+near singularities); the Newton polish then uses ``J^+ e`` (the minimum-norm correction),
+orthogonal to the null space: exactly the corrector the manifold tracer needs, and what
+``newton_project`` (optionally with one joint held fixed) does on its own.
+``random_configuration`` draws seeds inside the enforced limits from an explicit Generator.
 """
 
 from __future__ import annotations
 
 import functools
 import numbers
+from collections.abc import Sequence
 from dataclasses import dataclass
 
 import numpy as np
 
 from ..errors import InputError, UnreachableError
 from .angles import wrap_to_pi
-from .newton import newton_step
+from .batch import BatchKinematics
+from .newton import newton_step, newton_steps
 from .pose import Pose
 from .robot import Robot
 
@@ -22,6 +33,16 @@ from .robot import Robot
 IK_TOL = 1e-12
 #: Largest joint step of one iteration [rad] (keeps DLS inside the linear regime).
 MAX_STEP = 0.5
+#: Damping λ of the damped least-squares phase.
+DLS_DAMPING = 1e-2
+#: Task residual (max-norm) at which the damped phase hands over to the Newton polish.
+DLS_TOL = 1e-6
+#: Iterations of the damped phase.
+DLS_MAX_ITER = 200
+#: Newton steps of the polish.
+POLISH_ITER = 20
+#: A solve succeeds below max(tol, SUCCESS_FLOOR) (the polish cannot always reach 1e-12).
+SUCCESS_FLOOR = 1e-10
 
 MSG_FIXED = "fixed: {fixed!r} is not a 0-based joint index of robot {name!r}; valid: 0..{last}"
 
@@ -78,38 +99,75 @@ def newton_project(
     return q, float(np.abs(e).max()), max_iter
 
 
+def _solved(robot: Robot, Q: np.ndarray, res: np.ndarray | float, tol: float) -> np.ndarray | bool:
+    """The success rule of both solvers: residual below max(tol, SUCCESS_FLOOR), inside the limits."""
+    return (res < max(tol, SUCCESS_FLOOR)) & robot.within_limits(Q)
+
+
 def solve_ik(
     robot: Robot,
     target: Pose,
     seed: np.ndarray,
     tol: float = IK_TOL,
-    max_iter: int = 200,
+    max_iter: int = DLS_MAX_ITER,
 ) -> IKResult:
     """Solve IK from ``seed`` (dof,) [rad]: damped least squares, then Newton polish."""
     q = robot.check_q(seed, "seed").copy()
-    lam = 1e-2
     res = np.inf
     it = 0
     for it in range(max_iter):
         e, J = robot.task_error_and_jacobian(q, target)
         res = float(np.abs(e).max())
-        if res < 1e-6:
+        if res < DLS_TOL:
             break
-        q += newton_step(J, e, damping=lam, max_step=MAX_STEP)
-    q, res, it2 = newton_project(robot, q, target, tol=tol)
-    if robot.joint_limits:
-        lo, hi = robot.limits[:, 0], robot.limits[:, 1]
-        inside = np.all((q >= lo - 1e-12) | ~robot.limited) and np.all((q <= hi + 1e-12) | ~robot.limited)
-    else:
-        inside = True
-    q = wrap_to_pi(q, robot.wraps)
-    return IKResult(q, bool(res < max(tol, 1e-10) and inside), res, it + it2)
+        q += newton_step(J, e, damping=DLS_DAMPING, max_step=MAX_STEP)
+    q, res, it2 = newton_project(robot, q, target, tol=tol, max_iter=POLISH_ITER)
+    ok = bool(_solved(robot, q, res, tol))
+    return IKResult(wrap_to_pi(q, robot.wraps), ok, res, it + it2)
+
+
+def _targets(poses: Pose | Sequence[Pose]) -> tuple[np.ndarray, np.ndarray]:
+    """(position, rotation) of one pose ((3,), (3, 3)) or of a pose per seed ((B, 3), (B, 3, 3))."""
+    if isinstance(poses, (list, tuple)):
+        return np.stack([p.position for p in poses]), np.stack([p.rotation for p in poses])
+    assert isinstance(poses, Pose)
+    return np.asarray(poses.position, dtype=float), np.asarray(poses.rotation, dtype=float)
+
+
+def solve_ik_batch(kin: BatchKinematics, pose: Pose | Sequence[Pose], seeds: np.ndarray, tol: float = IK_TOL,
+                   max_iter: int = DLS_MAX_ITER) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """``solve_ik`` on B seeds (B, dof) at once (one pose, or one per seed), lane for lane the
+    same iterations. Returns (Q (B, dof) [rad], success (B,) bool, residual (B,) max-norm task error).
+    """
+    robot = kin.robot
+    tp, tR = _targets(pose)
+    Q = np.array(seeds, dtype=float, copy=True).reshape(-1, kin.dof)
+    B = len(Q)
+    res = np.full(B, np.inf)
+    per_lane = tp.ndim == 2
+    for phase_tol, n_steps, damping in ((DLS_TOL, max_iter, DLS_DAMPING), (tol, POLISH_ITER, 0.0)):
+        todo = np.arange(B)
+        # the damped phase evaluates max_iter times (stepping each time); the polish evaluates
+        # once more after its last step, as newton_project does
+        for it in range(n_steps + (damping == 0.0)):
+            if len(todo) == 0:
+                break
+            E, J = kin.error_jacobian(Q[todo], tp[todo] if per_lane else tp, tR[todo] if per_lane else tR)
+            r = np.abs(E).max(axis=1)
+            res[todo] = r
+            go = r >= phase_tol
+            todo, E, J = todo[go], E[go], J[go]
+            if len(todo) == 0 or it == n_steps:
+                continue
+            Q[todo] += newton_steps(J, E, damping=damping, max_step=MAX_STEP)
+    ok = np.asarray(_solved(robot, Q, res, tol))
+    return wrap_to_pi(Q, robot.wraps), ok, res
 
 
 def random_configuration(robot: Robot, rng: np.random.Generator, size: int | None = None) -> np.ndarray:
     """Uniform random configuration(s) [rad]: (dof,) or (size, dof), inside recorded limits if enforced."""
-    lo = np.where(robot.limited, robot.limits[:, 0], -np.pi)
-    hi = np.where(robot.limited, robot.limits[:, 1], np.pi)
+    lo = np.where(robot.enforced, robot.limits[:, 0], -np.pi)
+    hi = np.where(robot.enforced, robot.limits[:, 1], np.pi)
     shape = (robot.dof,) if size is None else (size, robot.dof)
     return rng.uniform(lo, hi, size=shape)
 
@@ -152,10 +210,17 @@ def require_reachable(
 __all__ = [
     "IKResult",
     "solve_ik",
+    "solve_ik_batch",
     "newton_project",
     "ik_solutions",
     "require_reachable",
     "random_configuration",
     "IK_TOL",
+    "MAX_STEP",
+    "DLS_DAMPING",
+    "DLS_TOL",
+    "DLS_MAX_ITER",
+    "POLISH_ITER",
+    "SUCCESS_FLOOR",
     "MSG_FIXED",
 ]

@@ -5,8 +5,11 @@ scaled down so that ``max |dq| <= max_step``. With λ = 0 this is the minimum-no
 Gauss-Newton step ``J_a^+ e`` for a full-row-rank J_a: orthogonal to the null space of
 J_a, the corrector of the manifold tracer and of every projection onto a pose; with
 λ > 0 it is the damped (Levenberg-Marquardt / Nakamura-Hanafusa) step that stays bounded
-near singularities, as in dm_control's ``inverse_kinematics``. Used by ``ik.solve_ik``,
-``ik.newton_project``, the manifold corrector and the simulator's best-effort recovery.
+near singularities, as in dm_control's ``inverse_kinematics``. ``newton_steps`` is the same
+step on a batch of lanes (numpy's batched solve). Used by ``ik.solve_ik`` and
+``ik.solve_ik_batch``, ``ik.newton_project``, the manifold corrector (planning/tracing.py)
+and the simulator's best-effort recovery: one step rule, so that every projection onto a
+pose converges the same way.
 """
 
 from __future__ import annotations
@@ -76,4 +79,28 @@ def newton_step(
     return dq
 
 
-__all__ = ["newton_step", "SINGULAR_RESIDUAL", "PINV_RCOND"]
+def newton_steps(J: np.ndarray, E: np.ndarray, damping: float = 0.0, max_step: float | None = None) -> np.ndarray:
+    """``newton_step`` on B lanes at once, all joints active: (B, dof) steps [rad] for
+    J (B, task_dim, dof) and E (B, task_dim); the same singular test and pseudo-inverse fallback."""
+    A = J @ J.transpose(0, 2, 1)
+    if damping:
+        A = A + damping * damping * np.eye(J.shape[1])
+    try:
+        x = np.linalg.solve(A, E[:, :, None])[:, :, 0]
+        bad = np.zeros(len(E), dtype=bool)
+    except np.linalg.LinAlgError:
+        x = np.zeros_like(E)
+        bad = np.ones(len(E), dtype=bool)
+    dq = np.einsum("bij,bi->bj", J, x)
+    if not damping:
+        lin = np.abs(np.einsum("bij,bj->bi", J, dq) - E).max(axis=1)
+        bad |= ~(lin <= SINGULAR_RESIDUAL * np.abs(E).max(axis=1))
+    for b in np.flatnonzero(bad):  # rank-deficient lanes: the pseudo-inverse step, as newton_step
+        dq[b] = np.linalg.lstsq(J[b], E[b], rcond=PINV_RCOND)[0]
+    if max_step is not None:
+        step = np.abs(dq).max(axis=1)
+        dq *= np.minimum(1.0, max_step / np.maximum(step, 1e-300))[:, None]
+    return dq
+
+
+__all__ = ["newton_step", "newton_steps", "SINGULAR_RESIDUAL", "PINV_RCOND"]

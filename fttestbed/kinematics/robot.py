@@ -23,7 +23,7 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Literal, Union
+from typing import Literal
 from collections.abc import Sequence
 
 import mujoco
@@ -32,19 +32,20 @@ import numpy as np
 from ..errors import InputError, RobotError
 from .angles import wrap_delta
 from .pose import Pose
+from .task import TASKS, TaskKind, task_error
 
 #: Directory of the bundled MJCF models.
 from ..resources import MODELS_DIR  # noqa: E402  (re-exported)
 #: Bundled robots, by name.
 ROBOTS = {"pa10": "pa10.xml", "panda": "panda.xml", "planar3r": "planar3r.xml"}
-#: Valid task types and their dimension.
-TASKS = {"pose": 6, "position": 3, "xy": 2}
 #: Default name of the tool site (the task point).
 TOOL_SITE = "tool"
 #: A joint-limit mode: "model", True (all enforced) or False (none); module docstring.
-JointLimits = Union[Literal["model"], bool]
+JointLimits = Literal["model"] | bool
 #: Valid joint-limit modes, as written in scenario files and plans.
 JOINT_LIMIT_MODES = ("model", True, False)
+#: Slack [rad or m] of ``Robot.outside_limits``: a value this close outside its range counts as inside.
+LIMIT_TOL = 1e-12
 
 MSG_JOINT_LIMITS = "robot {name!r}: joint_limits {value!r} is not valid; valid: \"model\", true, false"
 MSG_NO_SITE = "robot {name!r}: MJCF has no site named {site!r} (the tool point); sites: {sites}"
@@ -66,6 +67,37 @@ def joint_shift(model: mujoco.MjModel, j: int) -> float:
     return 2.0 * float(np.linalg.norm(model.jnt_pos[j]))
 
 
+def chain_reach(model: mujoco.MjModel, geom: int) -> tuple[np.ndarray, np.ndarray]:
+    """The one walk of the kinematic chain from geom ``geom``'s body to the world:
+    (carry (nv,) bool: dof i moves the geom; reach (nv,) [m/rad]: bound on the speed of any
+    point of the geom per unit speed of dof i).
+
+    A hinge's reach is the chain length from its anchor to the geom (body offsets, the frame
+    shifts of the joints passed (:func:`joint_shift`), the joint's own anchor, the geom offset
+    and bounding radius: the triangle inequality along the chain); a slide joint's is 1; 0
+    off the chain. A body's joints are walked from the last to the first, so each earlier
+    joint's anchor also sees the frame shifts of the later ones. ``Robot.lipschitz`` (the max
+    over all geoms), ``Scene.geom_lipschitz`` and ``carried_by`` (collision.scene) are this walk."""
+    carry = np.zeros(model.nv, dtype=bool)
+    reach = np.zeros(model.nv)
+    b = int(model.geom_bodyid[geom])
+    length = float(np.linalg.norm(model.geom_pos[geom]) + model.geom_rbound[geom])
+    while b != 0:
+        adr = int(model.body_jntadr[b])
+        n = int(model.body_jntnum[b])
+        for j in range(adr + n - 1, adr - 1, -1):
+            dof = int(model.jnt_dofadr[j])
+            carry[dof] = True  # hinge and slide joints only (Robot): one dof each
+            if model.jnt_type[j] == mujoco.mjtJoint.mjJNT_SLIDE:
+                reach[dof] = 1.0
+            else:
+                reach[dof] = length + float(np.linalg.norm(model.jnt_pos[j]))
+            length += joint_shift(model, j)
+        length += float(np.linalg.norm(model.body_pos[b]))
+        b = int(model.body_parentid[b])
+    return carry, reach
+
+
 def check_joint_limits(value: object, name: str = "robot") -> JointLimits:
     """``value`` as a joint-limit mode ("model", True or False) or raise RobotError."""
     if value == "model" and isinstance(value, str):
@@ -73,18 +105,6 @@ def check_joint_limits(value: object, name: str = "robot") -> JointLimits:
     if isinstance(value, (bool, np.bool_)):
         return bool(value)
     raise RobotError(MSG_JOINT_LIMITS.format(name=name, value=value))
-
-
-def _rotvec(target: np.ndarray, current: np.ndarray, out: np.ndarray | None = None,
-            quat: np.ndarray | None = None) -> np.ndarray:
-    """(3,) world-frame rotation vector from ``current`` to ``target`` (3x3 matrices) [rad],
-    written to ``out`` (a contiguous (3,) array) if given; ``quat``: a (4,) scratch array."""
-    if quat is None:
-        quat = np.empty(4)
-    mujoco.mju_mat2Quat(quat, (target @ current.T).ravel())
-    vel = np.empty(3) if out is None else out
-    mujoco.mju_quat2Vel(vel, quat, 1.0)
-    return vel
 
 
 @dataclass(frozen=True)
@@ -95,7 +115,7 @@ class RobotInfo:
     path: str
     dof: int
     joint_names: tuple[str, ...]
-    task: str
+    task: TaskKind
     task_dim: int
 
 
@@ -166,8 +186,9 @@ class Robot:
                     task = t.data.strip()
             if task not in TASKS:
                 raise RobotError(f"robot {name!r}: fttestbed.task {task!r} unknown; valid: {', '.join(TASKS)}")
-        self.task = task
-        self.task_dim = TASKS[task]
+        self.task = TaskKind(task)
+        """What the goal constrains (TaskKind)."""
+        self.task_dim = TASKS[self.task]
         if self.dof <= self.task_dim:
             raise RobotError(
                 f"robot {name!r}: {self.dof} joints for a {self.task_dim}-D task is not redundant"
@@ -180,8 +201,6 @@ class Robot:
         self.wraps = np.array([m.jnt_type[i] == mujoco.mjtJoint.mjJNT_HINGE for i in range(m.njnt)]) & ~self.enforced
         #: (dof, 2) joint ranges [rad] recorded in the model (enforced where ``enforced``).
         self.limits = np.array(m.jnt_range, dtype=float).copy()
-        #: (dof,) the same mask as ``enforced`` (older name).
-        self.limited = self.enforced.copy()
         #: The joint-limit mode, canonical: True if every joint's limits are enforced, False if
         #: none, else "model" (loading with it gives this robot again; what scenarios and plans write).
         self.joint_limits_mode: JointLimits = (
@@ -202,11 +221,6 @@ class Robot:
         self.lipschitz = self._lipschitz()
 
     # ------------------------------------------------------------------ basics
-    @property
-    def joint_limits(self) -> bool:
-        """True when some joint's limits are enforced (``enforced.any()``)."""
-        return bool(self.enforced.any())
-
     @property
     def bundled(self) -> bool:
         """True for a bundled model (loaded by name from MODELS_DIR)."""
@@ -230,6 +244,19 @@ class Robot:
         if not np.isfinite(arr).all():
             raise InputError(f"{name}: must be finite, got {np.round(arr, 6).tolist()}")
         return arr
+
+    def outside_limits(self, Q: np.ndarray, tol: float = LIMIT_TOL) -> np.ndarray:
+        """(..., dof) bool: True where a joint of Q (..., dof) [rad] lies outside its enforced
+        range by more than ``tol`` (or is NaN); False on joints whose limits are not enforced.
+        The one rule of "inside the limits" (IK, tracing, scenarios, the audit)."""
+        lo, hi = self.limits[:, 0], self.limits[:, 1]
+        return ~((Q >= lo - tol) & (Q <= hi + tol)) & self.enforced
+
+    def within_limits(self, Q: np.ndarray, tol: float = LIMIT_TOL) -> np.ndarray | bool:
+        """Q (dof,) or (N, dof) [rad] inside every enforced range (``outside_limits``):
+        a bool, or (N,) bool."""
+        out = ~self.outside_limits(np.asarray(Q, dtype=float), tol).any(axis=-1)
+        return bool(out) if np.ndim(out) == 0 else out
 
     def check_joint(self, joint: object) -> int:
         """Validate a 1-based joint number; return the 0-based index."""
@@ -259,27 +286,19 @@ class Robot:
         recomputing its kinematics (a Newton loop that checks the error first, then steps)."""
         d = self._data
         mujoco.mj_comPos(self.model, d)
-        if self.task == "pose":  # linear rows, then angular: mj_jacSite fills both halves
+        if self.task == TaskKind.POSE:  # linear rows, then angular: mj_jacSite fills both halves
             J = np.empty((6, self.dof))
             mujoco.mj_jacSite(self.model, d, J[:3], J[3:], self.site_id)
             return J
         mujoco.mj_jacSite(self.model, d, self._jacp, self._jacr, self.site_id)
-        if self.task == "position":
+        if self.task == TaskKind.POSITION:
             return self._jacp.copy()
         return self._jacp[:2].copy()
 
     def _error_current(self, target: Pose) -> np.ndarray:
         """Task error (task_dim,) w.r.t. ``target`` at the configuration of the last kinematics
         call (see task_error_and_jacobian), a new array."""
-        pos = self._site_pos
-        if self.task == "pose":
-            err = np.empty(6)
-            np.subtract(target.position, pos, out=err[:3])
-            _rotvec(target.rotation, self._site_rot, out=err[3:], quat=self._quat)
-            return err
-        if self.task == "position":
-            return target.position - pos
-        return target.position[:2] - pos[:2]
+        return task_error(self.task, target.position, target.rotation, self._site_pos, self._site_rot, self._quat)
 
     def jacobian(self, q: Sequence[float]) -> np.ndarray:
         """(task_dim, dof) world-frame task Jacobian from mj_jacSite (linear rows, then angular)."""
@@ -306,7 +325,7 @@ class Robot:
         The orientation error is 0 for tasks without orientation.
         """
         e = self.task_error(np.asarray(q, dtype=float), target)
-        if self.task == "pose":
+        if self.task == TaskKind.POSE:
             return float(np.linalg.norm(e[:3])), float(np.linalg.norm(e[3:]))
         return float(np.linalg.norm(e)), 0.0
 
@@ -336,47 +355,21 @@ class Robot:
     def _lipschitz(self) -> np.ndarray:
         """(dof,) bound R_i [m/rad] on the speed of any robot geometry point per unit speed of joint i.
 
-        R_i bounds the distance from joint i's anchor to every geom carried by the joint
-        (triangle inequality along the kinematic chain: body offsets, the shifts of the joints
-        after i, including the later joints of i's own body (:func:`joint_shift`), joint i's
-        anchor, geom offsets and bounding radii), so for any two configurations
-        ``|x(q') - x(q)| <= sum_i R_i |q'_i - q_i|`` for every point x of the robot.
-        For slide joints R_i = 1. This makes clearance 1-Lipschitz in that weighted norm,
-        which is what lets the planner certify whole segments from samples.
-        RobotError (MSG_SLIDE_TRAVEL) if an unlimited slide joint makes some R_i infinite.
+        R_i is the largest :func:`chain_reach` of joint i over every geom of the model (1 for
+        a slide joint), so for any two configurations ``|x(q') - x(q)| <= sum_i R_i |q'_i - q_i|``
+        for every point x of the robot. This makes clearance 1-Lipschitz in that weighted
+        norm, which is what lets the planner certify whole segments from samples
+        (docs/certification.md). RobotError (MSG_SLIDE_TRAVEL) if an unlimited slide joint
+        makes some R_i infinite.
         """
         m = self.model
         R = np.zeros(self.dof)
-        for j in range(m.njnt):
-            if m.jnt_type[j] == mujoco.mjtJoint.mjJNT_SLIDE:
-                R[j] = 1.0
-                continue
-            jb = int(m.jnt_bodyid[j])
-            best = 0.0
-            for g in range(m.ngeom):
-                b = int(m.geom_bodyid[g])
-                # walk from the geom's body up to the joint's body, summing link lengths
-                length = np.linalg.norm(m.geom_pos[g]) + m.geom_rbound[g]
-                found = False
-                while True:
-                    jnt_adr = m.body_jntadr[b]
-                    for k in range(m.body_jntnum[b]):
-                        if b != jb or jnt_adr + k > j:  # joint j's own body: only the joints after j
-                            length += joint_shift(m, jnt_adr + k)
-                    if b == jb:
-                        length += np.linalg.norm(m.jnt_pos[j])
-                        found = True
-                        break
-                    if b == 0:
-                        break
-                    length += np.linalg.norm(m.body_pos[b])
-                    b = int(m.body_parentid[b])
-                if found:
-                    best = max(best, length)
-            if not math.isfinite(best):
-                slide = next(k for k in range(m.njnt) if not math.isfinite(joint_shift(m, k)))
-                raise RobotError(MSG_SLIDE_TRAVEL.format(name=self.name, joint=self.joint_names[slide]))
-            R[j] = best
+        for g in range(m.ngeom):
+            R = np.maximum(R, chain_reach(m, g)[1])
+        bad = np.flatnonzero(~np.isfinite(R))
+        if len(bad):
+            slide = next(k for k in range(m.njnt) if not math.isfinite(joint_shift(m, k)))
+            raise RobotError(MSG_SLIDE_TRAVEL.format(name=self.name, joint=self.joint_names[slide]))
         return R
 
     def joint_distance(self, a: np.ndarray, b: np.ndarray) -> np.ndarray:
@@ -427,5 +420,5 @@ def load_robot(name_or_path: str | Path, joint_limits: JointLimits = "model", to
 
 
 __all__ = ["Robot", "RobotInfo", "RobotSpec", "load_robot", "check_joint_limits", "JointLimits",
-           "JOINT_LIMIT_MODES", "MSG_JOINT_LIMITS", "MSG_NO_SITE", "MSG_TASK", "MSG_SLIDE_TRAVEL", "joint_shift", "ROBOTS", "TASKS",
-           "MODELS_DIR", "TOOL_SITE"]
+           "JOINT_LIMIT_MODES", "LIMIT_TOL", "MSG_JOINT_LIMITS", "MSG_NO_SITE", "MSG_TASK", "MSG_SLIDE_TRAVEL",
+           "joint_shift", "chain_reach", "ROBOTS", "TOOL_SITE"]

@@ -46,7 +46,6 @@ from .monotonic import (
     random_quadratic,
 )
 from .necessary import (
-    candidate_pairs,
     CandidatePair,
     coincident_joints,
     crossings,
@@ -55,9 +54,6 @@ from .necessary import (
     hyperplane_slack,
     joint_ranges,
     JointRanges,
-    make_pairs,
-    PairSearch,
-    shift_arc,
     shift_multiples,
     Shortfall,
     shortfall,
@@ -112,7 +108,6 @@ from .escape import (
     SURFACE_SLACK_M,
 )
 from .planner import (
-    Plan,
     plan,
 )
 
@@ -152,7 +147,6 @@ __all__ = [
     "quadratic_coeffs",
     "random_cubic",
     "random_quadratic",
-    "candidate_pairs",
     "CandidatePair",
     "coincident_joints",
     "crossings",
@@ -161,9 +155,6 @@ __all__ = [
     "hyperplane_slack",
     "joint_ranges",
     "JointRanges",
-    "make_pairs",
-    "PairSearch",
-    "shift_arc",
     "shift_multiples",
     "Shortfall",
     "shortfall",
@@ -206,6 +197,5 @@ __all__ = [
     "LevelSetWalk",
     "START_CANDIDATES",
     "SURFACE_SLACK_M",
-    "Plan",
     "plan",
 ]

@@ -84,8 +84,8 @@ def scenario_inputs(scenario: Scenario) -> dict[str, Any]:
              if scenario.start_config is not None else {"pose": _pose(scenario.start_pose)})
     return {
         "robot": {"name": r.name, "dof": int(r.dof), "task": r.task, "tool_site": r.tool_site,
-                  "joint_limits": bool(r.joint_limits), "limits_rad": np.asarray(r.limits).tolist(),
-                  "limited": np.asarray(r.limited).tolist(), "wraps": np.asarray(r.wraps).tolist()},
+                  "joint_limits": bool(r.enforced.any()), "limits_rad": np.asarray(r.limits).tolist(),
+                  "limited": np.asarray(r.enforced).tolist(), "wraps": np.asarray(r.wraps).tolist()},
         "model": file_sha256(r.path),
         "start": start,
         "goal": {"pose": _pose(scenario.goal_pose)},
@@ -124,7 +124,7 @@ def content_digest(plan_dict: Mapping[str, Any]) -> str:
 def _first_record_difference(record: PlanRecord, scenario: Scenario) -> str | None:
     """The first field of the record itself that differs from the scenario, or None."""
     r = scenario.robot
-    if record.robot_name != r.name or record.dof != r.dof or record.joint_limits != r.joint_limits:
+    if record.robot_name != r.name or record.dof != r.dof or record.joint_limits != bool(r.enforced.any()):
         return "robot"
     obs = [o.to_dict() for o in scenario.obstacles]
     if [o.to_dict() for o in record.obstacles] != obs:

@@ -53,14 +53,14 @@ import mujoco
 import numpy as np
 
 from ..errors import InputError, UnreachableError
-from ..kinematics.ik import random_configuration
+from ..kinematics.batch import BatchKinematics
+from ..kinematics.ik import random_configuration, solve_ik_batch
 from ..kinematics.pose import Pose
 from ..kinematics.angles import TWO_PI, wrap_to_pi
 from ..kinematics.newton import newton_step
 from ..kinematics.robot import Robot
-from .tracing import (CLOSED, LIMIT, MAX_TURN, SAMPLES, SINGULAR, TRACE_TOL, TRAVEL_TURNS, BatchKinematics,
-                      Component, correct_batch, jump_starts, nearest_distance,
-                      solve_ik_batch, spread, trace_stitched)
+from .tracing import (CLOSED, LIMIT, MAX_TURN, SAMPLES, SINGULAR, TRACE_TOL, TRAVEL_TURNS,
+                      Component, correct_batch, jump_starts, nearest_distance, spread, trace_stitched)
 
 #: Default max ∞-norm joint gap between consecutive samples [rad].
 DEFAULT_GAP = 0.02
@@ -422,7 +422,6 @@ def self_motion_manifolds(
     robot: Robot,
     pose: Pose,
     rng: np.random.Generator,
-    scene=None,
     n_seeds: int = 32,
     gap: float = DEFAULT_GAP,
     seeds: np.ndarray | None = None,
@@ -430,8 +429,8 @@ def self_motion_manifolds(
 ) -> list[SelfMotionManifold]:
     """All disjoint self-motion manifolds of ``pose`` (paper eq. 1): discovery in the module docstring.
 
-    ``scene`` is accepted for symmetry with the planner; obstacle-free parts come from
-    ``SelfMotionManifold.free_arcs(scene)``. ``seeds`` (k, dof) are tried before random ones.
+    Obstacle-free parts come from ``SelfMotionManifold.free_arcs(scene)``. ``seeds`` (k, dof)
+    are tried before random ones.
     ``check``: called after every IK round and every tracing iteration (a time budget raises
     from it). Deterministic for a given ``rng`` state. Raises UnreachableError if no seed
     reaches the pose.

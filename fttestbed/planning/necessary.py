@@ -1,7 +1,7 @@
 """The necessary condition (paper eq. 6): every tolerant H_i(θ_s) must cross the goal arc.
 
 For a start candidate θ_s and an obstacle-free arc of M_g: each wrapping joint of the arc
-is shifted by the 2 pi multiple that puts θ_si inside its range (``shift_arc``); the
+is shifted by the 2 pi multiple that puts θ_si inside its range (``shift_multiples``); the
 crossings of θ_i = θ_si along the arc are located (``crossings``); γ_g is a shortest
 window of the arc holding one crossing of every tolerant joint (``windows``), sampled at
 the exact hits (Newton with joint i held, ``exact_hit``) and the arc samples in between.
@@ -48,21 +48,6 @@ class CandidatePair:
     """0-based critical joints tolerated by the coincident exception."""
 
 
-class PairSearch(NamedTuple):
-    """Result of ``make_pairs`` for one (θ_s, arc)."""
-
-    pairs: list[CandidatePair]
-    """Pairs found (empty if some joint misses the arc, or no window is usable)."""
-    missing: tuple[int, ...]
-    """0-based tolerant joints whose hyperplane crosses no point of the arc."""
-
-
-def shift_arc(robot: Robot, arc: np.ndarray, ts: np.ndarray, critical: set[int] | frozenset[int]) -> np.ndarray:
-    """Shift each wrapping joint of ``arc`` (N, dof) by 2 pi m so that θ_si falls inside its range
-    (the m nearest the range's middle; critical joints: the m nearest the arc's start)."""
-    return arc + TWO_PI * shift_multiples(robot, joint_ranges(robot, arc), ts, critical, arc[0])[0]
-
-
 def crossings(arc: np.ndarray, ts: np.ndarray, i: int) -> list[float]:
     """Fractional sample indices where arc[:, i] crosses ts[i] (ascending)."""
     f = arc[:, i] - ts[i]
@@ -107,8 +92,10 @@ def windows(hits: dict[int, list[float]], limit: int) -> list[tuple[float, float
 
 def shift_multiples(robot: Robot, r: JointRanges, ts: np.ndarray, critical: set[int] | frozenset[int],
                     arc0: np.ndarray) -> np.ndarray:
-    """(n, dof) the 2 pi multiples ``shift_arc`` applies for each θ_s row of ``ts`` (n, dof)
-    to an arc of ranges ``r`` whose first sample is ``arc0`` (dof,)."""
+    """(n, dof) the 2 pi multiples that shift each wrapping joint of an arc (of ranges ``r``,
+    first sample ``arc0`` (dof,)) so that θ_si of each row of ``ts`` (n, dof) falls inside its
+    range: the multiple nearest the range's middle; on critical joints the one nearest the
+    arc's start."""
     ts = np.atleast_2d(ts)
     mid = 0.5 * (r.lo + r.hi)
     m_lo = np.ceil((ts - r.hi) / TWO_PI - 1e-12)
@@ -205,48 +192,6 @@ def window_score(robot: Robot, ts: np.ndarray, shifted: np.ndarray, win: tuple[f
     j0, j1 = int(np.floor(lo)), min(int(np.ceil(hi)), len(shifted) - 1)
     W = shifted[j0 : j1 + 1]
     return robot.path_length(W) + float(robot.joint_distance(W[len(W) // 2], ts))
-
-
-def make_pairs(
-    robot: Robot,
-    goal: Pose,
-    ts: np.ndarray,
-    arc: np.ndarray,
-    tolerant: Sequence[int],
-    critical: set[int] | frozenset[int],
-    coincident: frozenset[int] = frozenset(),
-) -> PairSearch:
-    """Pairs (θ_s = ``ts``, γ_g ⊂ ``arc``) meeting eq. 6 for the 0-based ``tolerant`` joints."""
-    shifted = shift_arc(robot, arc, ts, critical)
-    hits = {i: crossings(shifted, ts, i) for i in tolerant}
-    missing = tuple(i for i, h in hits.items() if not h)
-    if missing:
-        return PairSearch([], missing)
-    pairs = []
-    for win in windows(hits, WINDOWS_PER_ARC):
-        p = window_pair(robot, goal, ts, shifted, hits, win, coincident)
-        if p is not None:
-            pairs.append(p)
-    return PairSearch(pairs, ())
-
-
-def candidate_pairs(
-    robot: Robot, goal: Pose, starts: Sequence[np.ndarray], arcs: Sequence[np.ndarray], critical_all: set[int]
-) -> tuple[list[CandidatePair], np.ndarray]:
-    """Every pair of a start candidate and a goal arc meeting eq. 6, best score first, and
-    (dof,) int: how often each joint missed an arc (to name the worst in the error)."""
-    pairs: list[CandidatePair] = []
-    miss_count = np.zeros(robot.dof, dtype=int)
-    tolerant = [i for i in range(robot.dof) if i not in critical_all]
-    for ts in starts:
-        for a in arcs:
-            coinc = coincident_joints(robot, ts, a, critical_all)
-            found = make_pairs(robot, goal, ts, a, tolerant, critical_all - coinc, coinc)
-            for i in found.missing:
-                miss_count[i] += 1
-            pairs += found.pairs
-    pairs.sort(key=lambda p: p.score)
-    return pairs, miss_count
 
 
 # ------------------------------------------------------------------ exact θ_s search
@@ -437,14 +382,10 @@ def shortfall(r: JointRanges, start_arcs: Sequence[np.ndarray], joints: Sequence
 
 __all__ = [
     "CandidatePair",
-    "PairSearch",
-    "shift_arc",
     "crossings",
     "windows",
     "exact_hit",
     "coincident_joints",
-    "make_pairs",
-    "candidate_pairs",
     "WINDOWS_PER_ARC",
     "shift_multiples",
     "window_pair",

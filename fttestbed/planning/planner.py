@@ -58,7 +58,7 @@ from .necessary import (
     windows,
     WINDOWS_PER_ARC,
 )
-from .options import COINCIDENT_TOL, EXACT_TOL, Deadline  # noqa: F401  (re-exported)
+from .options import EXACT_TOL, Deadline
 from .plan import Plan
 
 if TYPE_CHECKING:
@@ -350,7 +350,7 @@ def _search(scenario, opts, rng, deadline, status, robot, scene, checks0, timing
         surface_certified=True,
         robot_name=robot.name,
         robot_path=robot.path,
-        joint_limits=robot.joint_limits,
+        joint_limits=bool(robot.enforced.any()),
         obstacles=scene.obstacles,
         self_collision=scene.self_collision,
         floor=scene.floor,

@@ -1,13 +1,10 @@
-"""Batched kinematics, IK and lockstep manifold continuation for many configurations at once.
+"""Lockstep manifold continuation: many self-motion lanes traced at once, stitched into curves.
 
-``BatchKinematics`` evaluates the tool pose, the task error and the task Jacobian of B
-configurations with a handful of vectorized numpy operations per joint: the same recursion
-as MuJoCo's ``mj_kinematics`` (body offset and orientation, then each joint's rotation about
-its anchor, angles measured from ``qpos0``) and ``mj_jacSite`` (hinge column
-``[a x (p - anchor); a]``, slide column ``[a; 0]``), checked against MuJoCo to 1e-12 in
-tests/test_discovery.py. One call costs a few MuJoCo calls' worth of Python overhead for all
-B lanes, which is what makes the tracer's per-sample cost close to one raw
-mj_kinematics + mj_comPos + mj_jacSite + SVD step (bench/manifolds.py).
+The batched kinematics (``kinematics.batch.BatchKinematics``), the Newton step
+(``kinematics.newton.newton_steps``) and the batched IK (``kinematics.ik.solve_ik_batch``)
+live in kinematics/; this module is the continuation on top of them: the batched corrector
+(``correct_batch``), null vectors, wrap-aware neighbour search (periodic k-d trees) and the
+stitching of lanes into connected components.
 
 ``trace_stitched`` runs the predictor-corrector of :mod:`.manifolds` on 2 lanes per start
 (both directions of the null vector) in lockstep. Lanes that meet (tips within ``gap``, each
@@ -25,13 +22,12 @@ from __future__ import annotations
 from dataclasses import dataclass
 from collections.abc import Callable
 
-import mujoco
 import numpy as np
 from scipy.spatial import cKDTree
 
-from ..kinematics.angles import TWO_PI, wrap_to_pi
-from ..kinematics.newton import PINV_RCOND, SINGULAR_RESIDUAL
-from ..kinematics.robot import Robot
+from ..kinematics.angles import TWO_PI, wrap_distance, wrap_to_pi
+from ..kinematics.batch import BatchKinematics
+from ..kinematics.newton import PINV_RCOND, newton_steps
 
 #: Max angle between consecutive null vectors [rad].
 MAX_TURN = 0.15
@@ -52,209 +48,6 @@ PAIR_REFRESH = 4
 ACTIVE, CLOSED, SINGULAR, LIMIT, SAMPLES, KILLED = 0, 1, 2, 3, 4, 5
 
 
-#: The other two column indices of a rotation about coordinate axis k, in right-handed order.
-_OTHER = ((1, 2), (2, 0), (0, 1))
-
-
-def _mat(quat: np.ndarray) -> np.ndarray:
-    out = np.empty(9)
-    mujoco.mju_quat2Mat(out, np.asarray(quat, dtype=float))
-    return out.reshape(3, 3)
-
-
-def _skew(a: np.ndarray) -> np.ndarray:
-    return np.array([[0.0, -a[2], a[1]], [a[2], 0.0, -a[0]], [-a[1], a[0], 0.0]])
-
-
-def _lane_first(R: np.ndarray) -> np.ndarray:
-    """(B, 3, 3) contiguous copy of lane-last rotations R (3, 3, B)."""
-    return np.ascontiguousarray(R.transpose(2, 0, 1))
-
-
-def _lane_last(R: np.ndarray) -> np.ndarray:
-    """(3, 3, B) contiguous copy of lane-first rotations R (B, 3, 3)."""
-    return np.ascontiguousarray(R.transpose(1, 2, 0))
-
-
-def _mulv(R: np.ndarray, v: np.ndarray) -> np.ndarray:
-    """(3, B) R @ v for lane-last rotations R (3, 3, B) and v (3,), as lane-first ``R @ v`` bit for bit."""
-    nz = np.flatnonzero(v)
-    if len(nz) == 0:
-        return np.zeros((3, R.shape[2]))
-    if len(nz) == 1:
-        return R[:, nz[0]] * v[nz[0]]  # the other products are exact zeros
-    return (_lane_first(R) @ v).T
-
-
-class BatchKinematics:
-    """Tool frame, task error and task Jacobian of B configurations (B, dof), vectorized."""
-
-    def __init__(self, robot: Robot):
-        m = robot.model
-        self.robot = robot
-        self.dof = robot.dof
-        self.task = robot.task
-        self.task_dim = robot.task_dim
-        body = int(m.site_bodyid[robot.site_id])
-        path = []
-        while body != 0:
-            path.append(body)
-            body = int(m.body_parentid[body])
-        #: per body on the world -> site path: (pos (3,), rot (3,3) or None, joints)
-        self.chain = []
-        for b in reversed(path):
-            rot = _mat(m.body_quat[b])
-            joints = []
-            for k in range(int(m.body_jntnum[b])):
-                j = int(m.body_jntadr[b]) + k
-                axis = np.array(m.jnt_axis[j], dtype=float)
-                hinge = int(m.jnt_type[j]) == mujoco.mjtJoint.mjJNT_HINGE
-                K = _skew(axis)
-                k_ax = np.flatnonzero(axis)
-                k, sgn = (int(k_ax[0]), float(np.sign(axis[k_ax[0]]))) if len(k_ax) == 1 and abs(
-                    abs(axis[k_ax[0]]) - 1.0) == 0.0 else (-1, 1.0)
-                jpos = np.array(m.jnt_pos[j], dtype=float)
-                joints.append((int(m.jnt_qposadr[j]), hinge, jpos, axis, K, K @ K,
-                               float(m.qpos0[int(m.jnt_qposadr[j])]), k, sgn, not jpos.any()))
-            ident = np.allclose(rot, np.eye(3), atol=0.0)
-            self.chain.append((np.array(m.body_pos[b], dtype=float), None if ident else rot, joints))
-        self.site_pos = np.array(m.site_pos[robot.site_id], dtype=float)
-        srot = _mat(m.site_quat[robot.site_id])
-        self.site_rot = None if np.allclose(srot, np.eye(3), atol=0.0) else srot
-
-    def frames(self, Q: np.ndarray):
-        """(tool position (B, 3) [m], tool rotation (B, 3, 3), joint axes (B, dof, 3), anchors (B, dof, 3)).
-
-        Computed lane-last ((3, B) positions, (3, 3, B) rotations: contiguous rows for every
-        elementwise step); a product with an offset vector of one nonzero component is a
-        scaled column (exact), other products go through ``matmul`` in the lane-first layout,
-        so the results are those of the lane-first recursion bit for bit."""
-        B = len(Q)
-        p = np.zeros((3, B))
-        R = np.zeros((3, 3, B))
-        R[0, 0] = R[1, 1] = R[2, 2] = 1.0
-        axes = np.empty((B, self.dof, 3))
-        anchors = np.empty((B, self.dof, 3))
-        QT = Q.T
-        for pos, rot, joints in self.chain:
-            p = p + _mulv(R, pos)
-            if rot is not None:
-                R = _lane_last(_lane_first(R) @ rot)
-            for adr, hinge, jpos, axis, K, K2, q0, k, sgn, zero_pos in joints:
-                anc = p if zero_pos else p + _mulv(R, jpos)
-                ax = sgn * R[:, k] if k >= 0 else _mulv(R, axis)
-                axes[:, adr] = ax.T
-                anchors[:, adr] = anc.T
-                t = QT[adr] - q0
-                if hinge:
-                    s, c = np.sin(t), np.cos(t)
-                    if k >= 0:  # rotation about a coordinate axis: mix the other two columns
-                        i, j = _OTHER[k]
-                        s = sgn * s
-                        Ri, Rj = R[:, i].copy(), R[:, j]
-                        R[:, i] = c * Ri + s * Rj
-                        R[:, j] = c * Rj - s * Ri
-                    else:
-                        Rf = _lane_first(R)
-                        R = _lane_last(Rf + s[:, None, None] * (Rf @ K) + (1.0 - c)[:, None, None] * (Rf @ K2))
-                    p = anc if zero_pos else anc - _mulv(R, jpos)
-                else:
-                    p = p + ax * t
-        tool_p = (p + _mulv(R, self.site_pos)).T
-        tool_R = _lane_first(R)
-        if self.site_rot is not None:
-            tool_R = tool_R @ self.site_rot
-        return tool_p, tool_R, axes, anchors
-
-    def error_jacobian(self, Q: np.ndarray, target_p: np.ndarray, target_R: np.ndarray):
-        """Task error E (B, task_dim) with J dq = E reaching the target, and J (B, task_dim, dof).
-
-        Targets broadcast: (3,)/(3, 3) or per lane (B, 3)/(B, 3, 3). Position rows [m], then a
-        world-frame rotation vector from the tool to the target [rad] (as Robot.task_error).
-        """
-        p, R, axes, anchors = self.frames(Q)
-        B, dof = len(Q), self.dof
-        d = p[:, None, :] - anchors
-        a0, a1, a2 = axes[:, :, 0], axes[:, :, 1], axes[:, :, 2]
-        d0, d1, d2 = d[:, :, 0], d[:, :, 1], d[:, :, 2]
-        rows = 6 if self.task == "pose" else 3
-        J = np.empty((B, rows, dof))
-        J[:, 0] = a1 * d2 - a2 * d1  # hinge column a x (p - anchor)
-        J[:, 1] = a2 * d0 - a0 * d2
-        J[:, 2] = a0 * d1 - a1 * d0
-        slide = ~self._hinge
-        if slide.any():
-            J[:, :3, slide] = axes[:, slide].transpose(0, 2, 1)
-        ep = target_p - p
-        if self.task == "pose":
-            J[:, 3:] = axes.transpose(0, 2, 1)
-            if slide.any():
-                J[:, 3:, slide] = 0.0
-            E = np.empty((B, 6))
-            E[:, :3] = ep
-            E[:, 3:] = rotvec(target_R @ R.transpose(0, 2, 1))
-            return E, J
-        if self.task == "position":
-            return ep, J
-        return ep[:, :2], J[:, :2]
-
-    @property
-    def _hinge(self) -> np.ndarray:
-        h = getattr(self, "_hinge_mask", None)
-        if h is None:
-            m = self.robot.model
-            h = np.array([int(m.jnt_type[j]) == mujoco.mjtJoint.mjJNT_HINGE for j in range(m.njnt)])
-            self._hinge_mask = h
-        return h
-
-
-def rotvec(M: np.ndarray) -> np.ndarray:
-    """(B, 3) rotation vectors [rad] of rotation matrices M (B, 3, 3), angle in [0, pi].
-
-    Small and moderate angles from the skew part (exact to rounding near 0); angles above
-    pi/2 take the axis from the symmetric part, signed by the skew part.
-    """
-    v = 0.5 * np.stack([M[:, 2, 1] - M[:, 1, 2], M[:, 0, 2] - M[:, 2, 0], M[:, 1, 0] - M[:, 0, 1]], axis=1)
-    c = 0.5 * (M[:, 0, 0] + M[:, 1, 1] + M[:, 2, 2] - 1.0)
-    s = np.linalg.norm(v, axis=1)
-    ang = np.arctan2(s, c)
-    scale = np.where(s > 1e-300, ang / np.where(s > 1e-300, s, 1.0), 1.0)
-    out = v * scale[:, None]
-    big = c < 0.0
-    if np.any(big):
-        Mb, cb, vb, ab = M[big], c[big], v[big], ang[big]
-        S = 0.5 * (Mb + Mb.transpose(0, 2, 1)) - cb[:, None, None] * np.eye(3)  # (1 - c) a a^T
-        k = np.argmax(np.abs(np.diagonal(S, axis1=1, axis2=2)), axis=1)
-        col = S[np.arange(len(k)), :, k]
-        a = col / np.linalg.norm(col, axis=1)[:, None]
-        sign = np.where(np.einsum("ij,ij->i", a, vb) < 0.0, -1.0, 1.0)
-        out[big] = a * (sign * ab)[:, None]
-    return out
-
-
-def newton_steps(J: np.ndarray, E: np.ndarray, damping: float = 0.0, max_step: float | None = None) -> np.ndarray:
-    """Batched ``kinematics.newton.newton_step`` on all joints: (B, dof) steps for J (B, m, dof), E (B, m)."""
-    A = J @ J.transpose(0, 2, 1)
-    if damping:
-        A = A + damping * damping * np.eye(J.shape[1])
-    try:
-        x = np.linalg.solve(A, E[:, :, None])[:, :, 0]
-        bad = np.zeros(len(E), dtype=bool)
-    except np.linalg.LinAlgError:
-        x = np.zeros_like(E)
-        bad = np.ones(len(E), dtype=bool)
-    dq = np.einsum("bij,bi->bj", J, x)
-    if not damping:
-        lin = np.abs(np.einsum("bij,bj->bi", J, dq) - E).max(axis=1)
-        bad |= ~(lin <= SINGULAR_RESIDUAL * np.abs(E).max(axis=1))
-    for b in np.flatnonzero(bad):  # rank-deficient lanes: the pseudo-inverse step, as newton_step
-        dq[b] = np.linalg.lstsq(J[b], E[b], rcond=PINV_RCOND)[0]
-    if max_step is not None:
-        step = np.abs(dq).max(axis=1)
-        dq *= np.minimum(1.0, max_step / np.maximum(step, 1e-300))[:, None]
-    return dq
-
-
 def project_null(J: np.ndarray, v: np.ndarray) -> np.ndarray:
     """(B, dof) unit vectors along the projection of v (B, dof) onto the null space of J (B, m, dof)."""
     A = J @ J.transpose(0, 2, 1)
@@ -272,56 +65,6 @@ def null_vectors(J: np.ndarray) -> np.ndarray:
     n = np.linalg.svd(J)[2][:, -1, :]
     k = np.argmax(np.abs(n), axis=1)
     return n * np.where(n[np.arange(len(n)), k] < 0.0, -1.0, 1.0)[:, None]
-
-
-def _targets(kin: BatchKinematics, poses) -> tuple[np.ndarray, np.ndarray]:
-    if isinstance(poses, (list, tuple)):
-        return np.stack([p.position for p in poses]), np.stack([p.rotation for p in poses])
-    return np.asarray(poses.position, dtype=float), np.asarray(poses.rotation, dtype=float)
-
-
-def solve_ik_batch(kin: BatchKinematics, pose, seeds: np.ndarray, tol: float = 1e-12, max_iter: int = 200):
-    """``ik.solve_ik`` on B seeds (B, dof) at once: DLS (λ = 1e-2, steps <= 0.5 rad) to 1e-6,
-    then up to 20 Newton steps to ``tol``; enforced limits checked, wrapping joints wrapped.
-
-    Returns (Q (B, dof) [rad], success (B,) bool, residual (B,) max-norm task error).
-    """
-    robot = kin.robot
-    tp, tR = _targets(kin, pose)
-    Q = np.array(seeds, dtype=float, copy=True).reshape(-1, kin.dof)
-    B = len(Q)
-    res = np.full(B, np.inf)
-    todo = np.arange(B)
-    per_lane = tp.ndim == 2
-    for _ in range(max_iter):
-        if len(todo) == 0:
-            break
-        E, J = kin.error_jacobian(Q[todo], tp[todo] if per_lane else tp, tR[todo] if per_lane else tR)
-        r = np.abs(E).max(axis=1)
-        res[todo] = r
-        go = r >= 1e-6
-        todo, E, J = todo[go], E[go], J[go]
-        if len(todo):
-            Q[todo] += newton_steps(J, E, damping=1e-2, max_step=0.5)
-    todo = np.arange(B)
-    for _ in range(21):
-        if len(todo) == 0:
-            break
-        E, J = kin.error_jacobian(Q[todo], tp[todo] if per_lane else tp, tR[todo] if per_lane else tR)
-        r = np.abs(E).max(axis=1)
-        res[todo] = r
-        go = r >= tol
-        todo, E, J = todo[go], E[go], J[go]
-        if len(todo) and _ < 20:
-            Q[todo] += newton_steps(J, E, max_step=0.5)
-        elif len(todo):
-            break
-    ok = res < max(tol, 1e-10)
-    if robot.enforced.any():
-        lo, hi = robot.limits[:, 0], robot.limits[:, 1]
-        en = robot.enforced
-        ok &= np.all(((Q >= lo - 1e-12) & (Q <= hi + 1e-12)) | ~en, axis=1)
-    return wrap_to_pi(Q, robot.wraps), ok, res
 
 
 def correct_batch(kin: BatchKinematics, Q: np.ndarray, tp, tR, max_iter: int = CORRECT_ITER):
@@ -374,10 +117,7 @@ def near_pairs(P: np.ndarray, r: float, wraps: np.ndarray) -> tuple[np.ndarray, 
         return np.zeros(0, dtype=int), np.zeros(0, dtype=int)
     if N <= 48:
         i, j = np.triu_indices(N, 1)
-        d = np.abs(P[j] - P[i])
-        if wraps.any():
-            dw = d[:, wraps] % TWO_PI
-            d[:, wraps] = np.minimum(dw, TWO_PI - dw)
+        d = wrap_distance(P[j] - P[i], wraps)
         keep = d.max(axis=1) <= r
         return i[keep], j[keep]
     lo, box = _torus_box(P, wraps, r)
@@ -506,9 +246,7 @@ def trace_stitched(
     cap = 64
     buf = np.empty((L, cap, dof))
     wraps = robot.wraps
-    en = robot.enforced
-    lo, hi = robot.limits[:, 0], robot.limits[:, 1]
-    has_limits = bool(en.any())
+    has_limits = bool(robot.enforced.any())
     travel_budget = dof * TWO_PI * TRAVEL_TURNS
     cos_turn = np.cos(MAX_TURN)
     it = 0
@@ -531,10 +269,7 @@ def trace_stitched(
         it += 1
         keep = is_cand[near_a] & is_cand[near_b]
         a, b = near_a[keep], near_b[keep]
-        d = np.abs(q[b] - q[a])
-        if wraps.any():
-            dw = d[:, wraps] % TWO_PI
-            d[:, wraps] = np.minimum(dw, TWO_PI - dw)
+        d = wrap_distance(q[b] - q[a], wraps)
         keep = d.max(axis=1) <= 4 * gap * (1 + 1e-12)
         a, b = a[keep], b[keep]  # a < b, within 4 gap (wrap-aware ∞-norm)
         if len(a):
@@ -573,7 +308,7 @@ def trace_stitched(
         end[bad[h[bad] < h_min]] = SINGULAR
         good = np.flatnonzero(ok)
         if has_limits and len(good):
-            out = np.any(en & ((q_new[good] < lo) | (q_new[good] > hi)), axis=1)
+            out = ~robot.within_limits(q_new[good], tol=0.0)
             end[idx[good[out]]] = LIMIT
             good = good[~out]
         g = idx[good]
@@ -636,7 +371,6 @@ def _assemble(starts, buf, count, end, partner, shift) -> list[Component]:
     return out
 
 
-__all__ = ["BatchKinematics", "rotvec", "newton_steps", "project_null", "null_vectors", "solve_ik_batch",
-           "correct_batch", "trace_stitched", "near_pairs", "spread", "jump_starts", "nearest_distance",
+__all__ = ["project_null", "null_vectors", "correct_batch", "trace_stitched", "near_pairs", "spread", "jump_starts", "nearest_distance",
            "Component", "MAX_TURN", "TRACE_TOL",
            "TRAVEL_TURNS"]

@@ -71,6 +71,7 @@ from ..errors import FTError, RobotError, ScenarioError
 from ..kinematics.ik import require_reachable
 from ..kinematics.pose import Pose
 from ..kinematics.robot import ROBOTS, TOOL_SITE, JointLimits, Robot, load_robot
+from ..kinematics.task import TaskKind
 from ..planning.options import PlannerOptions
 from .obstacles import RandomObstacles, generate_obstacles, reference_config
 from .toml import GIMBAL_EPS, euler_zxz_deg, pose_dict, robot_ref, scenario_toml  # noqa: F401
@@ -147,7 +148,7 @@ def _robot_hint() -> str:
 
 
 def _pose_hint(task: str) -> str:
-    if task == "pose":
+    if task == TaskKind.POSE:
         return "give position + euler_zxz_deg (or quaternion_wxyz), or configuration_deg"
     return "give position, or configuration_deg"
 
@@ -254,8 +255,8 @@ class Scenario:
         random-obstacle provenance are not compared."""
         if not isinstance(other, Scenario):
             return False
-        if (self.name, self.robot_ref(), self.robot.joint_limits, self.self_collision, self.floor,
-                self.planner) != (other.name, other.robot_ref(), other.robot.joint_limits,
+        if (self.name, self.robot_ref(), bool(self.robot.enforced.any()), self.self_collision, self.floor,
+                self.planner) != (other.name, other.robot_ref(), bool(other.robot.enforced.any()),
                                   other.self_collision, other.floor, other.planner):
             return False
         for a, b in ((self.start_config, other.start_config), (self.goal_config, other.goal_config)):
@@ -279,7 +280,7 @@ class Scenario:
         r = self.robot
         lines = [f"name: {self.name}",
                  f"robot: {self.robot_ref()} ({r.dof} joints, task {r.task}, joint limits "
-                 f"{'enforced' if r.joint_limits else 'off'}, self-collision "
+                 f"{'enforced' if r.enforced.any() else 'off'}, self-collision "
                  f"{'on' if self.self_collision else 'off'}, floor {'on' if self.floor else 'off'})"]
         for what, pose, config in (("start", self.start_pose, self.start_config),
                                    ("goal", self.goal_pose, self.goal_config)):
@@ -289,7 +290,7 @@ class Scenario:
                              f"(tool at {_fmt(tool.position, 4)} m)")
             else:
                 text = f"{what}: position {_fmt(pose.position, 4)} m"
-                if r.task == "pose":
+                if r.task == TaskKind.POSE:
                     text += f", euler_zxz_deg {_fmt(euler_zxz_deg(pose))}"
                 lines.append(text)
         n_gen = self.n_generated
@@ -361,13 +362,10 @@ def _parse_robot(d: Mapping, where: str, base_dir: Path | None) -> Robot:
 
 
 def _check_limits(robot: Robot, q: np.ndarray, key: str, where: str) -> None:
-    if not robot.joint_limits:
-        return
-    for i in range(robot.dof):
+    for i in np.flatnonzero(robot.outside_limits(q)).tolist():
         lo, hi = robot.limits[i]
-        if robot.limited[i] and not lo - 1e-12 <= q[i] <= hi + 1e-12:
-            raise fail(MSG_JOINT_LIMIT, where=where, key=key, joint=i + 1, deg=math.degrees(q[i]),
-                        lo=math.degrees(lo), hi=math.degrees(hi))
+        raise fail(MSG_JOINT_LIMIT, where=where, key=key, joint=i + 1, deg=math.degrees(q[i]),
+                   lo=math.degrees(lo), hi=math.degrees(hi))
 
 
 def _parse_pose(d: Mapping, key: str, robot: Robot, where: str) -> tuple[Pose | None, np.ndarray | None]:
@@ -387,7 +385,7 @@ def _parse_pose(d: Mapping, key: str, robot: Robot, where: str) -> tuple[Pose | 
         return None, q
     if "position" not in t:
         raise fail(MSG_MISSING, where=where, key=f"{key}.position", hint=_pose_hint(robot.task))
-    if robot.task == "pose":
+    if robot.task == TaskKind.POSE:
         pos = check_numbers(t["position"], 3, f"{key}.position", where)
         given = [k for k in ORIENTATION_KEYS if k in t]
         if len(given) == 2:
@@ -407,7 +405,7 @@ def _parse_pose(d: Mapping, key: str, robot: Robot, where: str) -> tuple[Pose | 
         if okey in t:
             raise fail(MSG_ORIENTATION_FORBIDDEN, where=where, key=f"{key}.{okey}", robot=robot.name,
                         task=robot.task, value=t[okey])
-    if robot.task == "xy":
+    if robot.task == TaskKind.XY:
         pos = check_numbers(t["position"], (2, 3), f"{key}.position", where)
         if len(pos) == 2:
             z = float(robot.site_frame(robot.home)[0][2])

@@ -11,6 +11,7 @@ from ..errors import InputError, ScenarioError
 from ..kinematics.ik import random_configuration
 from ..kinematics.pose import Pose
 from ..kinematics.robot import Robot, load_robot
+from ..kinematics.task import TaskKind
 from ..planning.options import PlannerOptions
 from .obstacles import RANDOM_DEFAULTS, RandomObstacles, generate_obstacles
 from .toml import robot_ref
@@ -33,7 +34,7 @@ RANDOM_SPARE_ROUNDS = 50
 def _pose_table(robot: Robot, pose: Pose) -> dict:
     """A pose table with a quaternion (never gimbal-locked)."""
     d: dict[str, Any] = {"position": [float(x) for x in pose.position]}
-    if robot.task == "pose":
+    if robot.task == TaskKind.POSE:
         d["quaternion_wxyz"] = [float(x) for x in pose.quaternion_wxyz()]
     return d
 
@@ -59,7 +60,7 @@ def random_scenario(seed: int, robot: str | Robot = "pa10", spread: float = RAND
         raise InputError(f"random_scenario: spread: must be a number > 0 [rad], got {spread!r}")
     rob = robot if isinstance(robot, Robot) else load_robot(robot)
     rng = np.random.default_rng(seed)
-    dims = 2 if rob.task == "xy" else 3
+    dims = 2 if rob.task == TaskKind.XY else 3
     margin = PlannerOptions().margin_m
     lo, hi = rob.limits[:, 0], rob.limits[:, 1]
     last: Exception | None = None
@@ -72,7 +73,7 @@ def random_scenario(seed: int, robot: str | Robot = "pa10", spread: float = RAND
             if np.any(rob.enforced & ((qg < lo) | (qg > hi))):
                 continue
         ps, pg = rob.forward(qs), rob.forward(qg)
-        if rob.task != "xy" and min(ps.position[2], pg.position[2]) < RANDOM_MIN_TOOL_Z:
+        if rob.task != TaskKind.XY and min(ps.position[2], pg.position[2]) < RANDOM_MIN_TOOL_Z:
             continue
         if np.linalg.norm(ps.position[:dims] - pg.position[:dims]) < RANDOM_MIN_TASK_DISTANCE:
             continue
@@ -80,7 +81,7 @@ def random_scenario(seed: int, robot: str | Robot = "pa10", spread: float = RAND
         d = {
             "name": name,
             "robot": robot_ref(rob),
-            "joint_limits": bool(rob.joint_limits),
+            "joint_limits": bool(rob.enforced.any()),
             "start": _pose_table(rob, ps),
             "goal": _pose_table(rob, pg),
         }

@@ -13,6 +13,7 @@ import numpy as np
 
 from ..kinematics.pose import Pose
 from ..kinematics.robot import MODELS_DIR, ROBOTS, Robot
+from ..kinematics.task import TaskKind
 
 if TYPE_CHECKING:
     from .format import Scenario
@@ -41,7 +42,7 @@ def pose_dict(robot: Robot, pose: Pose | None, config: np.ndarray | None) -> dic
     if config is not None:
         return {"configuration_deg": [float(x) for x in np.degrees(config)]}
     d: dict[str, Any] = {"position": [float(x) for x in pose.position]}
-    if robot.task == "pose":
+    if robot.task == TaskKind.POSE:
         euler = euler_zxz_deg(pose)
         if abs(math.sin(math.radians(euler[1]))) > GIMBAL_EPS:
             d["euler_zxz_deg"] = [float(x) for x in euler]

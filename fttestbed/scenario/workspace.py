@@ -9,6 +9,7 @@ import numpy as np
 
 from ..kinematics.ik import random_configuration
 from ..kinematics.robot import Robot
+from ..kinematics.task import TaskKind
 
 
 @dataclass(frozen=True)
@@ -77,7 +78,7 @@ def workspace(robot: Robot) -> Workspace:
         sample = random_configuration(robot, rng, 4096)
         reach = max(float(np.linalg.norm(robot.site_frame(q)[0] - shoulder)) for q in sample)
     plane_z = None
-    if robot.task == "xy":
+    if robot.task == TaskKind.XY:
         plane_z = float(robot.site_frame(robot.home)[0][2])
     return Workspace(shoulder, reach, plane_z)
 

@@ -47,6 +47,7 @@ import numpy as np
 from ..collision.scene import Scene
 from ..errors import InputError
 from ..io import atomic_write
+from ..kinematics.task import TaskKind
 from .camera import (
     CAMERAS,
     VISIBLE_GROUPS,
@@ -371,7 +372,7 @@ class _Frames:
         framing = framing_spheres(_DrawnScene(scene, model), qs, None if self.goal is None else self.goal[0],
                                   self.tool_site)
         fovy = float(model.vis.global_.fovy)
-        view = view_of(camera, framing, scene.robot.task == "xy", fovy, width / height)
+        view = view_of(camera, framing, scene.robot.task == TaskKind.XY, fovy, width / height)
         self.camera = fit_camera(framing.centers, framing.radii, view, fovy, width / height)
         self.opt = mujoco.MjvOption()
         self.opt.geomgroup[:] = VISIBLE_GROUPS
@@ -778,7 +779,7 @@ def scene_camera(scene: Scene, qpos: np.ndarray, width: int = 640, height: int =
     framing = framing_spheres(_DrawnScene(scene, model), np.atleast_2d(np.asarray(qpos, dtype=float)), None if g is None else g[0], site)
     fovy = float(model.vis.global_.fovy)
     if view is None:
-        view = view_of(camera, framing, scene.robot.task == "xy", fovy, width / height)
+        view = view_of(camera, framing, scene.robot.task == TaskKind.XY, fovy, width / height)
     return fit_camera(framing.centers, framing.radii, view, fovy, width / height)
 
 
