@@ -14,11 +14,16 @@ from fttestbed.collision.certify import certified_polyline
 from fttestbed.kinematics.ik import ik_solutions, newton_project, random_configuration
 from fttestbed.resources import SCENARIOS_DIR
 
+from fttestbed.experiments import audit_ompl as ao
+from fttestbed.experiments import audit_paths as ap
+from fttestbed.experiments.audit_result import AuditResult
+from fttestbed.viz.audit_plot import plot_audit
+
 # the module (fttestbed.experiments.audit is also the name of its main function, re-exported)
 au = importlib.import_module("fttestbed.experiments.audit")
 
 #: Max joint step [rad] between rows of a returned path (OUTPUT_STEP_RAD) plus rounding.
-STEP = au.OUTPUT_STEP_RAD + 1e-12
+STEP = ao.OUTPUT_STEP_RAD + 1e-12
 #: Resolution [rad] at which escape paths are re-checked for clearance.
 FINE = 0.005
 
@@ -43,7 +48,7 @@ def verify_escape(scene, goal: ft.Pose, q_k: np.ndarray, i: int, P: np.ndarray) 
     assert scene.clearance_many(fine).min() >= scene.margin - 1e-9
 
 
-def verify_all(result: au.AuditResult, scenario) -> int:
+def verify_all(result: AuditResult, scenario) -> int:
     scene = scenario.scene()
     for (joint, k), P in result.paths.items():
         assert result.status[result.joints.index(joint)][k] == "reachable"
@@ -67,7 +72,7 @@ def planar():
     return scenario, plan
 
 
-def _timeouts(result: au.AuditResult, joints) -> list[tuple[int, int]]:
+def _timeouts(result: AuditResult, joints) -> list[tuple[int, int]]:
     """not_found cells of ``joints``; each must have used its whole OMPL budget."""
     cells = [(j, k) for j, k in result.cells("not_found") if j in joints]
     for j, k in cells:
@@ -175,14 +180,14 @@ def test_reproducible_and_independent_of_workers(planar, tmp_path):
     assert d["format"] == "fttestbed.audit/1" and d["joints"] == [2, 3] and d["planner"] == "RRTConnect"
     assert set(d["paths"]) == {f"{j},{k}" for j, k in a.cells("reachable")}
     assert np.shape(d["time_s"]["cells"]) == (2, 6) and d["time_s"]["total"] >= np.sum(d["time_s"]["cells"])
-    assert d["path_digest"] == au.path_digest(plan.nominal_path)
+    assert d["path_digest"] == ap.path_digest(plan.nominal_path)
     out = tmp_path / "audit.json"
     a.save(out)
-    back = au.AuditResult.from_dict(json.loads(out.read_text()))
+    back = AuditResult.from_dict(json.loads(out.read_text()))
     assert back.status == a.status and back.joints == a.joints
     for key in a.paths:
         np.testing.assert_array_equal(back.paths[key], a.paths[key])
-    png = a.plot(tmp_path / "map.png")
+    png = plot_audit(a, tmp_path / "map.png")
     assert png.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
     text = a.table()
     assert "J2" in text and "J3" in text and "not a proof" in text
@@ -193,8 +198,8 @@ def test_path_files_npz_and_csv(planar, tmp_path):
     Q = plan.nominal_path
     np.savez(tmp_path / "p.npz", qpos=Q)
     np.savetxt(tmp_path / "p.csv", Q, delimiter=",", header="q1,q2,q3", comments="")
-    np.testing.assert_array_equal(au.load_path(tmp_path / "p.npz", 3), Q)
-    np.testing.assert_allclose(au.load_path(tmp_path / "p.csv", 3), Q, rtol=0, atol=1e-15)
+    np.testing.assert_array_equal(ap.load_path(tmp_path / "p.npz", 3), Q)
+    np.testing.assert_allclose(ap.load_path(tmp_path / "p.csv", 3), Q, rtol=0, atol=1e-15)
     r = au.audit(scenario, tmp_path / "p.npz", instants=3, joints=[1], time_limit=1.0, rng=np.random.default_rng(0))
     assert r.status == (("reachable",) * 3,)
 
@@ -208,33 +213,33 @@ def test_errors(planar, tmp_path):
             au.audit(scenario, path, time_limit=0.1, **kw)
         assert str(e.value) == msg
 
-    fails(au.MSG_PATH_SHAPE.format(where="path", dof=3, shape=(48, 4)), np.hstack([Q, Q[:, :1]]))
-    fails(au.MSG_PATH_SHAPE.format(where="path", dof=3, shape=(1, 3)), Q[:1])
+    fails(ap.MSG_PATH_SHAPE.format(where="path", dof=3, shape=(48, 4)), np.hstack([Q, Q[:, :1]]))
+    fails(ap.MSG_PATH_SHAPE.format(where="path", dof=3, shape=(1, 3)), Q[:1])
     bad = Q.copy()
     bad[5, 1] = np.nan
-    fails(au.MSG_PATH_NOT_FINITE.format(where="path", row=5, values=bad[5].tolist()), bad)
+    fails(ap.MSG_PATH_NOT_FINITE.format(where="path", row=5, values=bad[5].tolist()), bad)
     moved = Q + np.array([0.0, 0.0, 0.1])
     err0 = max(scenario.robot.pose_errors(moved[0], scenario.start_tool_pose()))
-    fails(au.MSG_PATH_START.format(where="path", error=err0, tol=au.PATH_POSE_TOL), moved)
+    fails(ap.MSG_PATH_START.format(where="path", error=err0, tol=ap.PATH_POSE_TOL), moved)
     short = Q[:-10]
     err1 = max(scenario.robot.pose_errors(short[-1], scenario.goal_pose))
-    fails(au.MSG_PATH_GOAL.format(where="path", row=len(short) - 1, error=err1, tol=au.PATH_POSE_TOL), short)
+    fails(ap.MSG_PATH_GOAL.format(where="path", row=len(short) - 1, error=err1, tol=ap.PATH_POSE_TOL), short)
     fails(au.MSG_JOINT.format(joint=4, robot="planar3r", dof=3), joints=[1, 4])
     fails(au.MSG_JOINT.format(joint=0, robot="planar3r", dof=3), joints=[0])
     fails(au.MSG_JOINTS_LIST.format(dof=3, value=[2, 2]), joints=[2, 2])
-    fails(au.MSG_INSTANTS.format(value=1), instants=1)
-    fails(au.MSG_PLANNER.format(value="RRTx", valid=", ".join(au.PLANNERS)), planner="RRTx")
+    fails(ap.MSG_INSTANTS.format(value=1), instants=1)
+    fails(au.MSG_PLANNER.format(value="RRTx", valid=", ".join(ao.PLANNERS)), planner="RRTx")
     with pytest.raises(ft.InputError, match=r"^time_limit: must be > 0 \[s\], got 0$"):
         au.audit(scenario, Q, time_limit=0)
     # files
     np.savez(tmp_path / "x.npz", q=Q)
-    fails(au.MSG_PATH_NO_QPOS.format(where=str(tmp_path / "x.npz"), keys="q"), tmp_path / "x.npz")
-    fails(au.MSG_PATH_SUFFIX.format(where=str(tmp_path / "x.txt"), suffix=".txt"), tmp_path / "x.txt")
-    fails(au.MSG_PATH_MISSING.format(where=str(tmp_path / "no.csv")), tmp_path / "no.csv")
+    fails(ap.MSG_PATH_NO_QPOS.format(where=str(tmp_path / "x.npz"), keys="q"), tmp_path / "x.npz")
+    fails(ap.MSG_PATH_SUFFIX.format(where=str(tmp_path / "x.txt"), suffix=".txt"), tmp_path / "x.txt")
+    fails(ap.MSG_PATH_MISSING.format(where=str(tmp_path / "no.csv")), tmp_path / "no.csv")
     np.savez(tmp_path / "w.npz", qpos=Q[:, :2])
-    fails(au.MSG_PATH_SHAPE.format(where=str(tmp_path / "w.npz"), dof=3, shape=(48, 2)), tmp_path / "w.npz")
+    fails(ap.MSG_PATH_SHAPE.format(where=str(tmp_path / "w.npz"), dof=3, shape=(48, 2)), tmp_path / "w.npz")
     (tmp_path / "n.csv").write_text("0.1,0.2,0.3\n0.1,nan,0.3\n")
-    fails(au.MSG_PATH_NOT_FINITE.format(where=str(tmp_path / "n.csv"), row=1, values=[0.1, float("nan"), 0.3]),
+    fails(ap.MSG_PATH_NOT_FINITE.format(where=str(tmp_path / "n.csv"), row=1, values=[0.1, float("nan"), 0.3]),
           tmp_path / "n.csv")
 
 
@@ -263,7 +268,7 @@ def test_cli_audit_plan_and_path(planar, tmp_path, monkeypatch, capsys):
     assert d["format"] == "fttestbed.audit/1" and d["joints"] == [1, 3] and len(d["instants"]) == 4
     assert d["status"] == [["reachable"] * 4, ["reachable"] * 4]
     assert png.read_bytes()[:4] == b"\x89PNG"
-    verify_all(au.AuditResult.from_dict(d), scenario)
+    verify_all(AuditResult.from_dict(d), scenario)
     # a path file that does not end at the goal: one line, exit 2, no output file
     np.savez(tmp_path / "bad.npz", qpos=plan.nominal_path[:-5])
     out2 = tmp_path / "b.json"
@@ -274,3 +279,73 @@ def test_cli_audit_plan_and_path(planar, tmp_path, monkeypatch, capsys):
     rc = _cli(monkeypatch, ["audit", scen, "--path", str(tmp_path / "bad.npz"), "--joints", "1,9", "-o", str(out2)])
     err = capsys.readouterr().err
     assert rc == 2 and au.MSG_JOINT.format(joint=9, robot="planar3r", dof=3) in err
+
+
+def test_audit_targets_agree_with_the_planners_hits(paper_a, planar):
+    """The audit and the planner share the hyperplane rules (necessary.crossings / exact_hit /
+    in_hyperplane): locking a tolerant joint at θ_s, the audit's goal targets on the plan's
+    own goal arcs hold every exact hyperplane hit of the plan's γ_g."""
+    from fttestbed.experiments.audit_targets import goal_targets
+
+    for scenario, plan in ((paper_a[0], paper_a[1]), planar):
+        robot, scene = scenario.robot, scenario.scene()
+        n_hits = 0
+        for j in plan.tolerant_joints:
+            i = j - 1
+            if j in plan.coincident_joints:
+                continue
+            targets = goal_targets(robot, scene, plan.manifold_goal, i, float(plan.theta_s[i]), scenario.goal_pose)
+            hits = [plan.gamma_g[np.argmin(np.abs(plan.gamma_u - u))] for u in plan.hits_all[i]]
+            assert hits, j
+            for q in hits:
+                assert abs(robot.wrap_delta(q - plan.theta_s)[i]) < 1e-9  # on H_i(θ_s)
+                d = np.abs(robot.wrap_delta(targets - q)).max(axis=1)
+                assert d.min() < 1e-8, (scenario.name, j, d.min())
+                n_hits += 1
+        assert n_hits >= len(plan.tolerant_joints) - len(plan.coincident_joints)
+
+
+def test_audit_edges_use_the_planners_segment_test(paper_a, planar, monkeypatch):
+    """The OMPL motion validator certifies edges with certify.segment_free (the planner's
+    per-geom bound), which certifies every segment the former whole-robot bisection did at the
+    same bisection depth, and more: the stronger bound (a fixed bug: the audit was weaker)."""
+    from fttestbed.collision import certify
+    from fttestbed.collision.certify import segment_certified, segment_free
+
+    scenario = paper_a[0]
+    scene, robot = scenario.scene(), scenario.robot
+    R = robot.lipschitz
+    depth_max = 1
+
+    def whole_robot(a, b, depth=0):  # the audit's former certified(): whole-robot bound, bisection
+        ca, cb = scene.clearance(a), scene.clearance(b)
+        if ca < scene.margin or cb < scene.margin:
+            return False
+        if segment_certified(np.array(float(np.abs(b - a) @ R)), np.array(ca), np.array(cb), scene.margin):
+            return True
+        if depth >= depth_max:
+            return False
+        m = 0.5 * (a + b)
+        return whole_robot(a, m, depth + 1) and whole_robot(m, b, depth + 1)
+
+    rng = np.random.default_rng(2)
+    stronger = 0
+    for _ in range(60):
+        a = random_configuration(robot, rng)
+        b = a + rng.normal(0.0, 0.3, robot.dof)
+        old = whole_robot(a, b)
+        new = segment_free(scene, a, b, scene.margin, max_depth=depth_max)[0]
+        assert new or not old  # never weaker
+        stronger += new and not old
+    assert stronger > 0  # and strictly stronger on some segments
+    calls = []
+    real = certify.segment_free
+
+    def counting(*args, **kw):
+        calls.append(1)
+        return real(*args, **kw)
+
+    monkeypatch.setattr(ao, "segment_free", counting)
+    sc, plan = planar
+    r = au.audit(sc, plan, instants=2, joints=[2], time_limit=1.0, rng=np.random.default_rng(0))
+    assert calls and r.status[0].count("reachable") >= 1

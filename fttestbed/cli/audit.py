@@ -19,7 +19,9 @@ def _joint_list(text: str) -> list[int]:
 
 
 def _setup_audit(sub: argparse._SubParsersAction) -> None:
-    from ..experiments.audit import DEFAULT_PLANNER, DEFAULT_TIME_LIMIT, PATH_POSE_TOL, PLANNERS
+    from ..experiments.audit import DEFAULT_PLANNER, DEFAULT_TIME_LIMIT
+    from ..experiments.audit_ompl import PLANNERS
+    from ..experiments.audit_paths import PATH_POSE_TOL
 
     p = sub.add_parser(
         "audit", help="exhaustive per-instant check of a path: where would a locked joint strand the arm?",
@@ -61,6 +63,7 @@ def _cmd_audit(args: argparse.Namespace) -> int:
     from ..io import atomic_write, staged_outputs
     from ..planning.plan import PlanRecord
     from ..scenario.format import load_scenario
+    from ..viz.audit_plot import plot_audit
 
     with staged_outputs() as stage:  # an unwritable -o / --plot fails before the audit
         out_json = stage(args.output)
@@ -72,7 +75,7 @@ def _cmd_audit(args: argparse.Namespace) -> int:
                        planner=args.planner, rng=np.random.default_rng(seed), workers=args.workers)
         atomic_write(out_json, json.dumps(result.to_dict()))
         if out_plot is not None:
-            result.plot(out_plot)
+            plot_audit(result, out_plot)
     print(result.table())
     print(f"wrote {args.output}" + (f" and {args.plot}" if args.plot else ""))
     return EXIT_OK

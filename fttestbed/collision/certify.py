@@ -103,6 +103,38 @@ def hull_certified(P: np.ndarray, C: np.ndarray, W: np.ndarray, margin: float) -
     return np.all(C >= margin, axis=(1, 2)) & per_geom.all(axis=1)
 
 
+def stretches_certified(P: np.ndarray, C: np.ndarray, W: np.ndarray, margin: float, s: int) -> np.ndarray:
+    """(T,) bool per stretch of s segments of the polyline P (N, dof), T = ceil((N-1)/s): every
+    chord in it passes ``segment_certified`` at the true clearances, known from its two end
+    anchors' per-geom clearances C (T+1, G) [m] alone.
+
+    Per geom g and anchor a (either end): the clearance is 1-Lipschitz in w_g, so a chord u-v
+    has c_u + c_v - w(u, v) >= 2 c_a - (w(u, a) + w(v, a) + w(u, v)) >= 2 margin when
+    c_a - margin >= (w(u, a) + w(v, a) + w(u, v)) / 2 (which also gives c_u, c_v >= margin)."""
+    N = len(P)
+    k = np.arange(N - 1)
+    a = (k // s) * s
+    b = np.minimum(a + s, N - 1)
+    Wt = np.asarray(W).T
+    w_uv = np.abs(P[1:] - P[:-1]) @ Wt
+    first = np.arange(0, N - 1, s)
+    good = []
+    for end, Ce in ((a, C[:-1]), (b, C[1:])):
+        need = 0.5 * (np.abs(P[:-1] - P[end]) @ Wt + np.abs(P[1:] - P[end]) @ Wt + w_uv)
+        good.append(Ce - margin >= np.maximum.reduceat(need, first, axis=0))  # (T, G)
+    return np.all(good[0] | good[1], axis=1)
+
+
+def segment_free(scene, a: np.ndarray, b: np.ndarray, margin: float, max_depth: int = 10
+                 ) -> tuple[bool, np.ndarray]:
+    """(free, points): the straight joint-space segment a-b (dof,) [rad] keeps ``margin`` [m]
+    everywhere, by ``certified_polyline`` (the per-geom bound, bisected at most ``max_depth``
+    times), and the points (M, dof) it evaluated (a, the inserted midpoints, b). The one
+    segment test of the planner and of the audit's OMPL motion validator."""
+    pts, ok, _ = certified_polyline(scene, np.vstack([a, b]), margin, max_depth=max_depth)
+    return bool(ok.all()), pts
+
+
 def certified_polyline(
     scene,
     pts: np.ndarray,
@@ -424,4 +456,6 @@ def step_clearances(
             float(ev.geoms[ev.slot[-1]].min()))
 
 
-__all__ = ["budget_check", "tick", "CHECK_EVERY", "segment_certified", "segment_weights", "hull_certified", "certified_polyline", "step_clearances", "STEP_STRIDE", "MSG_NO_ROWS", "REFINE_ALL", "BOUND_SLACK", "MIN_AXIS_DISTANCE"]
+__all__ = ["budget_check", "tick", "CHECK_EVERY", "segment_certified", "segment_weights", "hull_certified",
+           "stretches_certified", "segment_free", "certified_polyline", "step_clearances", "STEP_STRIDE",
+           "MSG_NO_ROWS", "REFINE_ALL", "BOUND_SLACK", "MIN_AXIS_DISTANCE"]

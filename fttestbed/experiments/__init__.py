@@ -55,19 +55,25 @@ from .dask_backend import (
 )
 from .audit import (
     audit,
-    AUDIT_FORMAT,
-    AuditResult,
-    check_path,
-    configs_at,
     DEFAULT_PLANNER,
     DEFAULT_TIME_LIMIT,
-    goal_targets,
+    parse_joints,
+)
+from .audit_result import (
+    AUDIT_FORMAT,
+    AuditResult,
+    STATUSES,
+)
+from .audit_paths import (
+    check_path,
+    configs_at,
     instants_of,
     load_path,
-    parse_joints,
     path_digest,
     PATH_POSE_TOL,
-    STATUSES,
+)
+from .audit_targets import (
+    goal_targets,
 )
 
 __all__ = [

@@ -3,14 +3,15 @@
 With joint i locked at c, the search runs in the other dof - 1 joints: unlimited hinges are
 ``SO2StateSpace`` subspaces (so paths may cross ±pi), the others bounded ``RealVectorStateSpace``
 ones, weighted by the Lipschitz bounds R_j so that OMPL's distance is the weighted joint
-distance ``w = sum_j R_j |dq_j|`` [m] of :mod:`fttestbed.collision.certify`.
+distance ``w = sum_j R_j |dq_j|`` [m] (docs/certification.md).
 
 * A state is valid when ``scene.clearance(q) >= margin`` (and, with self-collision on, it has
   no robot self-contact).
-* A motion edge a-b is valid only if it is *certified*: clearance is 1-Lipschitz in w, so the
-  straight segment keeps the margin everywhere when ``c_a + c_b - w(a, b) >= 2 margin``
-  (``certify.segment_certified``); otherwise it is bisected (at most ``MAX_DEPTH`` halvings)
-  and every piece must be certified. Nothing between samples is assumed free.
+* A motion edge a-b is valid only if it is *certified* with the planner's own test,
+  ``collision.certify.segment_free`` (the per-geom Lipschitz bound, bisected at most
+  ``MAX_DEPTH`` times), so the audit and the planner call the same segments free; with
+  self-collision on, every point that test evaluated must also be free of self-contact.
+  Nothing between samples is assumed free.
 * The found path is simplified by OMPL (through the same validator), re-checked as a whole
   with ``certify.certified_polyline`` and rejected if any segment fails.
 
@@ -26,8 +27,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from ..collision.certify import certified_polyline, segment_certified
-from ..kinematics.angles import TWO_PI
+from ..collision.certify import certified_polyline, segment_free
+from ..kinematics.angles import wrap_delta, wrap_to_pi
 
 #: OMPL geometric planners that work here. Left out: the informed ones (BITstar, AORRTC,
 #: InformedRRTstar, SORRTstar: their samplers need a pure RealVector space, not SO2), the
@@ -103,11 +104,6 @@ def plan_escape(
     wraps = robot.wraps
     R = robot.lipschitz
 
-    def wrap(q: np.ndarray) -> np.ndarray:
-        out = np.array(q, dtype=float)
-        out[wraps] = (out[wraps] + np.pi) % TWO_PI - np.pi
-        return out
-
     ou.RNG.setSeed(int(seed))
     space = ob.CompoundStateSpace()
     allq = np.vstack([q0[None], targets])
@@ -148,23 +144,13 @@ def plan_escape(
         return bool(clearance(to_q(s)) >= margin)
 
     def certified(a: np.ndarray, b: np.ndarray) -> bool:
-        d = b - a
-        d[wraps] = (d[wraps] + np.pi) % TWO_PI - np.pi  # SO2 interpolates the short way round
-        b = a + d
-        stack = [(a, b, clearance(a), clearance(b), 0)]
-        while stack:
-            qa, qb, ca, cb, depth = stack.pop()
-            if ca < margin or cb < margin:
-                return False
-            if segment_certified(float(np.abs(qb - qa) @ R), ca, cb, margin):
-                continue
-            if depth >= MAX_DEPTH:
-                return False
-            qm = 0.5 * (qa + qb)
-            cm = clearance(qm)
-            stack.append((qm, qb, cm, cb, depth + 1))
-            stack.append((qa, qm, ca, cm, depth + 1))
-        return True
+        if clearance(a) < margin or clearance(b) < margin:
+            return False
+        b = a + wrap_delta(b - a, wraps)  # SO2 interpolates the short way round
+        free_, pts = segment_free(scene, a, b, margin, max_depth=MAX_DEPTH)
+        if free_ and scene.self_collision:
+            return all(clearance(q) >= margin for q in pts[1:-1])
+        return free_
 
     class _Certified(ob.MotionValidator):
         def checkMotion(self, s1, s2, *rest) -> bool:  # noqa: N802 (OMPL's name)
@@ -177,7 +163,7 @@ def plan_escape(
 
     def state(q: np.ndarray):
         s = si.allocState()
-        qw = wrap(q)
+        qw = wrap_to_pi(q, wraps)
         for k, j in enumerate(free):
             if wraps[j]:
                 s[k].value = float(qw[j])

@@ -52,12 +52,13 @@ from collections.abc import Callable, Sequence
 import mujoco
 import numpy as np
 
+from ..collision.certify import certified_polyline, segment_certified, segment_weights, stretches_certified
 from ..errors import InputError, UnreachableError
+from ..kinematics.angles import TWO_PI, wrap_to_pi
 from ..kinematics.batch import BatchKinematics
 from ..kinematics.ik import random_configuration, solve_ik_batch
-from ..kinematics.pose import Pose
-from ..kinematics.angles import TWO_PI, wrap_to_pi
 from ..kinematics.newton import newton_step
+from ..kinematics.pose import Pose
 from ..kinematics.robot import Robot
 from .tracing import (CLOSED, LIMIT, MAX_TURN, SAMPLES, SINGULAR, TRACE_TOL, TRAVEL_TURNS,
                       Component, correct_batch, jump_starts, nearest_distance, spread, trace_stitched)
@@ -147,34 +148,12 @@ class SelfMotionManifold:
 STRETCH = 4
 
 
-def _stretches_free(P: np.ndarray, C: np.ndarray, W: np.ndarray, margin: float, s: int) -> np.ndarray:
-    """(T,) bool per stretch of s segments of the polyline P (N, dof), T = ceil((N-1)/s): every
-    chord in it passes ``segment_certified`` at the true clearances, known from its two end
-    anchors' per-geom clearances C (T+1, G) [m] alone.
-
-    Per geom g and anchor a (either end): the clearance is 1-Lipschitz in w_g, so a chord u-v
-    has c_u + c_v - w(u, v) >= 2 c_a - (w(u, a) + w(v, a) + w(u, v)) >= 2 margin when
-    c_a - margin >= (w(u, a) + w(v, a) + w(u, v)) / 2 (which also gives c_u, c_v >= margin)."""
-    N = len(P)
-    k = np.arange(N - 1)
-    a = (k // s) * s
-    b = np.minimum(a + s, N - 1)
-    Wt = np.asarray(W).T
-    w_uv = np.abs(P[1:] - P[:-1]) @ Wt
-    first = np.arange(0, N - 1, s)
-    good = []
-    for end, Ce in ((a, C[:-1]), (b, C[1:])):
-        need = 0.5 * (np.abs(P[:-1] - P[end]) @ Wt + np.abs(P[1:] - P[end]) @ Wt + w_uv)
-        good.append(Ce - margin >= np.maximum.reduceat(need, first, axis=0))  # (T, G)
-    return np.all(good[0] | good[1], axis=1)
-
-
 def free_arcs_many(manifolds: Sequence[SelfMotionManifold], scene, max_depth: int = 8) -> list[list[np.ndarray]]:
     """``SelfMotionManifold.free_arcs`` of each manifold, with batched clearance evaluations.
 
     Only every STRETCH-th sample's per-geom clearance is evaluated first (one batch for all
     manifolds); a stretch between two of them whose every chord is certified by an end's
-    clearance and the per-geom Lipschitz bound (``_stretches_free``) needs no more, the other
+    clearance and the per-geom Lipschitz bound (``certify.stretches_certified``) needs no more, the other
     samples are evaluated in a second batch. The certification then runs as on all samples
     (``certified_polyline``, the skipped samples given clearance +inf, which certifies their
     chords, as their true clearances do): the same refined samples and arcs.
@@ -192,7 +171,7 @@ def free_arcs_many(manifolds: Sequence[SelfMotionManifold], scene, max_depth: in
         clear[idx] = Ca
         todo = np.zeros(len(P), dtype=bool)
         if len(P) > 1:
-            free = _stretches_free(P, Ca, W, m, s)
+            free = stretches_certified(P, Ca, W, m, s)
             for t in np.flatnonzero(~free):
                 todo[t * s + 1 : min(t * s + s, len(P) - 1)] = True
         clears.append(clear)
@@ -211,8 +190,6 @@ def _certify(scene, pose: Pose, P: np.ndarray, clear: np.ndarray, margin: float,
     """``certified_polyline`` of P (N, dof) with per-geom clearances ``clear`` (N, G), called only
     on the runs of segments that ``segment_certified`` does not pass (it treats every segment on
     its own, so the result is the same). Returns (refined points, free per segment, clearance per point)."""
-    from ..collision.certify import certified_polyline, segment_certified, segment_weights
-
     low = clear.min(axis=1)
     if len(P) < 2:
         return P, np.zeros(0, dtype=bool), low

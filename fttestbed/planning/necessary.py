@@ -17,7 +17,7 @@ from collections.abc import Sequence
 
 import numpy as np
 
-from ..kinematics.angles import TWO_PI
+from ..kinematics.angles import TWO_PI, wrap_delta
 from ..kinematics.ik import newton_project
 from ..kinematics.pose import Pose
 from ..kinematics.robot import Robot
@@ -121,14 +121,19 @@ def exact_hit(robot: Robot, pose: Pose, arc: np.ndarray, x: float, i: int, value
     return q
 
 
+def in_hyperplane(robot: Robot, arc: np.ndarray, i: int, value: float) -> bool:
+    """The arc (N, dof) lies in H_i: θ_i = ``value`` (mod 2 pi on a wrapping joint): its θ_i
+    excursion is below CRITICAL_EXCURSION and its first sample within COINCIDENT_TOL of it.
+    The rule of the coincident exception, shared by the planner and the audit."""
+    d = np.array([value - arc[0, i]])
+    if robot.wraps[i]:
+        d = wrap_delta(d, robot.wraps[i : i + 1])
+    return bool(abs(d[0]) < COINCIDENT_TOL and np.ptp(arc[:, i]) < CRITICAL_EXCURSION)
+
+
 def coincident_joints(robot: Robot, ts: np.ndarray, arc: np.ndarray, critical: set[int]) -> frozenset[int]:
-    """0-based critical joints with θ_si = γ_gi (within COINCIDENT_TOL) along a near-constant arc."""
-    out = set()
-    for i in critical:
-        d = robot.wrap_delta(np.array([ts - arc[0]]))[0][i] if robot.wraps[i] else ts[i] - arc[0, i]
-        if abs(d) < COINCIDENT_TOL and np.ptp(arc[:, i]) < CRITICAL_EXCURSION:
-            out.add(i)
-    return frozenset(out)
+    """0-based critical joints with θ_si = γ_gi (``in_hyperplane``) along a near-constant arc."""
+    return frozenset(i for i in critical if in_hyperplane(robot, arc, i, ts[i]))
 
 
 def window_pair(
@@ -386,6 +391,7 @@ __all__ = [
     "windows",
     "exact_hit",
     "coincident_joints",
+    "in_hyperplane",
     "WINDOWS_PER_ARC",
     "shift_multiples",
     "window_pair",
