@@ -171,3 +171,37 @@ def test_time_budget_stops_with_stage_and_within_a_second():
     assert msg.startswith(prefix), msg
     assert re.search(r"in stage '(manifolds|candidates|necessary|surface)' after \d+\.\d s \(.+\)", msg), msg
     assert dt < 2.5 + 1.0 or "stage 'manifolds'" in msg, dt  # manifold tracing is not interruptible
+
+
+def test_search_context_is_frozen_and_progress_names_the_stage(monkeypatch):
+    """planner._search takes a frozen SearchContext (its inputs) and an explicit mutable
+    SearchProgress; the budget error names the progress's current stage and what it tried."""
+    import fttestbed.planning.planner as planner_mod
+    from fttestbed.planning.options import Deadline
+    from fttestbed.planning.planner import SearchContext, SearchProgress
+    from fttestbed.resources import SCENARIOS_DIR
+
+    progress = SearchProgress(Deadline(1.0, time.perf_counter()))
+    progress.at("necessary", "θ_s feasible sets of 3 goal arcs")
+    progress.check()  # within the budget: nothing
+    spent = SearchProgress(Deadline(1e-9, time.perf_counter() - 1.0))
+    spent.at("surface", "2 of up to 8 pairs tried")
+    with pytest.raises(ft.PlanningError, match=r"stage 'surface' after .* \(2 of up to 8 pairs tried\)"):
+        spent.check()
+    seen = []
+    real = planner_mod._search
+
+    def spy(ctx, prog):
+        seen.append((ctx, prog.stage))
+        return real(ctx, prog)
+
+    monkeypatch.setattr(planner_mod, "_search", spy)
+    sc = load_scenario(SCENARIOS_DIR / "planar3r_a.toml")
+    p = plan(sc)
+    ((ctx, stage),) = seen
+    assert isinstance(ctx, SearchContext) and stage == "candidates"
+    assert ctx.robot is sc.robot and ctx.requested == frozenset(range(3))
+    assert (ctx.theta_s is None) == (sc.start_config is None)
+    with pytest.raises(dataclasses.FrozenInstanceError):
+        ctx.theta_s = np.zeros(3)  # type: ignore[misc]
+    assert p.tolerant_joints

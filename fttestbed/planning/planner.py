@@ -32,7 +32,7 @@ from __future__ import annotations
 import heapq
 import sys
 import time
-from dataclasses import replace
+from dataclasses import dataclass, field, replace
 from typing import TYPE_CHECKING
 
 import numpy as np
@@ -43,9 +43,10 @@ from ..kinematics.angles import TWO_PI
 from ..kinematics.ik import newton_project
 from ..kinematics.robot import Robot
 from ..collision.certify import budget_check
+from ..kinematics.pose import Pose
 from .builder import SurfaceBuilder
-from .manifolds import free_arcs_many, self_motion_manifolds_many, trace_manifold
-from .measures import tolerance_measures
+from .manifolds import SelfMotionManifold, free_arcs_many, self_motion_manifolds_many, trace_manifold
+from .measures import ToleranceMeasures, tolerance_measures
 from .necessary import (
     Shortfall,
     coincident_joints,
@@ -58,7 +59,7 @@ from .necessary import (
     windows,
     WINDOWS_PER_ARC,
 )
-from .options import EXACT_TOL, Deadline
+from .options import EXACT_TOL, Deadline, PlannerOptions
 from .plan import Plan
 
 if TYPE_CHECKING:
@@ -165,6 +166,58 @@ class _Progress:
             self.bar.close()
 
 
+@dataclass(frozen=True)
+class SearchContext:
+    """The inputs of steps 2-4 (``_search``), fixed once step 1 is done."""
+
+    scenario: Scenario
+    opts: PlannerOptions
+    """The planner options (with the run's time budget)."""
+    rng: np.random.Generator
+    """The plan's Generator (the surface builder draws from it)."""
+    robot: Robot
+    scene: Scene
+    checks0: int
+    """``scene.checks`` before planning (the plan records the difference)."""
+    goal: Pose
+    start_pose: Pose
+    theta_s: np.ndarray | None
+    """(dof,) the pinned θ_s [rad], or None (θ_s is searched on M_s)."""
+    mg: list[SelfMotionManifold]
+    """Goal self-motion manifolds."""
+    ms: list[SelfMotionManifold]
+    """Start self-motion manifolds (θ_s's own one when pinned)."""
+    requested: frozenset[int]
+    """0-based joints the options ask to tolerate."""
+    critical_all: frozenset[int]
+    """0-based joints critical on M_g or M_s."""
+    meas_g: ToleranceMeasures
+    meas_s: ToleranceMeasures
+    t0: float
+    """Start of the plan [s] (perf_counter)."""
+
+
+@dataclass
+class SearchProgress:
+    """What the search has reached, for the time budget's error and the plan record: the
+    stage and what it tried (``check`` raises PlanningError naming them once the budget is
+    spent), the timing per stage [s] and the joints dropped so far (0-based -> reason)."""
+
+    deadline: Deadline
+    stage: str = "manifolds"
+    tried: str = ""
+    timing: dict[str, float] = field(default_factory=dict)
+    dropped: dict[int, str] = field(default_factory=dict)
+
+    def at(self, stage: str, tried: str) -> None:
+        """Enter ``stage``, having tried ``tried`` so far."""
+        self.stage, self.tried = stage, tried
+
+    def check(self) -> None:
+        """``Deadline.check`` with the current stage and what it tried."""
+        self.deadline.check(self.stage, self.tried)
+
+
 def plan(scenario: Scenario, rng: np.random.Generator | None = None, time_budget_s: float | None = None) -> Plan:
     """Plan a failure-tolerant motion for a scenario (see module docstring); PlanningError if none.
 
@@ -174,7 +227,7 @@ def plan(scenario: Scenario, rng: np.random.Generator | None = None, time_budget
     t0 = time.perf_counter()
     if time_budget_s is not None:
         opts = replace(opts, time_budget_s=time_budget_s)  # validated by PlannerOptions
-    deadline = Deadline(opts.time_budget_s, t0)
+    progress = SearchProgress(Deadline(opts.time_budget_s, t0))
     rng = np.random.default_rng(opts.seed) if rng is None else rng
     if not isinstance(rng, np.random.Generator):
         raise InputError(f"rng: expected numpy.random.Generator, got {type(rng).__name__}")
@@ -182,7 +235,6 @@ def plan(scenario: Scenario, rng: np.random.Generator | None = None, time_budget
     requested = set(opts.tolerated(robot.dof))
     scene: Scene = scenario.scene()
     checks0 = scene.checks
-    timing = {}
     gap = opts.manifold_gap_rad
     goal = scenario.goal_pose
     # step 1: manifolds (goal and start pose discovered in lockstep, as one after the other)
@@ -193,43 +245,44 @@ def plan(scenario: Scenario, rng: np.random.Generator | None = None, time_budget
         start_pose = robot.forward(ts)
     else:
         start_pose = scenario.start_pose
-    what = "goal manifolds" if pinned else "goal and start manifolds"
-    tick = lambda: deadline.check("manifolds", f"discovering the {what}")  # noqa: E731
+    progress.at("manifolds", f"discovering the {'goal manifolds' if pinned else 'goal and start manifolds'}")
     found = self_motion_manifolds_many(robot, [goal] if pinned else [goal, start_pose], rng, opts.ik_seeds, gap,
-                                       names=["goal", "start"], check=tick)
+                                       names=["goal", "start"], check=progress.check)
     mg = found[0]
-    deadline.check("manifolds", f"{len(mg)} goal manifolds traced")
+    progress.deadline.check("manifolds", f"{len(mg)} goal manifolds traced")
     # with θ_s pinned, only θ_s's own manifold is needed
-    ms = [trace_manifold(robot, start_pose, ts, gap)] if pinned else found[1]
-    timing["manifolds"] = time.perf_counter() - t0
-    deadline.check("manifolds", f"{len(mg)} goal and {len(ms)} start manifolds traced")
+    ms = [trace_manifold(robot, start_pose, ts, gap)] if ts is not None else found[1]
+    progress.timing["manifolds"] = time.perf_counter() - t0
+    progress.deadline.check("manifolds", f"{len(mg)} goal and {len(ms)} start manifolds traced")
     meas_g = tolerance_measures(mg)
     meas_s = tolerance_measures(ms)
     critical_all = set(i - 1 for i in meas_g.critical_joints) | set(i - 1 for i in meas_s.critical_joints)
-    dropped: dict[int, str] = {}
     if opts.tolerate != "all":
         for i in sorted(requested & critical_all):
             if not opts.fallback:
                 raise PlanningError(MSG_TOLERATE_CRITICAL.format(joint=i + 1))
-            dropped[i] = WHY_CRITICAL
-    tolerant = sorted(requested - critical_all)
-    # step 2: candidates (long certifications check the budget as they go: budget_check)
-    t1 = time.perf_counter()
-    status = {"stage": "candidates", "tried": ""}
-    with budget_check(lambda: deadline.check(status["stage"], status["tried"])):
-        return _search(scenario, opts, rng, deadline, status, robot, scene, checks0, timing, goal, mg, ms,
-                       start_pose, ts, requested, dropped, tolerant, critical_all, meas_g, meas_s, t0, t1)
+            progress.dropped[i] = WHY_CRITICAL
+    ctx = SearchContext(scenario, opts, rng, robot, scene, checks0, goal, start_pose, ts, mg, ms,
+                        frozenset(requested), frozenset(critical_all), meas_g, meas_s, t0)
+    # steps 2-4 (long certifications check the budget as they go: budget_check)
+    progress.at("candidates", "")
+    with budget_check(progress.check):
+        return _search(ctx, progress)
 
 
-def _search(scenario, opts, rng, deadline, status, robot, scene, checks0, timing, goal, mg, ms, start_pose, ts,
-            requested, dropped, tolerant, critical_all, meas_g, meas_s, t0, t1) -> Plan:
+def _search(ctx: SearchContext, progress: SearchProgress) -> Plan:
     """Steps 2-4 of ``plan`` (inside its time-budget scope)."""
+    t1 = time.perf_counter()
+    robot, scene, opts, goal, start_pose, ts = ctx.robot, ctx.scene, ctx.opts, ctx.goal, ctx.start_pose, ctx.theta_s
+    mg, ms, critical_all, timing, dropped = ctx.mg, ctx.ms, set(ctx.critical_all), progress.timing, progress.dropped
+    deadline = progress.deadline
+    tolerant = sorted(ctx.requested - ctx.critical_all)
     if ts is not None:
         c = scene.clearance(ts)
         if c < scene.margin:
             raise PlanningError(MSG_START_COLLIDES.format(c=c, m=scene.margin))
     # the obstacle-free arcs of all goal (and start) manifolds, clearances evaluated in batches
-    status["tried"] = f"certifying the obstacle-free arcs of {len(mg)} goal" + (
+    progress.tried = f"certifying the obstacle-free arcs of {len(mg)} goal" + (
         "" if ts is not None else f" and {len(ms)} start") + " manifolds"
     per_manifold = free_arcs_many(mg if ts is not None else mg + ms, scene)
     goal_free = [a for arcs in per_manifold[: len(mg)] for a in arcs]
@@ -252,7 +305,7 @@ def _search(scenario, opts, rng, deadline, status, robot, scene, checks0, timing
     timing["candidates"] = time.perf_counter() - t1
     # step 3: necessary condition, exact θ_s search per goal arc
     t2 = time.perf_counter()
-    status["stage"], status["tried"] = "necessary", f"θ_s feasible sets of {len(arcs)} goal arcs"
+    progress.at("necessary", f"θ_s feasible sets of {len(arcs)} goal arcs")
 
     def project(q: np.ndarray) -> np.ndarray | None:
         qp, res, _ = newton_project(robot, q, start_pose, tol=EXACT_TOL, max_iter=30)
@@ -286,12 +339,12 @@ def _search(scenario, opts, rng, deadline, status, robot, scene, checks0, timing
             dropped[i] = WHY_NECESSARY.format(joint=i + 1, deg=float(np.degrees(best.deficits[i])))
         tolerant = [i for i in tolerant if i not in viol]
     # windows of the (candidate, arc) combinations, best estimated score first (lazily expanded)
-    queue = _PairQueue(robot, arcs, per_arc, tolerant, critical_all, frozenset(requested))
+    queue = _PairQueue(robot, arcs, per_arc, tolerant, critical_all, ctx.requested)
     timing["necessary"] = time.perf_counter() - t2
     # step 4: failure surface
     t3 = time.perf_counter()
-    status["stage"] = "surface"
-    builder = SurfaceBuilder(scene, opts, rng, deadline=deadline)
+    progress.stage = "surface"
+    builder = SurfaceBuilder(scene, opts, ctx.rng, deadline=deadline)
     reasons = []
     n_pairs = opts.max_pairs
     bar = _Progress(n_pairs, "surface")
@@ -313,7 +366,7 @@ def _search(scenario, opts, rng, deadline, status, robot, scene, checks0, timing
             n_try += 1
             builder.tried = (f"{n_try - 1} of up to {n_pairs} (θ_s, γ_g) pairs tried"
                              + (f", last: {reasons[-1]}" if reasons else ""))
-            status["tried"] = builder.tried
+            progress.tried = builder.tried
             deadline.check("surface", builder.tried)
             built, why = builder.build(pair)
             bar.update()
@@ -328,7 +381,7 @@ def _search(scenario, opts, rng, deadline, status, robot, scene, checks0, timing
         raise PlanningError(MSG_SUFFICIENT.format(pairs=n_try, detail=detail))
     paths, kinds, us = built
     timing["surface"] = time.perf_counter() - t3
-    timing["total"] = time.perf_counter() - t0
+    timing["total"] = time.perf_counter() - ctx.t0
     lengths = [robot.path_length(P) for P in paths]
     coinc = pair.coincident
     for i in coinc:
@@ -354,7 +407,7 @@ def _search(scenario, opts, rng, deadline, status, robot, scene, checks0, timing
         obstacles=scene.obstacles,
         self_collision=scene.self_collision,
         floor=scene.floor,
-        scenario_name=getattr(scenario, "name", ""),
+        scenario_name=getattr(ctx.scenario, "name", ""),
         start_pose=start_pose,
         goal_pose=goal,
         theta_s=pair.theta_s.copy(),
@@ -372,13 +425,13 @@ def _search(scenario, opts, rng, deadline, status, robot, scene, checks0, timing
         nominal_index=int(np.argmin(lengths)),
         margin_m=scene.margin,
         resolution_rad=float(np.abs(np.diff(paths, axis=1)).max()),
-        collision_checks=int(scene.checks - checks0),
+        collision_checks=int(scene.checks - ctx.checks0),
         timing_s=timing,
-        measures={"goal": meas_g.to_dict(), "start": meas_s.to_dict()},
+        measures={"goal": ctx.meas_g.to_dict(), "start": ctx.meas_s.to_dict()},
         manifold_start=start_free,
         manifold_goal=goal_free,
         pairs_tried=n_try,
     )
 
 
-__all__ = ["Plan", "plan"]
+__all__ = ["plan", "SearchContext", "SearchProgress"]
