@@ -1,34 +1,19 @@
 """Certified free space from sampled clearances: the one home of the Lipschitz bound.
 
-Clearance c(q) (smallest robot-obstacle distance [m]) is 1-Lipschitz in the weighted joint
-distance ``w(a, b) = sum_i R_i |a_i - b_i|`` (Robot.lipschitz), because no point of the
-robot moves farther than w when the configuration changes along a straight joint-space
-segment. Hence, with margin m:
+Clearance c(q) [m] is 1-Lipschitz in the weighted joint distance ``w(a, b) = sum_i R_i
+|a_i - b_i|`` (Robot.lipschitz), and each geom's clearance in its own ``w_g`` (Scene.
+geom_lipschitz), because no point of the robot moves farther than that along a straight
+joint-space segment. From sampled clearances this module certifies, exactly (nothing between
+checked samples can come closer than the margin, whatever the resolution): segments
+(``segment_certified``, ``segment_free``, ``certified_polyline`` with bisection), convex hulls
+(``hull_certified``: the failure surface's triangles), stretches of a polyline from their
+anchors alone (``stretches_certified``) and the minimum clearance of a dense sequence
+(``step_clearances``, refined with a first-order per-pair bound for sphere obstacles).
 
-* segment a-b keeps clearance >= m everywhere if ``c_a + c_b - w(a, b) >= 2 m``
-  (every p on the segment has ``w(p, a) + w(p, b) = w(a, b)``);
-* the convex hull of points V keeps clearance >= m if some vertex v has
-  ``c_v - m >= max_u w(u, v)`` (norms are convex); surface.py applies this to triangles;
-* a row k of a dense sequence between evaluated rows a, b has
-  ``c_k >= max(c_a - w(a, k), c_b - w(b, k))`` (``step_clearances``).
-
-These are exact sufficient conditions: nothing between checked samples can come closer
-than m, whatever the sampling resolution.
-
-Per geom (tighter, same proofs): clearance is the minimum over the robot's collision geoms g
-of c_g, and c_g is 1-Lipschitz in ``w_g(a, b) = |a - b| @ W[g]`` with W = Scene.geom_lipschitz
-(only the joints that carry g, with that geom's own reach). A segment or hull keeps the margin
-if the bound holds for every geom (each may use its own vertex); since W[g] <= Robot.lipschitz
-this certifies everything the whole-robot bound does, and far more near obstacles that only a
-link close to the base approaches. The functions below take per-geom clearances (..., G) with
-W (G, dof), or whole-robot clearances (...) with W (dof,).
-
-Per pair and first order (``_sphere_pair_motion``, used by ``step_clearances``): the distance of
-a capsule to a sphere obstacle changes, to first order, by the joint step times the distance's
-own gradient (from the joint axes and anchors of an evaluated configuration), plus a
-second-order remainder bounded with the same chain lengths W. Near an obstacle that a geom
-slides past (the arm's self-motion) this is far tighter than ``w_g``, which bounds the geom's
-whole motion.
+Why one home: the planner, the simulator's nominal check and the audit's OMPL edges must
+call the same things free. The derivations (the 1-Lipschitz bound, the per-geom and the
+per-pair sphere bound, the step-clearance refinement) are in docs/certification.md.
+Long certifications call ``tick()`` so that a caller's ``budget_check`` can stop them.
 """
 
 from __future__ import annotations
@@ -275,35 +260,12 @@ MIN_AXIS_DISTANCE = 1e-4
 
 
 def _sphere_pair_motion(ev: _Rows, delta: np.ndarray, s: np.ndarray, g: np.ndarray, k: np.ndarray) -> np.ndarray:
-    r"""(F,) ``B`` [m] with ``c_gk(q_s + delta) >= c_gk(q_s) - B`` for F sphere-segment pairs
+    """(F,) ``B`` [m] with ``c_gk(q_s + delta) >= c_gk(q_s) - B`` for F sphere-segment pairs
     (``PairGeometry.segment``): geom g, sphere obstacle k, evaluated row at slot s, joint step
-    delta (F, dof).
-
-    Proof. Let y(q) be the sphere centre c in geom g's frame and phi(y) its distance to the geom's
-    core segment; ``c_gk = phi - r_g - r_k``. phi is convex (distance to a convex set), so with
-    its gradient n_loc at y_s: ``c_gk(q) - c_gk(q_s) >= n_loc . (y(q) - y_s)``. Let p(q) be the
-    point of g's body at c at q_s, u = p(q) - c its displacement and dR = R(q) R(q_s)^T the
-    body's rotation; then ``y(q) - y_s = -R(q)^T u`` and ``n_loc . (y - y_s) = -(dR n) . u`` with
-    n = R(q_s) n_loc, the unit vector from the closest segment point to c. ``|dR - I| <= theta``,
-    the rotation angle, so ``c_gk(q) >= c_gk(q_s) - n . u - theta |u|``.
-    Along q_s + t delta only the joints moving g (``carry``) move p. Velocity and second
-    derivative: ``dp/dq_i = a_i x (p - o_i)`` (axis a_i, anchor o_i) and, for i <= j (dof order
-    = chain order), ``d2p/dq_i dq_j = a_i x (a_j x (p - o_j))``; both are bounded by
-    ``|p - o_j| <= r + W_gj =: L_j`` with ``r = |c - x_g(q_s)|`` (x_g the geom centre, fixed in the
-    body like p; W = Scene.geom_lipschitz bounds |x_g - o_j| over all configurations). So
-    ``|u| <= L . |delta|`` and, by Taylor at q_s, ``n . u <= l . delta + rho`` with
-    ``l_i = n . (a_i x (c - o_i))`` at q_s (0 off carry) and
-    ``rho = 1/2 sum_ij |delta_i| |delta_j| L_max(i,j) = 1/2 psi . L``,
-    ``psi_j = |delta_j| (|delta_j| + 2 sum_{i<j} |delta_i|)``. The body's angular velocity
-    ``sum_j delta_j a_j(t)`` over the carrying joints (unit axes) has norm <= ``tau = carry_g .
-    |delta|`` at every t, so ``theta <= tau``. Hence ``B = l . delta + rho + tau L . |delta|``,
-    plus ``BOUND_SLACK`` for rounding.
-    B is first-order exact: a geom sliding past an obstacle (the arm's self-motion near an
-    obstacle) gets a bound of the clearance's own change, not of the geom's motion. Pairs whose
-    centre lies within MIN_AXIS_DISTANCE of the segment get +inf.
-
-    Computed as ``l . delta = n . (omega x c - sigma)`` with ``omega = sum_i d_i a_i`` and
-    ``sigma = sum_i d_i (a_i x o_i)``, d = delta on the carrying joints.
+    delta (F, dof). ``B = l . delta + rho + tau L . |delta| + BOUND_SLACK``: first-order exact
+    (a geom sliding past an obstacle gets a bound of the clearance's own change), proof in
+    docs/certification.md ("The per-pair sphere bound"). Pairs whose centre lies within
+    MIN_AXIS_DISTANCE of the segment get +inf.
     """
     geo = ev.scene.pair_geometry
     F, dof = delta.shape

@@ -5,6 +5,11 @@ configuration and any sphere, without recompiling: the sphere is one extra world
 a copy of the robot model that is moved and resized per query. Random obstacle placement
 uses it for candidate spheres, and ``Scene`` for the geoms fixed to the world (the base),
 whose distance to the obstacles does not depend on the configuration.
+
+Why: a Scene compiles its obstacles into the model, which is right for thousands of
+queries against the same spheres but far too slow for trying candidate spheres one by one.
+``model_reach`` bounds how far any robot geom can get from the world origin (the sensors'
+cutoff), ``fixed_to_world`` names the geoms no joint moves.
 """
 
 from __future__ import annotations

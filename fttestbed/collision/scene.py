@@ -1,29 +1,22 @@
 """A robot among sphere obstacles: collision checks and clearance from MuJoCo.
 
-Obstacles are added to a copy of the robot's MjSpec. Three models are compiled from it:
+Obstacles are added to a copy of the robot's MjSpec; three models are compiled from it: the
+simulation/render ``model`` (obstacle margin 0), a check model whose obstacles carry the
+safety margin (any contact means "closer than ``margin``": ``in_collision``) and a distance
+model with contacts disabled whose ``geomdist`` sensors give the signed distance of every
+moving robot collision geom to every obstacle (``clearance``, ``clearance_geoms``). The geoms
+fixed to the world (the base) are measured once, with ``SphereProbe``.
 
-* ``model``: the simulation/render model (obstacle margin 0, distance sensors for clearance),
-* a check model whose obstacle geoms carry the safety margin, so that any contact there
-  means "closer than ``margin``" (``in_collision`` / ``in_collision_many``),
-* a distance model with contacts disabled, whose ``geomdist`` sensors give the signed
-  distance of every moving robot collision geom to every obstacle (``clearance``).
+Clearances are exact, never capped: the sensors' cutoff exceeds every distance possible in
+the scene (``probe.model_reach``); a scene without obstacles has clearance +inf. Batched
+queries run ``mujoco.batch`` on ``BATCH_THREADS`` threads (``batch_threads(n)`` within a
+block); queries of fewer than ``SMALL_QUERY`` rows loop over one MjData (the same numbers,
+without the ~15-20 us thread hand-off). ``clearance_frames`` and ``_pair_clearances`` give
+per-pair values with the frames of the same kinematics, for ``certify.step_clearances``.
 
-Clearances are exact, never capped: the sensors' cutoff (:attr:`Scene.cutoff`) exceeds every
-distance possible in the scene (the robot's reach bound plus the farthest obstacle point, see
-``probe.model_reach``). A scene without obstacles has clearance +inf.
-
-Batched queries run ``mujoco.batch.Batch.forward(stage=mjSTAGE_POS)`` on ``BATCH_THREADS``
-threads (``batch_threads(n)`` sets another count within a block, e.g. 1 in campaign workers,
-which already run one trial per core). Clearance queries of fewer than ``SMALL_QUERY`` rows,
-or on one thread, skip the batch and loop over one MjData with ``mj_kinematics`` +
-``mj_sensorPos`` (the same numbers): a batch pays ~15-20 us of thread hand-off per call and
-runs the whole position stage (~5.4 us per configuration on one thread against ~4.2 us). The thread pools are released by ``close()``
-(or by using the scene as a context manager).
-The geoms fixed to the world (the base) are measured once, with ``SphereProbe``.
-``clearance_frames`` returns the per-pair sensor values together with the joint axes, anchors
-and geom frames of the same kinematics, and ``_pair_clearances`` evaluates single pairs
-(``mj_kinematics`` + ``mj_geomDistance``, bit for bit the sensor's value):
-``certify.step_clearances`` bounds with the former and fills in with the latter.
+Why: every clearance the planner certifies and the simulator reports comes from here, and
+``geom_lipschitz`` / ``carried_by`` (the chain walk ``kinematics.robot.chain_reach``) are
+the weights of the per-geom certification bound (docs/certification.md).
 """
 
 from __future__ import annotations

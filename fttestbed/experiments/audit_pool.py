@@ -2,11 +2,12 @@
 
 Each cell is a job (key, q(t_k), locked joint (0-based), goal targets, OMPL seed, time limit
 [s], planner); ``run_cells`` yields (key, escape path or None, wall time [s]) in any order.
-Why a module of its own: the pool's worker state (``_WORKER``, one Scene per process built
-from the scenario's dict) and the start method are process plumbing, not audit logic. The
-result does not depend on the worker count: every cell seeds OMPL itself
-(``audit_ompl.plan_escape``). A forkserver, not fork: forking the caller can deadlock a child
-on a lock held by one of MuJoCo's batch threads (as in the campaign pool).
+Each pool worker builds its Scene once from the scenario's dict (``_WORKER``).
+
+Why a module of its own: the worker state and the start method are process plumbing, not
+audit logic. The result does not depend on the worker count: every cell seeds OMPL itself
+(``audit_ompl.plan_escape``). A forkserver, not fork: forking the caller can deadlock a
+child on a lock held by one of MuJoCo's batch threads (as in the campaign pool).
 """
 
 from __future__ import annotations

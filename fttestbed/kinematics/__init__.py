@@ -6,7 +6,8 @@ One concept per module: ``angles`` (the joint torus: wrap a value, a difference,
 the Lipschitz chain bound), ``batch`` (the same kinematics for B configurations at once),
 ``newton`` (the one damped least-squares step) and ``ik`` (solve, polish, project).
 Everything above (collision, planning, sim, env) asks these modules, so that the planner
-and the simulator agree on poses, errors, limits and the geometry bound.
+and the simulator agree on poses, errors, limits and the geometry bound. Joints are 0-based
+in arrays and 1-based in user-facing text; angles [rad], lengths [m].
 """
 
 from __future__ import annotations

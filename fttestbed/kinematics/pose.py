@@ -1,4 +1,15 @@
-"""Task-space poses: position [m] + rotation matrix, with the paper's Euler "System I"."""
+"""Task-space poses: position [m] + rotation matrix, with the paper's Euler "System I".
+
+``Pose`` is a frozen, validated tool pose in the world frame: a (3,) position [m] and a
+(3, 3) rotation matrix (columns = tool axes), both read-only. It is built from Euler angles
+[deg] (``from_euler``; the default "ZXZ" is the paper's System I, intrinsic z, x', z''),
+from a (w, x, y, z) quaternion or directly, and reads back as either.
+
+Why a value type: start and goal poses travel through scenarios, plans, the planner, the
+simulator and the environment; validating once (finite, orthonormal, right-handed) means no
+consumer has to. ``position_error`` / ``orientation_error`` compare two poses (distance [m],
+angle [rad]); the task error the planner and simulator converge on is kinematics.task.
+"""
 
 from __future__ import annotations
 

@@ -1,4 +1,18 @@
-"""Failure-tolerant planning: self-motion manifolds, measures, monotonic paths, the failure surface, the plan."""
+"""Failure-tolerant planning: self-motion manifolds, measures, the necessary and sufficient
+conditions, the failure surface, the plan and its escapes (paper Sections III-V).
+
+One concept per module: ``manifolds`` and ``tracing`` (self-motion manifolds, traced in
+lockstep), ``measures`` (global tolerance measures, critical joints), ``necessary`` (eq. 6:
+crossings, windows, exact hits, the exact θ_s search), ``monotonic`` (the path shapes of
+eqs. 7-9), ``builder`` and ``surface`` (the certified triangulated surface), ``escape`` (level
+sets of a locked joint), ``planner`` (steps 1-4 within a time budget), ``options`` (planner
+options and the deadline), ``plan`` and ``binding`` (the plan record, its file and its
+binding to the inputs).
+
+Why: the planner answers the testbed's question before anything moves; everything here
+depends only on kinematics and collision (and its certification bound), so that the
+simulator and the audit can check its answers independently.
+"""
 
 from __future__ import annotations
 

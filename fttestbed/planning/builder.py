@@ -6,6 +6,10 @@ polyline; neighbouring paths are joined by straight-line connections into a tria
 surface whose every triangle is certified (surface.py, certify.py). All paths first share
 one shape ŝ (so they vary smoothly along γ_g); failing that, each path gets its own,
 starting from its neighbour's, and blocked strips are repaired with a neighbour's shape.
+
+Why a builder object: the planner tries pairs one after the other, and the builder keeps
+what they share (scene, options, the Generator, the time budget) and reports why a pair
+failed (``SurfaceBuilder.build`` returns the surface or the reason).
 """
 
 from __future__ import annotations

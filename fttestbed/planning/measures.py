@@ -2,7 +2,13 @@
 
 Per manifold, joint i's excursion Δθ_i is its range over the manifold. For a pose with
 several disjoint manifolds, ``tolerance_measures`` takes each joint's largest excursion
-over them (the best manifold per joint) and also reports the per-manifold values.
+over them (the best manifold per joint) and also reports the per-manifold values. A joint
+whose excursion is below CRITICAL_EXCURSION is critical: no hyperplane H_i can cross the
+goal's manifolds, so no failure of it can be tolerated (the planner drops it or refuses).
+
+Why: the measures decide which joints the planner even tries to tolerate, and they are
+the paper's numbers for an arm (τ_min, τ_ave, τ_ratio, τ_prod, eqs. 10-13:
+``measures_from_excursion``; ``estimate_robot_measures`` samples poses for a whole arm).
 """
 
 from __future__ import annotations

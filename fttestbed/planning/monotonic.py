@@ -7,6 +7,9 @@ p(0) = θ_s, p(1) = θ_g and every coordinate monotonic on [0, 1]:
 * quadratic (eq. 7): p = θ_s (1 - t) + θ_g t + α t (1 - t), monotonic iff |α| <= |θ_g - θ_s|;
 * cubic case 1 (eq. 8): p' = K (t^2 + 2 a t + a^2 + b^2), a = tan φ1, b = tan φ2 >= 0;
 * cubic case 2 (eq. 9): p' = K (t - t1)(t - t2) with t1, t2 outside (0, 1).
+
+Why monotonic: a monotonic path crosses each hyperplane θ_i = c at most once, which is what
+makes the failure surface's level sets escape paths (escape.py).
 """
 
 from __future__ import annotations

@@ -5,8 +5,14 @@ is shifted by the 2 pi multiple that puts θ_si inside its range (``shift_multip
 crossings of θ_i = θ_si along the arc are located (``crossings``); γ_g is a shortest
 window of the arc holding one crossing of every tolerant joint (``windows``), sampled at
 the exact hits (Newton with joint i held, ``exact_hit``) and the arc samples in between.
-A critical joint whose θ_si already equals γ_gi along the whole arc (excursion below
-CRITICAL_EXCURSION) is tolerated too (the coincident-projection exception).
+A critical joint whose θ_si already equals γ_gi along the whole arc (``in_hyperplane``:
+excursion below CRITICAL_EXCURSION) is tolerated too (the coincident-projection exception).
+The exact θ_s search (``joint_ranges``, ``feasible_intervals``, ``start_candidates``) solves
+eq. 6 for θ_s directly on the free arcs of M_s.
+
+Why one module: these are the rules of where a hyperplane meets M_g, and the audit's goal
+targets (experiments/audit_targets.py) use the same functions, so that the audit and the
+planner agree.
 """
 
 from __future__ import annotations

@@ -1,30 +1,21 @@
 """Failure-tolerant planner (paper Sections III-IV, algorithm steps 1-4).
 
-1. M_s, M_g: self-motion manifolds of the start and goal poses (or a pinned θ_s).
-2. Candidates: the obstacle-free arcs of M_s and M_g.
-3. Necessary condition (eq. 6), solved exactly for θ_s: H_i(θ_s) meets a continuous goal arc
-   iff θ_si lies in the arc's θ_i range (mod 2 pi on wrapping joints), so for each goal arc
-   the feasible θ_s form intervals along the free arcs of M_s (necessary.feasible_intervals;
-   the intersection over the tolerated joints). Candidates from them (largest slack first,
-   then spread over the set, at most ``start_candidates`` per arc) are paired with their
-   windows: γ_g is a shortest stretch of the arc holding one hit of every tolerated joint,
-   from the first (H^0, u = 0) to the last (H^1, u = 1) bounding hyperplane, u by
-   joint-space arc length. Pairs are tried in order of their estimated score (window length
-   plus distance from θ_s); each is made exact (Newton hits) only when its turn comes. An
-   empty feasible set is reported with the joint whose hyperplane has no room and by how much
-   (degrees); with ``planner.fallback`` the joints that cannot be met are dropped instead.
-4. Sufficient condition: monotonic paths (linear, then quadratic eq. 7, then cubic eqs. 8-9)
-   from θ_s to points of γ_g (every exact hyperplane hit among them), each certified
-   collision free, joined by straight-line connections into a triangulated surface whose
-   every triangle is certified (see surface.py). The next pair is tried when one fails.
+1. M_s, M_g: the self-motion manifolds of the start and goal poses (or a pinned θ_s).
+2. Candidates: the obstacle-free arcs of M_s and M_g (certified, collision/certify.py).
+3. Necessary condition (eq. 6), solved exactly for θ_s: the feasible θ_s of each goal arc
+   (necessary.py), paired with windows γ_g of the arc holding one hit of every tolerated
+   joint, tried best estimated score first (``_PairQueue``); with ``planner.fallback`` the
+   joints that cannot be met are dropped instead of failing.
+4. Sufficient condition: a certified triangulated surface of monotonic paths from θ_s to
+   γ_g (builder.py, surface.py); the next pair is tried when one fails.
 
-The whole search is bounded by ``planner.time_budget_s`` (a PlanningError naming the stage
-and what was tried); progress goes to stderr (tqdm) when a plan runs over a second in a terminal.
-
-Each step lives in its own module: manifolds.py (1), necessary.py (2-3: arc shifts,
-crossings, windows, exact hits), builder.py and surface.py (4), and the certification bound
-(clearance is 1-Lipschitz in w = sum_i R_i |Δθ_i|) only in collision/certify.py. The result
-is a Plan (plan.py), whose escapes are in escape.py.
+Why this shape: steps 2-4 run inside one time budget (``planner.time_budget_s``): ``plan``
+does step 1 and hands a frozen ``SearchContext`` (the inputs) and a ``SearchProgress`` (stage,
+what was tried, timing, dropped joints) to ``_search``; long certifications call
+``progress.check`` through ``certify.budget_check``, so a PlanningError names the stage and
+what was tried. Progress goes to stderr (tqdm) when a plan runs over a second in a terminal.
+The result is a Plan (plan.py), whose escapes are in escape.py. The full description of
+each step is in docs/planning.md.
 """
 
 from __future__ import annotations

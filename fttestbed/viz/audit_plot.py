@@ -2,10 +2,13 @@
 
 Draws an ``AuditResult`` (experiments/audit_result.py): one row per audited joint, one cell
 per instant (green ``reachable``, red ``no_goal``, orange ``not_found``), cell edges at the
-midpoints between instants, the status counts in the legend. Why here: pictures live in
-viz/, above the experiments they draw; matplotlib is used through ``Figure`` and its Agg
-canvas, never pyplot, so no global figure state or backend
-switch leaks into the caller, and the file is written atomically.
+midpoints between instants (``cell_edges``), the status counts in the legend; the format
+comes from the file's suffix (png by default) and the file is written atomically.
+
+Why here: pictures live in viz/, above the experiments they draw, so the audit itself needs
+no plotting library. matplotlib is used through ``Figure`` and its Agg canvas, never pyplot:
+no global figure state or backend switch leaks into the caller (a notebook, a campaign
+worker), and nothing is left open.
 """
 
 from __future__ import annotations
