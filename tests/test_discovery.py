@@ -52,7 +52,8 @@ def _pose_cases(pa10):
 
 
 def test_batch_kinematics_matches_mujoco(pa10, planar3r):
-    robots = [pa10, planar3r, ft.load_robot("panda"), ft.load_robot(str(DATA / "iiwa14.xml"), tool_site="attachment_site")]
+    robots = [pa10, planar3r, ft.load_robot("panda"),
+              ft.load_robot(str(DATA / "iiwa14.xml"), tool_site="attachment_site")]
     for robot in robots:
         kin = BatchKinematics(robot)
         Q = random_configuration(robot, np.random.default_rng(0), 40) * 1.5

@@ -238,3 +238,10 @@ def test_within_limits_is_the_one_rule():
     from fttestbed.kinematics.ik import _solved
 
     assert _solved(robot, mid, 0.0, 1e-12) and not _solved(robot, q, 0.0, 1e-12)
+
+
+def test_task_kind_reads_as_its_value_in_messages():
+    from fttestbed.kinematics.task import TaskKind
+
+    assert f"{TaskKind.XY!r} {TaskKind.XY} {TaskKind.POSE:>6}" == "'xy' xy   pose"
+    assert repr(ft.load_robot("planar3r")) == "Robot('planar3r', dof=3, task='xy')"

@@ -255,7 +255,8 @@ def _check_escape(p: Plan, scene0: Scene, joint: int, q: np.ndarray, what: str) 
     steps = np.abs(np.diff(E, axis=0)).max(axis=1)
     # on-surface pieces cross one triangle each: no longer than the surface's longest edge
     assert len(steps) == 0 or steps[1:-1].max(initial=0.0) <= surface_edge_bound(p) + 1e-9, (what, steps.max())
-    # the runtime pieces (arm -> surface, 6-DOF goal correction): short now that escapes start at the nearest crossing on any mesh edge
+    # the runtime pieces (arm -> surface, 6-DOF goal correction): short now that escapes start at the nearest
+    # crossing on any mesh edge
     assert steps.max(initial=0.0) < 0.05, (what, steps.max())
     assert_free_polyline(scene0, E, what, n=max(DENSITY, int(np.ceil(steps.max(initial=0.0) / 0.005))))
     return E

@@ -151,7 +151,8 @@ def test_options_validate_tolerate_fallback_budget():
     o = PlannerOptions.from_dict({"tolerate": [3, 1], "fallback": False, "time_budget_s": 5})
     assert o.tolerate == (3, 1) and o.fallback is False and o.time_budget_s == 5.0 and o.tolerated(7) == (0, 2)
     assert PlannerOptions().to_dict()["tolerate"] == "all" and PlannerOptions().time_budget_s == 60.0
-    for bad, text in [({"tolerate": []}, "tolerate"), ({"tolerate": [0]}, "tolerate"), ({"tolerate": "some"}, "tolerate"),
+    for bad, text in [({"tolerate": []}, "tolerate"), ({"tolerate": [0]}, "tolerate"),
+                      ({"tolerate": "some"}, "tolerate"),
                       ({"tolerate": [2, 2]}, "tolerate"), ({"fallback": 1}, "fallback"),
                       ({"time_budget_s": 0}, "time_budget_s"), ({"time_budget_s": float("inf")}, "time_budget_s")]:
         with pytest.raises(ft.ScenarioError, match=rf"^x\.toml: planner\.{text}: "):

@@ -303,7 +303,8 @@ class _StrictUpper(dict):
 _STRICT_UPPER = _StrictUpper()
 
 
-def _undecided(ev: _Rows, rows: np.ndarray, a: np.ndarray, b: np.ndarray, floor: float) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+def _undecided(ev: _Rows, rows: np.ndarray, a: np.ndarray, b: np.ndarray,
+               floor: float) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
     """Which of ``rows`` (m,), between evaluated rows a < rows < b, may have a clearance below
     ``floor`` [m]: ``(whole, i, g, k)`` with whole (m,) bool (a fixed geom: only a whole
     evaluation decides) and the robot-obstacle pairs (geom g[f], obstacle k[f]) of row

@@ -31,6 +31,7 @@ from collections.abc import Iterable, Iterator, Sequence
 import mujoco
 import mujoco.batch
 import numpy as np
+from numpy.typing import ArrayLike
 
 from ..errors import InputError
 from ..kinematics.pose import as_vector
@@ -224,7 +225,8 @@ class Scene:
         self.pair_geometry = self._pair_geometry()
         self._batches: dict[tuple[str, int], mujoco.batch.Batch] = {}
         self.obstacle_geom_ids = np.array(
-            [mujoco.mj_name2id(self.model, mujoco.mjtObj.mjOBJ_GEOM, f"obstacle{k}") for k in range(len(self.obstacles))],
+            [mujoco.mj_name2id(self.model, mujoco.mjtObj.mjOBJ_GEOM, f"obstacle{k}")
+             for k in range(len(self.obstacles))],
             dtype=int,
         )
         #: collision checks made so far (single + batched), for statistics: one per configuration
@@ -336,7 +338,7 @@ class Scene:
         cross = np.zeros((len(centers), 3, 3))
         cross[:, 0, 1], cross[:, 0, 2], cross[:, 1, 2] = -centers[:, 2], centers[:, 1], -centers[:, 0]
         cross -= cross.transpose(0, 2, 1)
-        carry = carried_by(m, ids)
+        carry = carried_by(m, [int(g) for g in ids])
         weights = np.hstack([carry, self.geom_lipschitz[: len(ids)]])
         return PairGeometry(carry, half, centers, cross, weights, np.ascontiguousarray(self.geom_lipschitz.T), segment)
 
@@ -353,21 +355,21 @@ class Scene:
             raise InputError("Q: must be finite (found NaN or inf)")
         return arr
 
-    def in_collision(self, q: Sequence[float], margin: float | None = None) -> bool:
+    def in_collision(self, q: ArrayLike, margin: float | None = None) -> bool:
         """True if the robot at ``q`` (dof,) [rad] is closer than the margin [m] to an obstacle.
 
         ``margin`` defaults to the scene's; another value is answered from ``clearance``
         (obstacles and floor), plus robot self-contacts if ``self_collision``.
         """
-        q = self.robot.check_q(q)
+        qa = self.robot.check_q(q)
         override = margin is not None and float(margin) != self.margin
-        if override:
-            if self.clearance(q) < float(margin):
+        if margin is not None and override:
+            if self.clearance(qa) < float(margin):
                 return True
             if not self.self_collision:
                 return False
         m, d = self._check_model, self._check_data
-        d.qpos[:] = q
+        d.qpos[:] = qa
         mujoco.mj_kinematics(m, d)
         mujoco.mj_collision(m, d)
         self.checks += 1
@@ -408,14 +410,14 @@ class Scene:
         parts = self._run_batch("check", Q, "ncon")
         return np.concatenate([p.reshape(-1) for p in parts]) > 0
 
-    def clearance(self, q: Sequence[float]) -> float:
+    def clearance(self, q: ArrayLike) -> float:
         """Smallest signed distance between the robot and any obstacle at ``q`` [m].
 
         Negative when penetrating; exact at any distance (no cap); +inf with no obstacles.
         """
-        q = self.robot.check_q(q)
+        qa = self.robot.check_q(q)
         m, d = self._dist_model, self._dist_data
-        d.qpos[:] = q
+        d.qpos[:] = qa
         mujoco.mj_kinematics(m, d)
         mujoco.mj_sensorPos(m, d)
         self.checks += 1

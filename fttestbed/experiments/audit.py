@@ -118,7 +118,7 @@ def audit(
     """
     t_start = time.perf_counter()
     if not isinstance(scenario, Scenario):
-        scenario = load_scenario(scenario)
+        scenario = load_scenario(os.fspath(scenario))
     robot = scenario.robot
     sel = parse_joints(joints, robot)
     if isinstance(time_limit, bool) or not isinstance(time_limit, (int, float, np.number)) \
@@ -187,5 +187,5 @@ def audit(
     )
 
 
-__all__ = ["audit", "parse_joints", "PathSource", "DEFAULT_TIME_LIMIT", "DEFAULT_PLANNER", "MSG_JOINT", "MSG_JOINTS_LIST", "MSG_TIME_LIMIT", "MSG_PLANNER", "MSG_WORKERS",
-           "MSG_RNG"]
+__all__ = ["audit", "parse_joints", "PathSource", "DEFAULT_TIME_LIMIT", "DEFAULT_PLANNER", "MSG_JOINT",
+           "MSG_JOINTS_LIST", "MSG_TIME_LIMIT", "MSG_PLANNER", "MSG_WORKERS", "MSG_RNG"]

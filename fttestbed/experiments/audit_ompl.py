@@ -24,11 +24,14 @@ from __future__ import annotations
 
 import time
 from dataclasses import dataclass
+from typing import Any
 
 import numpy as np
 
 from ..collision.certify import certified_polyline, segment_free
+from ..collision.scene import Scene
 from ..kinematics.angles import wrap_delta, wrap_to_pi
+from ..kinematics.robot import Robot
 
 #: OMPL geometric planners that work here. Left out: the informed ones (BITstar, AORRTC,
 #: InformedRRTstar, SORRTstar: their samplers need a pure RealVector space, not SO2), the
@@ -62,15 +65,7 @@ class CellResult:
     """Wall time of the search [s] (set-up, solve, simplification, re-check)."""
 
 
-def _ompl():
-    from ompl import base as ob
-    from ompl import geometric as og
-    from ompl import util as ou
-
-    return ob, og, ou
-
-
-def _bounds_of(robot, j: int, values: np.ndarray) -> tuple[float, float]:
+def _bounds_of(robot: Robot, j: int, values: np.ndarray) -> tuple[float, float]:
     """Bounds [rad or m] of a non-wrapping joint j: its limits if enforced, else the values ± pi
     (an unlimited slide joint)."""
     if robot.enforced[j]:
@@ -79,7 +74,7 @@ def _bounds_of(robot, j: int, values: np.ndarray) -> tuple[float, float]:
 
 
 def plan_escape(
-    scene,
+    scene: Scene,
     q0: np.ndarray,
     joint0: int,
     targets: np.ndarray,
@@ -94,7 +89,11 @@ def plan_escape(
     ``seed`` (>= 1) seeds OMPL; ``time_limit`` [s] bounds the search. Not finding a path in
     time (``found`` False) is no proof that none exists.
     """
-    ob, og, ou = _ompl()
+    # OMPL: an optional heavy dependency (the audit extra), needed only to search a cell
+    from ompl import base as ob
+    from ompl import geometric as og
+    from ompl import util as ou
+
     t0 = time.perf_counter()
     robot = scene.robot
     margin = float(scene.margin)
@@ -121,7 +120,7 @@ def plan_escape(
     si = ob.SpaceInformation(space)
     cache: dict[bytes, float] = {}
 
-    def to_q(s) -> np.ndarray:
+    def to_q(s: Any) -> np.ndarray:  # an OMPL compound state (untyped extension object)
         q = np.empty(robot.dof)
         q[i] = c
         for k, j in enumerate(free):
@@ -140,7 +139,7 @@ def plan_escape(
             cache[key] = v
         return v
 
-    def valid(s) -> bool:
+    def valid(s: Any) -> bool:
         return bool(clearance(to_q(s)) >= margin)
 
     def certified(a: np.ndarray, b: np.ndarray) -> bool:
@@ -153,7 +152,7 @@ def plan_escape(
         return free_
 
     class _Certified(ob.MotionValidator):
-        def checkMotion(self, s1, s2, *rest) -> bool:  # noqa: N802 (OMPL's name)
+        def checkMotion(self, s1: Any, s2: Any, *rest: Any) -> bool:  # noqa: N802 (OMPL's name)
             return certified(to_q(s1), to_q(s2))
 
     si.setStateValidityChecker(valid)
@@ -161,8 +160,8 @@ def plan_escape(
     si.setMotionValidator(validator)
     si.setup()
 
-    def state(q: np.ndarray):
-        s = si.allocState()
+    def state(space_info: Any, q: np.ndarray) -> Any:
+        s = space_info.allocState()
         qw = wrap_to_pi(q, wraps)
         for k, j in enumerate(free):
             if wraps[j]:
@@ -174,10 +173,10 @@ def plan_escape(
     found_path = None
     if clearance(q0) >= margin:
         pdef = ob.ProblemDefinition(si)
-        pdef.addStartState(state(q0))
+        pdef.addStartState(state(si, q0))
         goal = ob.GoalStates(si)
         for t in targets:
-            goal.addState(state(t))
+            goal.addState(state(si, t))
         pdef.setGoal(goal)
         algo = getattr(og, planner)(si)
         if hasattr(algo, "setRange"):
@@ -200,7 +199,7 @@ def plan_escape(
     return CellResult(found_path is not None, found_path, time.perf_counter() - t0)
 
 
-def _finish(scene, q0: np.ndarray, i: int, W: np.ndarray) -> np.ndarray | None:
+def _finish(scene: Scene, q0: np.ndarray, i: int, W: np.ndarray) -> np.ndarray | None:
     """Unwrap OMPL states W (M, dof) from q0 exactly, re-certify, densify; None if rejected."""
     robot = scene.robot
     U = np.empty_like(W)

@@ -193,7 +193,7 @@ def require_reachable(
     n_seeds: int = 24,
 ) -> IKResult:
     """First IK solution of ``target`` from random seeds, or UnreachableError naming ``what``."""
-    best = None
+    best: IKResult | None = None
     for s in random_configuration(robot, rng, n_seeds):
         r = solve_ik(robot, target, s)
         if r.success:
@@ -203,7 +203,7 @@ def require_reachable(
     pos = np.round(target.position, 4).tolist()
     raise UnreachableError(
         f"{what}: position {pos} [m] is unreachable by robot {robot.name!r} "
-        f"(best task residual {best.residual:.3g} after {n_seeds} IK seeds)"
+        f"(best task residual {best.residual if best else np.inf:.3g} after {n_seeds} IK seeds)"
     )
 
 

@@ -24,10 +24,10 @@ import math
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Literal
-from collections.abc import Sequence
 
 import mujoco
 import numpy as np
+from numpy.typing import ArrayLike
 
 from ..errors import InputError, RobotError
 from .angles import wrap_delta
@@ -256,7 +256,7 @@ class Robot:
         """Q (dof,) or (N, dof) [rad] inside every enforced range (``outside_limits``):
         a bool, or (N,) bool."""
         out = ~self.outside_limits(np.asarray(Q, dtype=float), tol).any(axis=-1)
-        return bool(out) if np.ndim(out) == 0 else out
+        return bool(out) if np.ndim(out) == 0 else np.asarray(out)
 
     def check_joint(self, joint: object) -> int:
         """Validate a 1-based joint number; return the 0-based index."""
@@ -270,7 +270,7 @@ class Robot:
         mujoco.mj_kinematics(self.model, d)
         return d
 
-    def forward(self, q: Sequence[float]) -> Pose:
+    def forward(self, q: ArrayLike) -> Pose:
         """Tool pose at configuration ``q`` (dof,) [rad]."""
         d = self._kinematics(self.check_q(q))
         return Pose(d.site_xpos[self.site_id].copy(), d.site_xmat[self.site_id].reshape(3, 3).copy())
@@ -300,7 +300,7 @@ class Robot:
         call (see task_error_and_jacobian), a new array."""
         return task_error(self.task, target.position, target.rotation, self._site_pos, self._site_rot, self._quat)
 
-    def jacobian(self, q: Sequence[float]) -> np.ndarray:
+    def jacobian(self, q: ArrayLike) -> np.ndarray:
         """(task_dim, dof) world-frame task Jacobian from mj_jacSite (linear rows, then angular)."""
         self._kinematics(self.check_q(q))
         return self.last_jacobian()
@@ -329,7 +329,7 @@ class Robot:
             return float(np.linalg.norm(e[:3])), float(np.linalg.norm(e[3:]))
         return float(np.linalg.norm(e)), 0.0
 
-    def null_vector(self, q: Sequence[float], reference: Sequence[float] | None = None) -> np.ndarray:
+    def null_vector(self, q: ArrayLike, reference: ArrayLike | None = None) -> np.ndarray:
         """(dof,) unit null vector of J(q) from the SVD (r = 1).
 
         Its sign is chosen so that ``n . reference >= 0`` when a reference direction (e.g. the
@@ -338,7 +338,7 @@ class Robot:
         J = self.jacobian(q)
         return self.null_vector_of(J, reference)
 
-    def null_vector_of(self, J: np.ndarray, reference: Sequence[float] | None = None) -> np.ndarray:
+    def null_vector_of(self, J: np.ndarray, reference: ArrayLike | None = None) -> np.ndarray:
         """(dof,) unit null vector of a Jacobian (last right-singular vector), sign as null_vector."""
         if self.redundancy != 1:
             raise RobotError(f"robot {self.name!r}: null_vector needs r = 1, robot has r = {self.redundancy}")

@@ -35,6 +35,10 @@ class TaskKind(StrEnum):
         """Task dimension: 6, 3 or 2."""
         return TASKS[self]
 
+    def __repr__(self) -> str:
+        """As its value (``'xy'``), so messages written with ``{task!r}`` read as before."""
+        return repr(self.value)
+
 
 #: Valid task kinds and their dimension.
 TASKS: dict[TaskKind, int] = {TaskKind.POSE: 6, TaskKind.POSITION: 3, TaskKind.XY: 2}

@@ -206,7 +206,8 @@ class SurfaceBuilder:
                 for src, dst in ((k, k + 1), (k + 1, k)):
                     P = path_from_shape(pair.theta_s, pair.window[idx[dst]], shapes[src], self.t)
                     cl = self.scene.clearance_geoms(P)
-                    if np.all(cl >= self.scene.margin) and certified_polyline(self.scene, P, self.scene.margin, clear=cl)[1].all():
+                    if (np.all(cl >= self.scene.margin)
+                            and certified_polyline(self.scene, P, self.scene.margin, clear=cl)[1].all()):
                         paths_a[dst] = P
                         C[dst * T : (dst + 1) * T] = cl
                         shapes[dst] = shapes[src]
@@ -217,8 +218,10 @@ class SurfaceBuilder:
             if not ok_all:
                 n = int(np.flatnonzero(~ok)[0]) % ((K - 1) * (T - 1))
                 k = n // (T - 1)
-                return None, f"straight-line connection between the paths to u={us[k]:.2f} and u={us[k + 1]:.2f} is blocked"
+                return None, (f"straight-line connection between the paths to u={us[k]:.2f} and "
+                              f"u={us[k + 1]:.2f} is blocked")
         return BuiltSurface(paths_a, kinds, np.array(us)), None
 
 
-__all__ = ["SurfaceBuilder", "BuiltSurface", "path_from_shape", "select_targets", "shape_linear", "shape_quadratic", "shape_cubic"]
+__all__ = ["SurfaceBuilder", "BuiltSurface", "path_from_shape", "select_targets", "shape_linear", "shape_quadratic",
+           "shape_cubic"]

@@ -74,7 +74,7 @@ def escape_path(plan: Plan, joint: int, q_now: np.ndarray) -> np.ndarray:
                 if line is not None:
                     break
     walked = line is not None  # rows 1..N-2 on the surface; else the hit path, moved to θ_i = c
-    if not walked:
+    if line is None:
         line = _hit_path_escape(plan, i, c, q_now)
         line = np.vstack([line, line[-1:]])  # a last row for the corrected end
     end, res, _ = newton_project(robot, line[-2], plan.goal_pose, tol=EXACT_TOL, max_iter=30, fixed=i)
@@ -250,8 +250,8 @@ class LevelSetWalk:
         dof = self.V.shape[1]
         G = self.VD.take(ids, axis=0)
         fa, d = G[:, i], G[:, dof + i]  # θ_i at the first vertex, fb - fa
-        same = None if crossed else d == 0.0  # fb == fa (finite values): the edge's first vertex
-        flat = same is not None and bool(same.any())
+        same = np.zeros(len(d), dtype=bool) if crossed else d == 0.0  # fb == fa: the edge's first vertex
+        flat = bool(same.any())
         s = (c - fa) / (np.where(same, 1.0, d) if flat else d)
         s = np.where(s > 0.0, np.minimum(s, 1.0), 0.0)  # min(1.0, max(0.0, s))
         if flat:

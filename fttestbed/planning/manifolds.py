@@ -35,6 +35,7 @@ from ..kinematics.batch import BatchKinematics
 from ..kinematics.ik import random_configuration, solve_ik_batch
 from ..kinematics.newton import newton_step
 from ..kinematics.pose import Pose
+from ..collision.scene import Scene
 from ..kinematics.robot import Robot
 from .tracing import (CLOSED, LIMIT, MAX_TURN, SAMPLES, SINGULAR, TRACE_TOL, TRAVEL_TURNS,
                       Component, correct_batch, jump_starts, nearest_distance, spread, trace_stitched)
@@ -162,7 +163,8 @@ def free_arcs_many(manifolds: Sequence[SelfMotionManifold], scene, max_depth: in
     return out
 
 
-def _certify(scene, pose: Pose, P: np.ndarray, clear: np.ndarray, margin: float, max_depth: int):
+def _certify(scene: Scene, pose: Pose, P: np.ndarray, clear: np.ndarray, margin: float,
+             max_depth: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """``certified_polyline`` of P (N, dof) with per-geom clearances ``clear`` (N, G), called only
     on the runs of segments that ``segment_certified`` does not pass (it treats every segment on
     its own, so the result is the same). Returns (refined points, free per segment, clearance per point)."""
@@ -314,14 +316,14 @@ def branch_flips(robot: Robot, kin: BatchKinematics | None = None) -> list[tuple
     kin = kin or BatchKinematics(robot)
     dof = robot.dof
     hinge = np.array([robot.model.jnt_type[j] == mujoco.mjtJoint.mjJNT_HINGE for j in range(dof)])
-    cands = []
+    cands: list[tuple[np.ndarray, np.ndarray]] = []
     for i in range(dof - 2):
         if hinge[i : i + 3].all():
             sign, shift = np.ones(dof), np.zeros(dof)
             sign[i + 1] = -1.0
             shift[i] = shift[i + 2] = np.pi
             cands.append((sign, shift))
-    for i in np.flatnonzero(hinge):
+    for i in np.flatnonzero(hinge).tolist():
         sign, shift = np.ones(dof), np.zeros(dof)
         shift[i] = np.pi
         cands.append((sign, shift))
@@ -448,10 +450,12 @@ def self_motion_manifolds_many(
         rng.bit_generator.state = state
         live = [lambda n: random_configuration(robot, rng, n)]
         out = [_discover(robot, [p], live, n_seeds, gap, [None], check)[0] for p in poses]
+    found: list[list[SelfMotionManifold]] = []
     for name, res in zip(names, out):
         if isinstance(res, UnreachableError):
             raise UnreachableError(f"{name}: {str(res).removeprefix('pose: ')}")
-    return out
+        found.append(res)
+    return found
 
 
 def _discover(

@@ -68,12 +68,12 @@ def is_monotonic(C: np.ndarray, tol: float = 1e-12) -> np.ndarray:
     out = np.ones(len(C), dtype=bool)
     for i, (c0, c1, c2, c3) in enumerate(C):
         # p' = c1 + 2 c2 t + 3 c3 t^2; it changes sign in (0, 1) iff it takes both signs there
-        cand = [0.0, 1.0]
-        roots = np.roots([3 * c3, 2 * c2, c1]) if abs(c3) > 0 or abs(c2) > 0 else []
+        ends = [0.0, 1.0]
+        roots = np.roots([3 * c3, 2 * c2, c1]) if abs(c3) > 0 or abs(c2) > 0 else np.zeros(0)
         for r in roots:
             if abs(np.imag(r)) < 1e-12 and 0 < np.real(r) < 1:
-                cand.append(float(np.real(r)))
-        cand = np.sort(np.array(cand))
+                ends.append(float(np.real(r)))
+        cand = np.sort(np.array(ends))
         mids = np.concatenate([cand, (cand[1:] + cand[:-1]) / 2])
         d = c1 + 2 * c2 * mids + 3 * c3 * mids * mids
         scale = max(abs(c1), abs(c2), abs(c3), 1e-300)

@@ -197,7 +197,8 @@ def window_pair(
                          tuple(tuple(h) for h in hits_u), score, coincident)
 
 
-def window_score(robot: Robot, ts: np.ndarray, shifted: np.ndarray, win: tuple[float, float, dict[int, float]]) -> float:
+def window_score(robot: Robot, ts: np.ndarray, shifted: np.ndarray,
+                 win: tuple[float, float, dict[int, float]]) -> float:
     """``CandidatePair.score`` of a window estimated from the arc samples (no Newton) [m]."""
     lo, hi, _ = win
     j0, j1 = int(np.floor(lo)), min(int(np.ceil(hi)), len(shifted) - 1)

@@ -45,6 +45,7 @@ from .necessary import (
     joint_ranges,
     shift_multiples,
     start_candidates,
+    CandidatePair,
     window_pair,
     window_score,
     windows,
@@ -62,7 +63,8 @@ MSG_NO_FREE_START = "start: no obstacle-free configuration on any start self-mot
 #: ``{detail}``: each joint violated at the closest θ_s, e.g. "θ_s2 is 3.10° outside the arc's θ_2 range".
 MSG_NECESSARY = ("necessary condition (eq. 6) fails: H_{joint}(θ_s) crosses no obstacle-free arc of M_g "
                  "for any θ_s on M_s (closest: {detail})")
-MSG_SUFFICIENT = "sufficient condition fails: no collision-free failure surface after {pairs} (θ_s, γ_g) pairs ({detail})"
+MSG_SUFFICIENT = ("sufficient condition fails: no collision-free failure surface after {pairs} (θ_s, γ_g) pairs "
+                  "({detail})")
 #: planner.tolerate names a critical joint and planner.fallback is false.
 MSG_TOLERATE_CRITICAL = ("planner.tolerate: joint {joint} is critical (its self-motion excursion is too small "
                          "to cross any H_{joint}); remove it or set planner.fallback = true")
@@ -234,8 +236,10 @@ def plan(scenario: Scenario, rng: np.random.Generator | None = None, time_budget
     if pinned:
         ts = robot.check_q(scenario.start_config, "start.configuration")
         start_pose = robot.forward(ts)
-    else:
+    elif scenario.start_pose is not None:
         start_pose = scenario.start_pose
+    else:
+        raise InputError("start: the scenario has neither a start pose nor a start configuration")
     progress.at("manifolds", f"discovering the {'goal manifolds' if pinned else 'goal and start manifolds'}")
     found = self_motion_manifolds_many(robot, [goal] if pinned else [goal, start_pose], rng, opts.ik_seeds, gap,
                                        names=["goal", "start"], check=progress.check)
@@ -323,7 +327,8 @@ def _search(ctx: SearchContext, progress: SearchProgress) -> Plan:
                            for i in viol)
         if not viol:  # feasible only between samples of M_s, and the projection failed there
             raise PlanningError(MSG_NECESSARY.format(
-                joint=best.joint + 1, detail="feasible θ_s only between samples of M_s, not projectable onto the start"))
+                joint=best.joint + 1,
+                detail="feasible θ_s only between samples of M_s, not projectable onto the start"))
         if not opts.fallback or len(viol) >= len(tolerant):
             raise PlanningError(MSG_NECESSARY.format(joint=viol[0] + 1, detail=detail))
         for i in viol:
@@ -336,11 +341,12 @@ def _search(ctx: SearchContext, progress: SearchProgress) -> Plan:
     t3 = time.perf_counter()
     progress.stage = "surface"
     builder = SurfaceBuilder(scene, opts, ctx.rng, deadline=deadline)
-    reasons = []
+    reasons: list[str] = []
     n_pairs = opts.max_pairs
     bar = _Progress(n_pairs, "surface")
     n_try = 0
     built = None
+    chosen: CandidatePair | None = None
     try:
         while n_try < opts.max_pairs:
             item = queue.pop()
@@ -362,14 +368,16 @@ def _search(ctx: SearchContext, progress: SearchProgress) -> Plan:
             built, why = builder.build(pair)
             bar.update()
             if built is None:
-                reasons.append(why)
+                reasons.append(why or "no surface")
                 continue
+            chosen = pair
             break
     finally:
         bar.close()
-    if built is None:
+    if built is None or chosen is None:
         detail = reasons[0] if reasons else "no pair"
         raise PlanningError(MSG_SUFFICIENT.format(pairs=n_try, detail=detail))
+    pair = chosen
     paths, kinds, us = built
     timing["surface"] = time.perf_counter() - t3
     timing["total"] = time.perf_counter() - ctx.t0
@@ -380,7 +388,7 @@ def _search(ctx: SearchContext, progress: SearchProgress) -> Plan:
     critical = tuple(sorted(i + 1 for i in critical_all - coinc))
     tolerant_set = set(tolerant) | set(coinc)
     tolerant_1 = tuple(i + 1 for i in range(robot.dof) if i in tolerant_set)
-    hits_out = []
+    hits_out: list[float | None] = []
     for i in range(robot.dof):
         if i not in tolerant_set:
             hits_out.append(None)
@@ -404,23 +412,23 @@ def _search(ctx: SearchContext, progress: SearchProgress) -> Plan:
         theta_s=pair.theta_s.copy(),
         gamma_g=pair.window,
         gamma_u=pair.u,
-        hyperplane_hits=hits_out,
-        hits_all=[list(h) for h in pair.hits],
+        hyperplane_hits=tuple(hits_out),
+        hits_all=tuple(tuple(h) for h in pair.hits),
         critical_joints=critical,
         tolerant_joints=tolerant_1,
         coincident_joints=tuple(sorted(i + 1 for i in coinc)),
         dropped_joints=tuple((i + 1, dropped[i]) for i in sorted(dropped)),
         surface_u=us,
         surface_paths=paths,
-        path_kinds=kinds,
+        path_kinds=tuple(kinds),
         nominal_index=int(np.argmin(lengths)),
         margin_m=scene.margin,
         resolution_rad=float(np.abs(np.diff(paths, axis=1)).max()),
         collision_checks=int(scene.checks - ctx.checks0),
         timing_s=timing,
         measures={"goal": ctx.meas_g.to_dict(), "start": ctx.meas_s.to_dict()},
-        manifold_start=start_free,
-        manifold_goal=goal_free,
+        manifold_start=tuple(start_free),
+        manifold_goal=tuple(goal_free),
         pairs_tried=n_try,
     )
 

@@ -334,7 +334,8 @@ def _walk(lane: int, origin: int, starts, buf, count, end, partner, shift):
     final 2 pi shift (dof,), end code, starts passed); end CLOSED when it came back to ``origin``."""
     dof = starts.shape[1]
     cur = np.zeros(dof, dtype=int)
-    pieces, passed = [], []
+    pieces: list[np.ndarray] = []
+    passed: list[int] = []
     while True:
         pieces.append(buf[lane, : count[lane]] + TWO_PI * cur)
         p = partner[lane]
@@ -371,6 +372,7 @@ def _assemble(starts, buf, count, end, partner, shift) -> list[Component]:
     return out
 
 
-__all__ = ["project_null", "null_vectors", "correct_batch", "trace_stitched", "near_pairs", "spread", "jump_starts", "nearest_distance",
+__all__ = ["project_null", "null_vectors", "correct_batch", "trace_stitched", "near_pairs", "spread", "jump_starts",
+           "nearest_distance",
            "Component", "MAX_TURN", "TRACE_TOL",
            "TRAVEL_TURNS"]
