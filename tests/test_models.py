@@ -7,7 +7,8 @@ import numpy as np
 import pytest
 
 import fttestbed as ft
-from fttestbed.kinematics.robot import MODELS_DIR, ROBOTS
+from fttestbed.kinematics.robot import ROBOTS
+from fttestbed.resources import MODELS_DIR
 
 DOF = {"pa10": 7, "panda": 7, "planar3r": 3}
 PA10_RANGE_DEG = [177, 94, 174, 137, 255, 165, 255]

@@ -12,7 +12,7 @@ import numpy as np
 import pytest
 
 import fttestbed as ft
-from fttestbed.kinematics.robot import MODELS_DIR
+from fttestbed.resources import MODELS_DIR
 
 PANDA_XML = MODELS_DIR / "panda.xml"
 

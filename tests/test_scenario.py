@@ -23,7 +23,7 @@ from fttestbed.planning.options import (
     MSG_OPT_UNKNOWN,
     PlannerOptions,
 )
-from fttestbed.kinematics.robot import MODELS_DIR
+from fttestbed.resources import MODELS_DIR
 
 from conftest import PA10_START, ROBOT_HINT
 from conftest import SCENARIO_TOML as GOOD

@@ -20,6 +20,7 @@ import numpy as np
 from scipy.spatial.transform import Rotation
 
 from ..errors import InputError
+from .task import rotation_vector
 
 #: Valid Euler conventions: scipy's, upper case = intrinsic. "ZXZ" is the paper's System I
 #: (intrinsic z, x', z'' rotations).
@@ -96,12 +97,7 @@ class Pose:
 
     def orientation_error(self, other: Pose) -> float:
         """Angle of the relative rotation between the two frames [rad]."""
-        return float(np.linalg.norm(rotation_error(other.rotation, self.rotation)))
+        return float(np.linalg.norm(rotation_vector(other.rotation, self.rotation)))
 
 
-def rotation_error(target: np.ndarray, current: np.ndarray) -> np.ndarray:
-    """(3,) world-frame rotation vector taking ``current`` to ``target`` [rad]."""
-    return Rotation.from_matrix(target @ current.T).as_rotvec()
-
-
-__all__ = ["Pose", "EULER_CONVENTIONS", "rotation_error", "as_vector"]
+__all__ = ["Pose", "EULER_CONVENTIONS", "as_vector"]

@@ -30,12 +30,11 @@ import numpy as np
 from numpy.typing import ArrayLike
 
 from ..errors import InputError, RobotError
+from ..resources import MODELS_DIR
 from .angles import wrap_delta
 from .pose import Pose
 from .task import TASKS, TaskKind, task_error
 
-#: Directory of the bundled MJCF models.
-from ..resources import MODELS_DIR  # noqa: E402  (re-exported)
 #: Bundled robots, by name.
 ROBOTS = {"pa10": "pa10.xml", "panda": "panda.xml", "planar3r": "planar3r.xml"}
 #: Default name of the tool site (the task point).

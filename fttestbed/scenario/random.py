@@ -62,7 +62,6 @@ def random_scenario(seed: int, robot: str | Robot = "pa10", spread: float = RAND
     rng = np.random.default_rng(seed)
     dims = 2 if rob.task == TaskKind.XY else 3
     margin = PlannerOptions().margin_m
-    lo, hi = rob.limits[:, 0], rob.limits[:, 1]
     last: Exception | None = None
     for _ in range(200):
         if far:
@@ -70,7 +69,7 @@ def random_scenario(seed: int, robot: str | Robot = "pa10", spread: float = RAND
         else:
             qs = random_configuration(rob, rng, 1)[0]
             qg = qs + rng.uniform(-spread, spread, rob.dof)
-            if np.any(rob.enforced & ((qg < lo) | (qg > hi))):
+            if not rob.within_limits(qg, tol=0.0):
                 continue
         ps, pg = rob.forward(qs), rob.forward(qg)
         if rob.task != TaskKind.XY and min(ps.position[2], pg.position[2]) < RANDOM_MIN_TOOL_Z:

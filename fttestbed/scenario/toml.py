@@ -12,7 +12,8 @@ from typing import TYPE_CHECKING, Any
 import numpy as np
 
 from ..kinematics.pose import Pose
-from ..kinematics.robot import MODELS_DIR, ROBOTS, Robot
+from ..kinematics.robot import ROBOTS, Robot
+from ..resources import MODELS_DIR
 from ..kinematics.task import TaskKind
 
 if TYPE_CHECKING:
