@@ -16,11 +16,12 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import numpy as np
+from tqdm import tqdm
 
 from ..errors import InputError
 from ..kinematics.ik import random_configuration
-from .manifolds import SelfMotionManifold, trace_many, DEFAULT_GAP
 from ..kinematics.robot import Robot
+from .manifolds import DEFAULT_GAP, SelfMotionManifold, trace_many
 
 #: Poses traced together in one lockstep batch by estimate_robot_measures.
 BATCH_POSES = 64
@@ -128,8 +129,6 @@ def estimate_robot_measures(
         raise InputError(f"rng: expected numpy.random.Generator, got {type(rng).__name__}")
     if int(samples) < 1:
         raise InputError(f"samples: must be >= 1, got {samples!r}")
-    from tqdm import tqdm
-
     exs, per = [], []
     Q = random_configuration(robot, rng, int(samples))
     with tqdm(total=len(Q), desc="manifolds", disable=not progress, unit="pose") as bar:

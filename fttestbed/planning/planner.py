@@ -27,6 +27,7 @@ from dataclasses import dataclass, field, replace
 from typing import TYPE_CHECKING
 
 import numpy as np
+from tqdm import tqdm
 
 from ..collision.scene import Scene
 from ..errors import InputError, PlanningError
@@ -143,8 +144,6 @@ class _Progress:
         self.bar = None
         try:
             if sys.stderr.isatty():
-                from tqdm import tqdm
-
                 self.bar = tqdm(total=total, desc=desc, unit="pair", file=sys.stderr, delay=PROGRESS_DELAY_S,
                                 leave=False)
         except Exception:  # pragma: no cover - progress is cosmetic
