@@ -26,6 +26,7 @@ from collections.abc import Callable, Iterator
 import numpy as np
 
 from ..errors import InputError
+from .scene import Scene
 
 
 #: Default evaluation stride of ``step_clearances`` (every 16th row, then the undecided ones).
@@ -110,7 +111,7 @@ def stretches_certified(P: np.ndarray, C: np.ndarray, W: np.ndarray, margin: flo
     return np.all(good[0] | good[1], axis=1)
 
 
-def segment_free(scene, a: np.ndarray, b: np.ndarray, margin: float, max_depth: int = 10
+def segment_free(scene: Scene, a: np.ndarray, b: np.ndarray, margin: float, max_depth: int = 10
                  ) -> tuple[bool, np.ndarray]:
     """(free, points): the straight joint-space segment a-b (dof,) [rad] keeps ``margin`` [m]
     everywhere, by ``certified_polyline`` (the per-geom bound, bisected at most ``max_depth``
@@ -121,7 +122,7 @@ def segment_free(scene, a: np.ndarray, b: np.ndarray, margin: float, max_depth: 
 
 
 def certified_polyline(
-    scene,
+    scene: Scene,
     pts: np.ndarray,
     margin: float,
     project: Callable[[np.ndarray], np.ndarray] | None = None,
@@ -222,7 +223,7 @@ class _Rows:
     kinematics. Row-major 2-D layouts, so that ``take`` gathers: ``pairs[slot * G + g]`` (K,),
     ``center[slot * G + g]`` (3,)."""
 
-    def __init__(self, scene, Q: np.ndarray):
+    def __init__(self, scene: Scene, Q: np.ndarray):
         self.scene, self.Q = scene, Q
         self.G, self.K = scene.pair_geometry.segment.shape
         self.known = np.zeros(len(Q), dtype=bool)
@@ -348,7 +349,7 @@ def _undecided(ev: _Rows, rows: np.ndarray, a: np.ndarray, b: np.ndarray,
 
 
 def step_clearances(
-    scene, Q: np.ndarray, stride: int = STEP_STRIDE, known_min: float = np.inf
+    scene: Scene, Q: np.ndarray, stride: int = STEP_STRIDE, known_min: float = np.inf
 ) -> tuple[float, int, float]:
     """(min clearance [m], number of rows with clearance < 0, clearance of the last row [m]) of
     a dense sequence of configurations ``Q`` (n >= 1, dof) [rad], exactly as if every row were

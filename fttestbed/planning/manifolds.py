@@ -29,13 +29,13 @@ import mujoco
 import numpy as np
 
 from ..collision.certify import certified_polyline, segment_certified, segment_weights, stretches_certified
+from ..collision.scene import Scene
 from ..errors import InputError, UnreachableError
 from ..kinematics.angles import TWO_PI, wrap_to_pi
 from ..kinematics.batch import BatchKinematics
 from ..kinematics.ik import random_configuration, solve_ik_batch
 from ..kinematics.newton import newton_step
 from ..kinematics.pose import Pose
-from ..collision.scene import Scene
 from ..kinematics.robot import Robot
 from .tracing import (CLOSED, LIMIT, MAX_TURN, SAMPLES, SINGULAR, TRACE_TOL, TRAVEL_TURNS,
                       Component, correct_batch, jump_starts, nearest_distance, spread, trace_stitched)
@@ -107,7 +107,7 @@ class SelfMotionManifold:
         d = robot.wrap_delta(self.configs - q)
         return float(np.abs(d).max(axis=1).min())
 
-    def free_arcs(self, scene, max_depth: int = 8) -> list[np.ndarray]:
+    def free_arcs(self, scene: Scene, max_depth: int = 8) -> list[np.ndarray]:
         """Maximal continuous obstacle-free arcs [(K, dof) arrays], with the scene's margin.
 
         The chords between samples are certified, not only the samples: a chord a-b is free
@@ -125,7 +125,8 @@ class SelfMotionManifold:
 STRETCH = 4
 
 
-def free_arcs_many(manifolds: Sequence[SelfMotionManifold], scene, max_depth: int = 8) -> list[list[np.ndarray]]:
+def free_arcs_many(manifolds: Sequence[SelfMotionManifold], scene: Scene,
+                   max_depth: int = 8) -> list[list[np.ndarray]]:
     """``SelfMotionManifold.free_arcs`` of each manifold, with batched clearance evaluations.
 
     Only every STRETCH-th sample's per-geom clearance is evaluated first (one batch for all

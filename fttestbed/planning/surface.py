@@ -16,6 +16,7 @@ from __future__ import annotations
 import numpy as np
 
 from ..collision.certify import hull_certified, tick
+from ..collision.scene import Scene
 
 
 def grid_triangles(K: int, T: int) -> np.ndarray:
@@ -29,7 +30,7 @@ def grid_triangles(K: int, T: int) -> np.ndarray:
 
 
 def certify_triangles(
-    scene,
+    scene: Scene,
     V: np.ndarray,
     clear: np.ndarray,
     tris: np.ndarray,
