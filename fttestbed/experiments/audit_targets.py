@@ -22,7 +22,7 @@ from collections.abc import Sequence
 import numpy as np
 
 from ..collision.scene import Scene
-from ..kinematics.angles import TWO_PI, wrap_delta
+from ..kinematics.angles import TWO_PI
 from ..kinematics.pose import Pose
 from ..kinematics.robot import Robot
 from ..planning.necessary import crossings, exact_hit, in_hyperplane
@@ -40,7 +40,7 @@ def hyperplane_points(robot: Robot, pose: Pose, arc: np.ndarray, i: int, value: 
     c = float(value)
     x = arc[:, i]
     if in_hyperplane(robot, arc, i, c):
-        v = float(x[0] + wrap_delta(np.array([c - x[0]]), robot.wraps[i : i + 1])[0])  # c, near the arc
+        v = c + TWO_PI * round((x[0] - c) / TWO_PI) if robot.wraps[i] else c  # c + 2 pi n, at the arc
         pick = np.arange(len(arc)) if len(arc) <= IN_PLANE_SAMPLES else \
             np.linspace(0, len(arc) - 1, IN_PLANE_SAMPLES).round().astype(int)
         hits = [exact_hit(robot, pose, arc, float(k), i, v) for k in pick]
