@@ -181,3 +181,26 @@ def test_per_geom_certificates_hold_and_dominate(scene):
             n_ok += 1
             assert scene.clearance_many(bary @ P).min() >= MARGIN
     assert n_ok >= 5
+
+
+@pytest.mark.parametrize("depth", [1, 4, 12])
+def test_segment_free_is_certified_polylines_verdict(scene, depth):
+    """segment_free (the audit's motion-edge test) gives certified_polyline's verdict on a
+    two-point polyline (the same per-geom bound and bisection depth), and every segment it
+    calls free keeps the margin at dense samples."""
+    from fttestbed.collision.certify import segment_free
+
+    rng = np.random.default_rng(5 + depth)
+    Q, _ = _free_configs(scene, rng, 40, slack=0.0)
+    free = 0
+    for a in Q:
+        b = a + rng.normal(0.0, 0.35, a.shape)
+        got, mids = segment_free(scene, a, b, MARGIN, max_depth=depth)
+        want = bool(certified_polyline(scene, np.vstack([a, b]), MARGIN, max_depth=depth)[1].all())
+        assert got == want
+        assert len(mids) <= 2**depth - 1
+        if got:
+            free += 1
+            s = np.linspace(0.0, 1.0, DENSE)[:, None]
+            assert scene.clearance_many(a + s * (b - a)).min() >= MARGIN - 1e-12
+    assert 0 < free < len(Q)  # both verdicts occur

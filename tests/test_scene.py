@@ -221,3 +221,24 @@ def test_far_obstacle_clearance_exact(far):
     assert want.max() > 1.0  # beyond the old 1 m cap
     np.testing.assert_allclose(scene.clearance_many(Q), want, atol=1e-6)
     assert scene.clearance(Q[0]) == pytest.approx(want[0], abs=1e-6)
+
+
+def test_geom_clearances_is_one_row_of_clearance_geoms():
+    """Scene.geom_clearances (one configuration, the audit's edge test) gives the numbers of
+    clearance_geoms' row, bit for bit, and its minimum is clearance; a scene without obstacles
+    gives +inf for every moving geom."""
+    rng = np.random.default_rng(21)
+    robot = ft.load_robot("pa10")
+    scene = ft.Scene(robot, random_spheres("pa10", rng, clear_base=True), margin=0.03)
+    Q = rng.uniform(-np.pi, np.pi, (40, 7))
+    with batch_threads(1):
+        rows = scene.clearance_geoms(Q)
+    for q, row in zip(Q, rows):
+        one = scene.geom_clearances(q)
+        assert one.shape == (len(scene.geom_lipschitz),) and np.array_equal(one, row)
+        assert one.min() == scene.clearance(q)
+    empty = ft.Scene(robot, [])
+    g = empty.geom_clearances(Q[0])
+    assert np.all(np.isinf(g[:-1])) and g.min() == empty.clearance(Q[0])
+    with pytest.raises(InputError):
+        scene.geom_clearances(np.zeros(6))

@@ -111,14 +111,39 @@ def stretches_certified(P: np.ndarray, C: np.ndarray, W: np.ndarray, margin: flo
     return np.all(good[0] | good[1], axis=1)
 
 
-def segment_free(scene: Scene, a: np.ndarray, b: np.ndarray, margin: float, max_depth: int = 10
-                 ) -> tuple[bool, np.ndarray]:
-    """(free, points): the straight joint-space segment a-b (dof,) [rad] keeps ``margin`` [m]
-    everywhere, by ``certified_polyline`` (the per-geom bound, bisected at most ``max_depth``
-    times), and the points (M, dof) it evaluated (a, the inserted midpoints, b). The one
-    segment test of the planner and of the audit's OMPL motion validator."""
-    pts, ok, _ = certified_polyline(scene, np.vstack([a, b]), margin, max_depth=max_depth)
-    return bool(ok.all()), pts
+def segment_free(scene: Scene, a: np.ndarray, b: np.ndarray, margin: float, max_depth: int = 10,
+                 clear: Callable[[np.ndarray], np.ndarray] | None = None) -> tuple[bool, list[np.ndarray]]:
+    """(free, midpoints): the straight joint-space segment a-b (dof,) [rad] keeps ``margin`` [m]
+    everywhere by the per-geom bound, bisected at most ``max_depth`` levels: the verdict of
+    ``certified_polyline`` on [a, b] (the same bound, the same bisection depth), found depth
+    first and stopping at the first piece that fails. ``clear(q)``: the per-geom clearances
+    (G + 1,) of one configuration (``Scene.clearance_geoms``' row; a caller may cache them),
+    by default evaluated on ``scene``. Returns the midpoints evaluated, in evaluation order.
+    The segment test of the audit's OMPL motion validator (planning/manifolds.py certifies
+    whole polylines with ``certified_polyline``)."""
+    evaluate = scene.geom_clearances if clear is None else clear
+    WT = scene.geom_lipschitz.T  # (dof, G + 1)
+    two_m = 2.0 * margin
+    mids: list[np.ndarray] = []
+    a, b = np.asarray(a, dtype=float), np.asarray(b, dtype=float)
+    ca, cb = evaluate(a), evaluate(b)
+    if ca.min() < margin or cb.min() < margin:
+        return False, mids
+    stack = [(a, b, ca, cb, 0)]
+    while stack:
+        qa, qb, ca, cb, depth = stack.pop()
+        if (ca + cb - np.abs(qa - qb) @ WT).min() >= two_m:  # segment_certified, per geom
+            continue
+        if depth >= max_depth:
+            return False, mids
+        qm = 0.5 * (qa + qb)
+        cm = evaluate(qm)
+        mids.append(qm)
+        if cm.min() < margin:
+            return False, mids
+        stack.append((qm, qb, cm, cb, depth + 1))
+        stack.append((qa, qm, ca, cm, depth + 1))
+    return True, mids
 
 
 def certified_polyline(

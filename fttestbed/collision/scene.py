@@ -425,6 +425,26 @@ class Scene:
             return self._static
         return float(min(self._static, d.sensordata.min()))
 
+    def geom_clearances(self, q: ArrayLike) -> np.ndarray:
+        """(G + 1,) clearance [m] of each moving robot collision geom at one configuration ``q``
+        (dof,) [rad], the last entry the geoms fixed to the world: one row of
+        ``clearance_geoms`` (the same numbers), without the batch's overhead; its minimum is
+        ``clearance(q)``."""
+        qa = self.robot.check_q(q)
+        G = len(self._moving_geoms)
+        out = np.empty(G + 1)
+        out[G] = self._static
+        m, d = self._dist_model, self._dist_data
+        self.checks += 1
+        if m.nsensordata == 0:
+            out[:G] = math.inf
+            return out
+        d.qpos[:] = qa
+        mujoco.mj_kinematics(m, d)
+        mujoco.mj_sensorPos(m, d)
+        out[:G] = d.sensordata.reshape(G, len(self._obstacle_names)).min(axis=1)
+        return out
+
     def clearance_many(self, Q: object) -> np.ndarray:
         """(N,) ``clearance`` [m] of each row of ``Q`` (N, dof) [rad], batched."""
         return self.clearance_geoms(Q).min(axis=1)

@@ -119,6 +119,7 @@ def plan_escape(
             space.addSubspace(sub, float(R[j]))
     si = ob.SpaceInformation(space)
     cache: dict[bytes, float] = {}
+    geom_cache: dict[bytes, np.ndarray] = {}
 
     def to_q(s: Any) -> np.ndarray:  # an OMPL compound state (untyped extension object)
         q = np.empty(robot.dof)
@@ -127,13 +128,25 @@ def plan_escape(
             q[j] = s[k].value if wraps[j] else s[k][0]
         return q
 
+    def clearance_geoms(q: np.ndarray) -> np.ndarray:
+        """(G + 1,) per-geom clearances [m] of q, evaluated once per configuration."""
+        key = q.tobytes()
+        v = geom_cache.get(key)
+        if v is None:
+            if len(geom_cache) > 200_000:
+                geom_cache.clear()
+            v = scene.geom_clearances(q)
+            geom_cache[key] = v
+        return v
+
     def clearance(q: np.ndarray) -> float:
+        """Clearance [m] of q (``Scene.clearance``: the row minimum), -inf at a self-contact."""
         key = q.tobytes()
         v = cache.get(key)
         if v is None:
             if len(cache) > 200_000:
                 cache.clear()
-            v = scene.clearance(q)
+            v = float(clearance_geoms(q).min())
             if v >= margin and scene.self_collision and scene.in_collision(q):
                 v = -np.inf  # a self-contact: invalid whatever the obstacle distance
             cache[key] = v
@@ -146,9 +159,9 @@ def plan_escape(
         if clearance(a) < margin or clearance(b) < margin:
             return False
         b = a + wrap_delta(b - a, wraps)  # SO2 interpolates the short way round
-        free_, pts = segment_free(scene, a, b, margin, max_depth=MAX_DEPTH)
+        free_, mids = segment_free(scene, a, b, margin, max_depth=MAX_DEPTH, clear=clearance_geoms)
         if free_ and scene.self_collision:
-            return all(clearance(q) >= margin for q in pts[1:-1])
+            return all(clearance(q) >= margin for q in mids)
         return free_
 
     class _Certified(ob.MotionValidator):
