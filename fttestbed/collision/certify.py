@@ -382,25 +382,12 @@ def step_clearances(
 
     ``known_min`` [m]: the caller's smallest clearance elsewhere (e.g. the rows before ``Q``);
     the first value returned is then ``min(known_min, min over Q)``, exact, and rows that
-    cannot go below it need not be evaluated.
-
-    Clearance is evaluated per robot-obstacle pair (``Scene.clearance_frames``) at every
-    ``stride``-th row and the last, then refined level by level: a row ``k`` between evaluated
-    neighbours ``a`` and ``b`` has, for every geom g and obstacle o,
-    ``c_kgo >= max(c_ago - w_g(a, k), c_bgo - w_g(b, k))`` (per-geom Lipschitz bound, module
-    docstring) and, for a sphere obstacle and a capsule or sphere robot geom (all-hinge robots),
-    ``c_kgo >= c_sgo - B`` with B of ``_sphere_pair_motion`` from the nearer neighbour s. A pair
-    whose bound is at least ``floor = max(min so far, 0)`` is settled: it can neither be in
-    contact nor hold the minimum (the minimum only decreases); a row whose pairs (and fixed
-    geoms) are all settled is settled. An interval of at most ``REFINE_ALL`` rows (every
-    interval at the default stride, so one pass) has the unsettled pairs of its unsettled rows
-    evaluated (``Scene._pair_clearances``; the whole row if a fixed geom is unsettled); a longer
-    one (a larger ``stride``) first has its midpoint evaluated, level by level, until every row
-    is evaluated or settled. Such
-    a row's minimum over its evaluated pairs is its clearance whenever that is below ``floor``,
-    and it is negative exactly when the row's clearance is, which is all the result needs.
-    Evaluations count in ``Scene.checks`` (whole rows), ``Scene.partial_checks`` and
-    ``Scene.pair_checks`` (rows and pairs of partial evaluations).
+    cannot go below it need not be evaluated. Every ``stride``-th row and the last are
+    evaluated per robot-obstacle pair; the rows between are settled by the per-geom and the
+    per-pair sphere bounds from their evaluated neighbours, and only what stays unsettled is
+    evaluated (pairs singly in short intervals, midpoints level by level in long ones): the
+    refinement in docs/certification.md. Evaluations count in ``Scene.checks`` (whole rows),
+    ``Scene.partial_checks`` and ``Scene.pair_checks`` (rows and pairs of partial evaluations).
     """
     Q = scene._check_many_shape(Q)
     n = len(Q)
