@@ -7,7 +7,8 @@ import numpy as np
 import pytest
 
 import fttestbed as ft
-from fttestbed.kinematics.robot import MODELS_DIR, ROBOTS
+from fttestbed.kinematics.robot import ROBOTS
+from fttestbed.resources import MODELS_DIR
 
 DOF = {"pa10": 7, "panda": 7, "planar3r": 3}
 PA10_RANGE_DEG = [177, 94, 174, 137, 255, 165, 255]
@@ -74,7 +75,7 @@ def test_pa10_joint_ranges_recorded_not_enforced():
     np.testing.assert_allclose(np.degrees(free.model.jnt_range[:, 0]), -np.array(PA10_RANGE_DEG), atol=0.01)
     assert not free.model.jnt_limited.any() and free.wraps.all()
     limited = ft.load_robot("pa10", joint_limits=True)
-    assert limited.model.jnt_limited.all() and limited.limited.all() and not limited.wraps.any()
+    assert limited.model.jnt_limited.all() and limited.enforced.all() and not limited.wraps.any()
     np.testing.assert_allclose(limited.limits, free.limits, atol=0)
 
 

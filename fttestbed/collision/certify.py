@@ -1,34 +1,19 @@
 """Certified free space from sampled clearances: the one home of the Lipschitz bound.
 
-Clearance c(q) (smallest robot-obstacle distance [m]) is 1-Lipschitz in the weighted joint
-distance ``w(a, b) = sum_i R_i |a_i - b_i|`` (Robot.lipschitz), because no point of the
-robot moves farther than w when the configuration changes along a straight joint-space
-segment. Hence, with margin m:
+Clearance c(q) [m] is 1-Lipschitz in the weighted joint distance ``w(a, b) = sum_i R_i
+|a_i - b_i|`` (Robot.lipschitz), and each geom's clearance in its own ``w_g`` (Scene.
+geom_lipschitz), because no point of the robot moves farther than that along a straight
+joint-space segment. From sampled clearances this module certifies, exactly (nothing between
+checked samples can come closer than the margin, whatever the resolution): segments
+(``segment_certified``, ``segment_free``, ``certified_polyline`` with bisection), convex hulls
+(``hull_certified``: the failure surface's triangles), stretches of a polyline from their
+anchors alone (``stretches_certified``) and the minimum clearance of a dense sequence
+(``step_clearances``, refined with a first-order per-pair bound for sphere obstacles).
 
-* segment a-b keeps clearance >= m everywhere if ``c_a + c_b - w(a, b) >= 2 m``
-  (every p on the segment has ``w(p, a) + w(p, b) = w(a, b)``);
-* the convex hull of points V keeps clearance >= m if some vertex v has
-  ``c_v - m >= max_u w(u, v)`` (norms are convex); surface.py applies this to triangles;
-* a row k of a dense sequence between evaluated rows a, b has
-  ``c_k >= max(c_a - w(a, k), c_b - w(b, k))`` (``step_clearances``).
-
-These are exact sufficient conditions: nothing between checked samples can come closer
-than m, whatever the sampling resolution.
-
-Per geom (tighter, same proofs): clearance is the minimum over the robot's collision geoms g
-of c_g, and c_g is 1-Lipschitz in ``w_g(a, b) = |a - b| @ W[g]`` with W = Scene.geom_lipschitz
-(only the joints that carry g, with that geom's own reach). A segment or hull keeps the margin
-if the bound holds for every geom (each may use its own vertex); since W[g] <= Robot.lipschitz
-this certifies everything the whole-robot bound does, and far more near obstacles that only a
-link close to the base approaches. The functions below take per-geom clearances (..., G) with
-W (G, dof), or whole-robot clearances (...) with W (dof,).
-
-Per pair and first order (``_sphere_pair_motion``, used by ``step_clearances``): the distance of
-a capsule to a sphere obstacle changes, to first order, by the joint step times the distance's
-own gradient (from the joint axes and anchors of an evaluated configuration), plus a
-second-order remainder bounded with the same chain lengths W. Near an obstacle that a geom
-slides past (the arm's self-motion) this is far tighter than ``w_g``, which bounds the geom's
-whole motion.
+Why one home: the planner, the simulator's nominal check and the audit's OMPL edges must
+call the same things free. The derivations (the 1-Lipschitz bound, the per-geom and the
+per-pair sphere bound, the step-clearance refinement) are in docs/certification.md.
+Long certifications call ``tick()`` so that a caller's ``budget_check`` can stop them.
 """
 
 from __future__ import annotations
@@ -41,6 +26,7 @@ from collections.abc import Callable, Iterator
 import numpy as np
 
 from ..errors import InputError
+from .scene import Scene
 
 
 #: Default evaluation stride of ``step_clearances`` (every 16th row, then the undecided ones).
@@ -103,8 +89,65 @@ def hull_certified(P: np.ndarray, C: np.ndarray, W: np.ndarray, margin: float) -
     return np.all(C >= margin, axis=(1, 2)) & per_geom.all(axis=1)
 
 
+def stretches_certified(P: np.ndarray, C: np.ndarray, W: np.ndarray, margin: float, s: int) -> np.ndarray:
+    """(T,) bool per stretch of s segments of the polyline P (N, dof), T = ceil((N-1)/s): every
+    chord in it passes ``segment_certified`` at the true clearances, known from its two end
+    anchors' per-geom clearances C (T+1, G) [m] alone.
+
+    Per geom g and anchor a (either end): the clearance is 1-Lipschitz in w_g, so a chord u-v
+    has c_u + c_v - w(u, v) >= 2 c_a - (w(u, a) + w(v, a) + w(u, v)) >= 2 margin when
+    c_a - margin >= (w(u, a) + w(v, a) + w(u, v)) / 2 (which also gives c_u, c_v >= margin)."""
+    N = len(P)
+    k = np.arange(N - 1)
+    a = (k // s) * s
+    b = np.minimum(a + s, N - 1)
+    Wt = np.asarray(W).T
+    w_uv = np.abs(P[1:] - P[:-1]) @ Wt
+    first = np.arange(0, N - 1, s)
+    good = []
+    for end, Ce in ((a, C[:-1]), (b, C[1:])):
+        need = 0.5 * (np.abs(P[:-1] - P[end]) @ Wt + np.abs(P[1:] - P[end]) @ Wt + w_uv)
+        good.append(Ce - margin >= np.maximum.reduceat(need, first, axis=0))  # (T, G)
+    return np.all(good[0] | good[1], axis=1)
+
+
+def segment_free(scene: Scene, a: np.ndarray, b: np.ndarray, margin: float, max_depth: int = 10,
+                 clear: Callable[[np.ndarray], np.ndarray] | None = None) -> tuple[bool, list[np.ndarray]]:
+    """(free, midpoints): the straight joint-space segment a-b (dof,) [rad] keeps ``margin`` [m]
+    everywhere by the per-geom bound, bisected at most ``max_depth`` levels: the verdict of
+    ``certified_polyline`` on [a, b] (the same bound, the same bisection depth), found depth
+    first and stopping at the first piece that fails. ``clear(q)``: the per-geom clearances
+    (G + 1,) of one configuration (``Scene.clearance_geoms``' row; a caller may cache them),
+    by default evaluated on ``scene``. Returns the midpoints evaluated, in evaluation order.
+    The segment test of the audit's OMPL motion validator (planning/manifolds.py certifies
+    whole polylines with ``certified_polyline``)."""
+    evaluate = scene.geom_clearances if clear is None else clear
+    WT = scene.geom_lipschitz.T  # (dof, G + 1)
+    two_m = 2.0 * margin
+    mids: list[np.ndarray] = []
+    a, b = np.asarray(a, dtype=float), np.asarray(b, dtype=float)
+    ca, cb = evaluate(a), evaluate(b)
+    if ca.min() < margin or cb.min() < margin:
+        return False, mids
+    stack = [(a, b, ca, cb, 0)]
+    while stack:
+        qa, qb, ca, cb, depth = stack.pop()
+        if (ca + cb - np.abs(qa - qb) @ WT).min() >= two_m:  # segment_certified, per geom
+            continue
+        if depth >= max_depth:
+            return False, mids
+        qm = 0.5 * (qa + qb)
+        cm = evaluate(qm)
+        mids.append(qm)
+        if cm.min() < margin:
+            return False, mids
+        stack.append((qm, qb, cm, cb, depth + 1))
+        stack.append((qa, qm, ca, cm, depth + 1))
+    return True, mids
+
+
 def certified_polyline(
-    scene,
+    scene: Scene,
     pts: np.ndarray,
     margin: float,
     project: Callable[[np.ndarray], np.ndarray] | None = None,
@@ -205,7 +248,7 @@ class _Rows:
     kinematics. Row-major 2-D layouts, so that ``take`` gathers: ``pairs[slot * G + g]`` (K,),
     ``center[slot * G + g]`` (3,)."""
 
-    def __init__(self, scene, Q: np.ndarray):
+    def __init__(self, scene: Scene, Q: np.ndarray):
         self.scene, self.Q = scene, Q
         self.G, self.K = scene.pair_geometry.segment.shape
         self.known = np.zeros(len(Q), dtype=bool)
@@ -243,35 +286,12 @@ MIN_AXIS_DISTANCE = 1e-4
 
 
 def _sphere_pair_motion(ev: _Rows, delta: np.ndarray, s: np.ndarray, g: np.ndarray, k: np.ndarray) -> np.ndarray:
-    r"""(F,) ``B`` [m] with ``c_gk(q_s + delta) >= c_gk(q_s) - B`` for F sphere-segment pairs
+    """(F,) ``B`` [m] with ``c_gk(q_s + delta) >= c_gk(q_s) - B`` for F sphere-segment pairs
     (``PairGeometry.segment``): geom g, sphere obstacle k, evaluated row at slot s, joint step
-    delta (F, dof).
-
-    Proof. Let y(q) be the sphere centre c in geom g's frame and phi(y) its distance to the geom's
-    core segment; ``c_gk = phi - r_g - r_k``. phi is convex (distance to a convex set), so with
-    its gradient n_loc at y_s: ``c_gk(q) - c_gk(q_s) >= n_loc . (y(q) - y_s)``. Let p(q) be the
-    point of g's body at c at q_s, u = p(q) - c its displacement and dR = R(q) R(q_s)^T the
-    body's rotation; then ``y(q) - y_s = -R(q)^T u`` and ``n_loc . (y - y_s) = -(dR n) . u`` with
-    n = R(q_s) n_loc, the unit vector from the closest segment point to c. ``|dR - I| <= theta``,
-    the rotation angle, so ``c_gk(q) >= c_gk(q_s) - n . u - theta |u|``.
-    Along q_s + t delta only the joints moving g (``carry``) move p. Velocity and second
-    derivative: ``dp/dq_i = a_i x (p - o_i)`` (axis a_i, anchor o_i) and, for i <= j (dof order
-    = chain order), ``d2p/dq_i dq_j = a_i x (a_j x (p - o_j))``; both are bounded by
-    ``|p - o_j| <= r + W_gj =: L_j`` with ``r = |c - x_g(q_s)|`` (x_g the geom centre, fixed in the
-    body like p; W = Scene.geom_lipschitz bounds |x_g - o_j| over all configurations). So
-    ``|u| <= L . |delta|`` and, by Taylor at q_s, ``n . u <= l . delta + rho`` with
-    ``l_i = n . (a_i x (c - o_i))`` at q_s (0 off carry) and
-    ``rho = 1/2 sum_ij |delta_i| |delta_j| L_max(i,j) = 1/2 psi . L``,
-    ``psi_j = |delta_j| (|delta_j| + 2 sum_{i<j} |delta_i|)``. The body's angular velocity
-    ``sum_j delta_j a_j(t)`` over the carrying joints (unit axes) has norm <= ``tau = carry_g .
-    |delta|`` at every t, so ``theta <= tau``. Hence ``B = l . delta + rho + tau L . |delta|``,
-    plus ``BOUND_SLACK`` for rounding.
-    B is first-order exact: a geom sliding past an obstacle (the arm's self-motion near an
-    obstacle) gets a bound of the clearance's own change, not of the geom's motion. Pairs whose
-    centre lies within MIN_AXIS_DISTANCE of the segment get +inf.
-
-    Computed as ``l . delta = n . (omega x c - sigma)`` with ``omega = sum_i d_i a_i`` and
-    ``sigma = sum_i d_i (a_i x o_i)``, d = delta on the carrying joints.
+    delta (F, dof). ``B = l . delta + rho + tau L . |delta| + BOUND_SLACK``: first-order exact
+    (a geom sliding past an obstacle gets a bound of the clearance's own change), proof in
+    docs/certification.md ("The per-pair sphere bound"). Pairs whose centre lies within
+    MIN_AXIS_DISTANCE of the segment get +inf.
     """
     geo = ev.scene.pair_geometry
     F, dof = delta.shape
@@ -309,7 +329,8 @@ class _StrictUpper(dict):
 _STRICT_UPPER = _StrictUpper()
 
 
-def _undecided(ev: _Rows, rows: np.ndarray, a: np.ndarray, b: np.ndarray, floor: float) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+def _undecided(ev: _Rows, rows: np.ndarray, a: np.ndarray, b: np.ndarray,
+               floor: float) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
     """Which of ``rows`` (m,), between evaluated rows a < rows < b, may have a clearance below
     ``floor`` [m]: ``(whole, i, g, k)`` with whole (m,) bool (a fixed geom: only a whole
     evaluation decides) and the robot-obstacle pairs (geom g[f], obstacle k[f]) of row
@@ -353,7 +374,7 @@ def _undecided(ev: _Rows, rows: np.ndarray, a: np.ndarray, b: np.ndarray, floor:
 
 
 def step_clearances(
-    scene, Q: np.ndarray, stride: int = STEP_STRIDE, known_min: float = np.inf
+    scene: Scene, Q: np.ndarray, stride: int = STEP_STRIDE, known_min: float = np.inf
 ) -> tuple[float, int, float]:
     """(min clearance [m], number of rows with clearance < 0, clearance of the last row [m]) of
     a dense sequence of configurations ``Q`` (n >= 1, dof) [rad], exactly as if every row were
@@ -361,25 +382,12 @@ def step_clearances(
 
     ``known_min`` [m]: the caller's smallest clearance elsewhere (e.g. the rows before ``Q``);
     the first value returned is then ``min(known_min, min over Q)``, exact, and rows that
-    cannot go below it need not be evaluated.
-
-    Clearance is evaluated per robot-obstacle pair (``Scene.clearance_frames``) at every
-    ``stride``-th row and the last, then refined level by level: a row ``k`` between evaluated
-    neighbours ``a`` and ``b`` has, for every geom g and obstacle o,
-    ``c_kgo >= max(c_ago - w_g(a, k), c_bgo - w_g(b, k))`` (per-geom Lipschitz bound, module
-    docstring) and, for a sphere obstacle and a capsule or sphere robot geom (all-hinge robots),
-    ``c_kgo >= c_sgo - B`` with B of ``_sphere_pair_motion`` from the nearer neighbour s. A pair
-    whose bound is at least ``floor = max(min so far, 0)`` is settled: it can neither be in
-    contact nor hold the minimum (the minimum only decreases); a row whose pairs (and fixed
-    geoms) are all settled is settled. An interval of at most ``REFINE_ALL`` rows (every
-    interval at the default stride, so one pass) has the unsettled pairs of its unsettled rows
-    evaluated (``Scene._pair_clearances``; the whole row if a fixed geom is unsettled); a longer
-    one (a larger ``stride``) first has its midpoint evaluated, level by level, until every row
-    is evaluated or settled. Such
-    a row's minimum over its evaluated pairs is its clearance whenever that is below ``floor``,
-    and it is negative exactly when the row's clearance is, which is all the result needs.
-    Evaluations count in ``Scene.checks`` (whole rows), ``Scene.partial_checks`` and
-    ``Scene.pair_checks`` (rows and pairs of partial evaluations).
+    cannot go below it need not be evaluated. Every ``stride``-th row and the last are
+    evaluated per robot-obstacle pair; the rows between are settled by the per-geom and the
+    per-pair sphere bounds from their evaluated neighbours, and only what stays unsettled is
+    evaluated (pairs singly in short intervals, midpoints level by level in long ones): the
+    refinement in docs/certification.md. Evaluations count in ``Scene.checks`` (whole rows),
+    ``Scene.partial_checks`` and ``Scene.pair_checks`` (rows and pairs of partial evaluations).
     """
     Q = scene._check_many_shape(Q)
     n = len(Q)
@@ -424,4 +432,6 @@ def step_clearances(
             float(ev.geoms[ev.slot[-1]].min()))
 
 
-__all__ = ["budget_check", "tick", "CHECK_EVERY", "segment_certified", "segment_weights", "hull_certified", "certified_polyline", "step_clearances", "STEP_STRIDE", "MSG_NO_ROWS", "REFINE_ALL", "BOUND_SLACK", "MIN_AXIS_DISTANCE"]
+__all__ = ["budget_check", "tick", "CHECK_EVERY", "segment_certified", "segment_weights", "hull_certified",
+           "stretches_certified", "segment_free", "certified_polyline", "step_clearances", "STEP_STRIDE",
+           "MSG_NO_ROWS", "REFINE_ALL", "BOUND_SLACK", "MIN_AXIS_DISTANCE"]

@@ -1,29 +1,22 @@
 """A robot among sphere obstacles: collision checks and clearance from MuJoCo.
 
-Obstacles are added to a copy of the robot's MjSpec. Three models are compiled from it:
+Obstacles are added to a copy of the robot's MjSpec; three models are compiled from it: the
+simulation/render ``model`` (obstacle margin 0), a check model whose obstacles carry the
+safety margin (any contact means "closer than ``margin``": ``in_collision``) and a distance
+model with contacts disabled whose ``geomdist`` sensors give the signed distance of every
+moving robot collision geom to every obstacle (``clearance``, ``clearance_geoms``). The geoms
+fixed to the world (the base) are measured once, with ``SphereProbe``.
 
-* ``model``: the simulation/render model (obstacle margin 0, distance sensors for clearance),
-* a check model whose obstacle geoms carry the safety margin, so that any contact there
-  means "closer than ``margin``" (``in_collision`` / ``in_collision_many``),
-* a distance model with contacts disabled, whose ``geomdist`` sensors give the signed
-  distance of every moving robot collision geom to every obstacle (``clearance``).
+Clearances are exact, never capped: the sensors' cutoff exceeds every distance possible in
+the scene (``probe.model_reach``); a scene without obstacles has clearance +inf. Batched
+queries run ``mujoco.batch`` on ``BATCH_THREADS`` threads (``batch_threads(n)`` within a
+block); queries of fewer than ``SMALL_QUERY`` rows loop over one MjData (the same numbers,
+without the ~15-20 us thread hand-off). ``clearance_frames`` and ``_pair_clearances`` give
+per-pair values with the frames of the same kinematics, for ``certify.step_clearances``.
 
-Clearances are exact, never capped: the sensors' cutoff (:attr:`Scene.cutoff`) exceeds every
-distance possible in the scene (the robot's reach bound plus the farthest obstacle point, see
-``probe.model_reach``). A scene without obstacles has clearance +inf.
-
-Batched queries run ``mujoco.batch.Batch.forward(stage=mjSTAGE_POS)`` on ``BATCH_THREADS``
-threads (``batch_threads(n)`` sets another count within a block, e.g. 1 in campaign workers,
-which already run one trial per core). Clearance queries of fewer than ``SMALL_QUERY`` rows,
-or on one thread, skip the batch and loop over one MjData with ``mj_kinematics`` +
-``mj_sensorPos`` (the same numbers): a batch pays ~15-20 us of thread hand-off per call and
-runs the whole position stage (~5.4 us per configuration on one thread against ~4.2 us). The thread pools are released by ``close()``
-(or by using the scene as a context manager).
-The geoms fixed to the world (the base) are measured once, with ``SphereProbe``.
-``clearance_frames`` returns the per-pair sensor values together with the joint axes, anchors
-and geom frames of the same kinematics, and ``_pair_clearances`` evaluates single pairs
-(``mj_kinematics`` + ``mj_geomDistance``, bit for bit the sensor's value):
-``certify.step_clearances`` bounds with the former and fills in with the latter.
+Why: every clearance the planner certifies and the simulator reports comes from here, and
+``geom_lipschitz`` / ``carried_by`` (the chain walk ``kinematics.robot.chain_reach``) are
+the weights of the per-geom certification bound (docs/certification.md).
 """
 
 from __future__ import annotations
@@ -38,11 +31,11 @@ from collections.abc import Iterable, Iterator, Sequence
 import mujoco
 import mujoco.batch
 import numpy as np
+from numpy.typing import ArrayLike
 
 from ..errors import InputError
-from ..kinematics.robot import joint_shift
 from ..kinematics.pose import as_vector
-from ..kinematics.robot import Robot
+from ..kinematics.robot import Robot, chain_reach
 from .probe import CUTOFF_SLACK, SphereProbe, fixed_to_world, model_reach
 
 #: Upper clip [m] of the clearance *observation* of the dm_env task (env/task.py), whose spec
@@ -103,43 +96,20 @@ class Sphere:
 
 def geom_lipschitz(model: mujoco.MjModel, geoms: Sequence[int]) -> np.ndarray:
     """(len(geoms), nv) bound R_gi [m/rad] on the speed of any point of geom g per unit speed
-    of joint i: Robot.lipschitz's chain bound (body offsets, twice the anchors of the joints
-    passed, the joint's own anchor, the geom offset and bounding radius) restricted to one geom;
-    0 for joints that do not carry the geom, 1 for a slide joint that does. A body's joints are
-    walked from the last to the first: each earlier joint's anchor also sees the frame shifts
-    of the later ones (:func:`~fttestbed.kinematics.robot.joint_shift`)."""
+    of joint i: the reach of :func:`~fttestbed.kinematics.robot.chain_reach` per geom (0 for
+    joints that do not carry it, 1 for a slide joint that does)."""
     R = np.zeros((len(geoms), model.nv))
     for row, g in enumerate(geoms):
-        b = int(model.geom_bodyid[g])
-        length = float(np.linalg.norm(model.geom_pos[g]) + model.geom_rbound[g])
-        while b != 0:
-            adr = int(model.body_jntadr[b])
-            n = int(model.body_jntnum[b])
-            for j in range(adr + n - 1, adr - 1, -1):
-                dof = int(model.jnt_dofadr[j])
-                if model.jnt_type[j] == mujoco.mjtJoint.mjJNT_SLIDE:
-                    R[row, dof] = 1.0
-                else:
-                    R[row, dof] = length + float(np.linalg.norm(model.jnt_pos[j]))
-                length += joint_shift(model, j)
-            length += float(np.linalg.norm(model.body_pos[b]))
-            b = int(model.body_parentid[b])
+        R[row] = chain_reach(model, int(g))[1]
     return R
-
-
 
 
 def carried_by(model: mujoco.MjModel, geoms: Sequence[int]) -> np.ndarray:
     """(len(geoms), nv) bool: dof i moves geom g (its joint lies on the chain from g's body to
-    the world)."""
+    the world; :func:`~fttestbed.kinematics.robot.chain_reach`)."""
     out = np.zeros((len(geoms), model.nv), dtype=bool)
     for row, g in enumerate(geoms):
-        b = int(model.geom_bodyid[g])
-        while b != 0:
-            for j in range(int(model.body_jntadr[b]), int(model.body_jntadr[b] + model.body_jntnum[b])):
-                dof = int(model.jnt_dofadr[j])
-                out[row, dof] = True  # hinge and slide joints only (Robot): one dof each
-            b = int(model.body_parentid[b])
+        out[row] = chain_reach(model, int(g))[0]
     return out
 
 
@@ -255,7 +225,8 @@ class Scene:
         self.pair_geometry = self._pair_geometry()
         self._batches: dict[tuple[str, int], mujoco.batch.Batch] = {}
         self.obstacle_geom_ids = np.array(
-            [mujoco.mj_name2id(self.model, mujoco.mjtObj.mjOBJ_GEOM, f"obstacle{k}") for k in range(len(self.obstacles))],
+            [mujoco.mj_name2id(self.model, mujoco.mjtObj.mjOBJ_GEOM, f"obstacle{k}")
+             for k in range(len(self.obstacles))],
             dtype=int,
         )
         #: collision checks made so far (single + batched), for statistics: one per configuration
@@ -367,7 +338,7 @@ class Scene:
         cross = np.zeros((len(centers), 3, 3))
         cross[:, 0, 1], cross[:, 0, 2], cross[:, 1, 2] = -centers[:, 2], centers[:, 1], -centers[:, 0]
         cross -= cross.transpose(0, 2, 1)
-        carry = carried_by(m, ids)
+        carry = carried_by(m, [int(g) for g in ids])
         weights = np.hstack([carry, self.geom_lipschitz[: len(ids)]])
         return PairGeometry(carry, half, centers, cross, weights, np.ascontiguousarray(self.geom_lipschitz.T), segment)
 
@@ -384,21 +355,21 @@ class Scene:
             raise InputError("Q: must be finite (found NaN or inf)")
         return arr
 
-    def in_collision(self, q: Sequence[float], margin: float | None = None) -> bool:
+    def in_collision(self, q: ArrayLike, margin: float | None = None) -> bool:
         """True if the robot at ``q`` (dof,) [rad] is closer than the margin [m] to an obstacle.
 
         ``margin`` defaults to the scene's; another value is answered from ``clearance``
         (obstacles and floor), plus robot self-contacts if ``self_collision``.
         """
-        q = self.robot.check_q(q)
+        qa = self.robot.check_q(q)
         override = margin is not None and float(margin) != self.margin
-        if override:
-            if self.clearance(q) < float(margin):
+        if margin is not None and override:
+            if self.clearance(qa) < float(margin):
                 return True
             if not self.self_collision:
                 return False
         m, d = self._check_model, self._check_data
-        d.qpos[:] = q
+        d.qpos[:] = qa
         mujoco.mj_kinematics(m, d)
         mujoco.mj_collision(m, d)
         self.checks += 1
@@ -439,20 +410,40 @@ class Scene:
         parts = self._run_batch("check", Q, "ncon")
         return np.concatenate([p.reshape(-1) for p in parts]) > 0
 
-    def clearance(self, q: Sequence[float]) -> float:
+    def clearance(self, q: ArrayLike) -> float:
         """Smallest signed distance between the robot and any obstacle at ``q`` [m].
 
         Negative when penetrating; exact at any distance (no cap); +inf with no obstacles.
         """
-        q = self.robot.check_q(q)
+        qa = self.robot.check_q(q)
         m, d = self._dist_model, self._dist_data
-        d.qpos[:] = q
+        d.qpos[:] = qa
         mujoco.mj_kinematics(m, d)
         mujoco.mj_sensorPos(m, d)
         self.checks += 1
         if m.nsensordata == 0:
             return self._static
         return float(min(self._static, d.sensordata.min()))
+
+    def geom_clearances(self, q: ArrayLike) -> np.ndarray:
+        """(G + 1,) clearance [m] of each moving robot collision geom at one configuration ``q``
+        (dof,) [rad], the last entry the geoms fixed to the world: one row of
+        ``clearance_geoms`` (the same numbers), without the batch's overhead; its minimum is
+        ``clearance(q)``."""
+        qa = self.robot.check_q(q)
+        G = len(self._moving_geoms)
+        out = np.empty(G + 1)
+        out[G] = self._static
+        m, d = self._dist_model, self._dist_data
+        self.checks += 1
+        if m.nsensordata == 0:
+            out[:G] = math.inf
+            return out
+        d.qpos[:] = qa
+        mujoco.mj_kinematics(m, d)
+        mujoco.mj_sensorPos(m, d)
+        out[:G] = d.sensordata.reshape(G, len(self._obstacle_names)).min(axis=1)
+        return out
 
     def clearance_many(self, Q: object) -> np.ndarray:
         """(N,) ``clearance`` [m] of each row of ``Q`` (N, dof) [rad], batched."""

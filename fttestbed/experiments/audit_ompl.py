@@ -3,14 +3,15 @@
 With joint i locked at c, the search runs in the other dof - 1 joints: unlimited hinges are
 ``SO2StateSpace`` subspaces (so paths may cross ±pi), the others bounded ``RealVectorStateSpace``
 ones, weighted by the Lipschitz bounds R_j so that OMPL's distance is the weighted joint
-distance ``w = sum_j R_j |dq_j|`` [m] of :mod:`fttestbed.collision.certify`.
+distance ``w = sum_j R_j |dq_j|`` [m] (docs/certification.md).
 
 * A state is valid when ``scene.clearance(q) >= margin`` (and, with self-collision on, it has
   no robot self-contact).
-* A motion edge a-b is valid only if it is *certified*: clearance is 1-Lipschitz in w, so the
-  straight segment keeps the margin everywhere when ``c_a + c_b - w(a, b) >= 2 margin``
-  (``certify.segment_certified``); otherwise it is bisected (at most ``MAX_DEPTH`` halvings)
-  and every piece must be certified. Nothing between samples is assumed free.
+* A motion edge a-b is valid only if it is *certified* with the planner's own test,
+  ``collision.certify.segment_free`` (the per-geom Lipschitz bound, bisected at most
+  ``MAX_DEPTH`` times), so the audit and the planner call the same segments free; with
+  self-collision on, every point that test evaluated must also be free of self-contact.
+  Nothing between samples is assumed free.
 * The found path is simplified by OMPL (through the same validator), re-checked as a whole
   with ``certify.certified_polyline`` and rejected if any segment fails.
 
@@ -23,11 +24,14 @@ from __future__ import annotations
 
 import time
 from dataclasses import dataclass
+from typing import Any
 
 import numpy as np
 
-from ..collision.certify import certified_polyline, segment_certified
-from ..kinematics.angles import TWO_PI
+from ..collision.certify import certified_polyline, segment_free
+from ..collision.scene import Scene
+from ..kinematics.angles import wrap_delta, wrap_to_pi
+from ..kinematics.robot import Robot
 
 #: OMPL geometric planners that work here. Left out: the informed ones (BITstar, AORRTC,
 #: InformedRRTstar, SORRTstar: their samplers need a pure RealVector space, not SO2), the
@@ -61,15 +65,7 @@ class CellResult:
     """Wall time of the search [s] (set-up, solve, simplification, re-check)."""
 
 
-def _ompl():
-    from ompl import base as ob
-    from ompl import geometric as og
-    from ompl import util as ou
-
-    return ob, og, ou
-
-
-def _bounds_of(robot, j: int, values: np.ndarray) -> tuple[float, float]:
+def _bounds_of(robot: Robot, j: int, values: np.ndarray) -> tuple[float, float]:
     """Bounds [rad or m] of a non-wrapping joint j: its limits if enforced, else the values ± pi
     (an unlimited slide joint)."""
     if robot.enforced[j]:
@@ -78,7 +74,7 @@ def _bounds_of(robot, j: int, values: np.ndarray) -> tuple[float, float]:
 
 
 def plan_escape(
-    scene,
+    scene: Scene,
     q0: np.ndarray,
     joint0: int,
     targets: np.ndarray,
@@ -93,7 +89,11 @@ def plan_escape(
     ``seed`` (>= 1) seeds OMPL; ``time_limit`` [s] bounds the search. Not finding a path in
     time (``found`` False) is no proof that none exists.
     """
-    ob, og, ou = _ompl()
+    # OMPL: an optional heavy dependency (the audit extra), needed only to search a cell
+    from ompl import base as ob
+    from ompl import geometric as og
+    from ompl import util as ou
+
     t0 = time.perf_counter()
     robot = scene.robot
     margin = float(scene.margin)
@@ -102,11 +102,6 @@ def plan_escape(
     free = [j for j in range(robot.dof) if j != i]
     wraps = robot.wraps
     R = robot.lipschitz
-
-    def wrap(q: np.ndarray) -> np.ndarray:
-        out = np.array(q, dtype=float)
-        out[wraps] = (out[wraps] + np.pi) % TWO_PI - np.pi
-        return out
 
     ou.RNG.setSeed(int(seed))
     space = ob.CompoundStateSpace()
@@ -124,50 +119,53 @@ def plan_escape(
             space.addSubspace(sub, float(R[j]))
     si = ob.SpaceInformation(space)
     cache: dict[bytes, float] = {}
+    geom_cache: dict[bytes, np.ndarray] = {}
 
-    def to_q(s) -> np.ndarray:
+    def to_q(s: Any) -> np.ndarray:  # an OMPL compound state (untyped extension object)
         q = np.empty(robot.dof)
         q[i] = c
         for k, j in enumerate(free):
             q[j] = s[k].value if wraps[j] else s[k][0]
         return q
 
+    def clearance_geoms(q: np.ndarray) -> np.ndarray:
+        """(G + 1,) per-geom clearances [m] of q, evaluated once per configuration."""
+        key = q.tobytes()
+        v = geom_cache.get(key)
+        if v is None:
+            if len(geom_cache) > 200_000:
+                geom_cache.clear()
+            v = scene.geom_clearances(q)
+            geom_cache[key] = v
+        return v
+
     def clearance(q: np.ndarray) -> float:
+        """Clearance [m] of q (``Scene.clearance``: the row minimum), -inf at a self-contact."""
         key = q.tobytes()
         v = cache.get(key)
         if v is None:
             if len(cache) > 200_000:
                 cache.clear()
-            v = scene.clearance(q)
+            v = float(clearance_geoms(q).min())
             if v >= margin and scene.self_collision and scene.in_collision(q):
                 v = -np.inf  # a self-contact: invalid whatever the obstacle distance
             cache[key] = v
         return v
 
-    def valid(s) -> bool:
+    def valid(s: Any) -> bool:
         return bool(clearance(to_q(s)) >= margin)
 
     def certified(a: np.ndarray, b: np.ndarray) -> bool:
-        d = b - a
-        d[wraps] = (d[wraps] + np.pi) % TWO_PI - np.pi  # SO2 interpolates the short way round
-        b = a + d
-        stack = [(a, b, clearance(a), clearance(b), 0)]
-        while stack:
-            qa, qb, ca, cb, depth = stack.pop()
-            if ca < margin or cb < margin:
-                return False
-            if segment_certified(float(np.abs(qb - qa) @ R), ca, cb, margin):
-                continue
-            if depth >= MAX_DEPTH:
-                return False
-            qm = 0.5 * (qa + qb)
-            cm = clearance(qm)
-            stack.append((qm, qb, cm, cb, depth + 1))
-            stack.append((qa, qm, ca, cm, depth + 1))
-        return True
+        if clearance(a) < margin or clearance(b) < margin:
+            return False
+        b = a + wrap_delta(b - a, wraps)  # SO2 interpolates the short way round
+        free_, mids = segment_free(scene, a, b, margin, max_depth=MAX_DEPTH, clear=clearance_geoms)
+        if free_ and scene.self_collision:
+            return all(clearance(q) >= margin for q in mids)
+        return free_
 
     class _Certified(ob.MotionValidator):
-        def checkMotion(self, s1, s2, *rest) -> bool:  # noqa: N802 (OMPL's name)
+        def checkMotion(self, s1: Any, s2: Any, *rest: Any) -> bool:  # noqa: N802 (OMPL's name)
             return certified(to_q(s1), to_q(s2))
 
     si.setStateValidityChecker(valid)
@@ -175,9 +173,9 @@ def plan_escape(
     si.setMotionValidator(validator)
     si.setup()
 
-    def state(q: np.ndarray):
-        s = si.allocState()
-        qw = wrap(q)
+    def state(space_info: Any, q: np.ndarray) -> Any:
+        s = space_info.allocState()
+        qw = wrap_to_pi(q, wraps)
         for k, j in enumerate(free):
             if wraps[j]:
                 s[k].value = float(qw[j])
@@ -188,10 +186,10 @@ def plan_escape(
     found_path = None
     if clearance(q0) >= margin:
         pdef = ob.ProblemDefinition(si)
-        pdef.addStartState(state(q0))
+        pdef.addStartState(state(si, q0))
         goal = ob.GoalStates(si)
         for t in targets:
-            goal.addState(state(t))
+            goal.addState(state(si, t))
         pdef.setGoal(goal)
         algo = getattr(og, planner)(si)
         if hasattr(algo, "setRange"):
@@ -214,7 +212,7 @@ def plan_escape(
     return CellResult(found_path is not None, found_path, time.perf_counter() - t0)
 
 
-def _finish(scene, q0: np.ndarray, i: int, W: np.ndarray) -> np.ndarray | None:
+def _finish(scene: Scene, q0: np.ndarray, i: int, W: np.ndarray) -> np.ndarray | None:
     """Unwrap OMPL states W (M, dof) from q0 exactly, re-certify, densify; None if rejected."""
     robot = scene.robot
     U = np.empty_like(W)

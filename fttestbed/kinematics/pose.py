@@ -1,4 +1,15 @@
-"""Task-space poses: position [m] + rotation matrix, with the paper's Euler "System I"."""
+"""Task-space poses: position [m] + rotation matrix, with the paper's Euler "System I".
+
+``Pose`` is a frozen, validated tool pose in the world frame: a (3,) position [m] and a
+(3, 3) rotation matrix (columns = tool axes), both read-only. It is built from Euler angles
+[deg] (``from_euler``; the default "ZXZ" is the paper's System I, intrinsic z, x', z''),
+from a (w, x, y, z) quaternion or directly, and reads back as either.
+
+Why a value type: start and goal poses travel through scenarios, plans, the planner, the
+simulator and the environment; validating once (finite, orthonormal, right-handed) means no
+consumer has to. ``position_error`` / ``orientation_error`` compare two poses (distance [m],
+angle [rad]); the task error the planner and simulator converge on is kinematics.task.
+"""
 
 from __future__ import annotations
 
@@ -9,6 +20,7 @@ import numpy as np
 from scipy.spatial.transform import Rotation
 
 from ..errors import InputError
+from .task import rotation_vector
 
 #: Valid Euler conventions: scipy's, upper case = intrinsic. "ZXZ" is the paper's System I
 #: (intrinsic z, x', z'' rotations).
@@ -85,12 +97,7 @@ class Pose:
 
     def orientation_error(self, other: Pose) -> float:
         """Angle of the relative rotation between the two frames [rad]."""
-        return float(np.linalg.norm(rotation_error(other.rotation, self.rotation)))
+        return float(np.linalg.norm(rotation_vector(other.rotation, self.rotation)))
 
 
-def rotation_error(target: np.ndarray, current: np.ndarray) -> np.ndarray:
-    """(3,) world-frame rotation vector taking ``current`` to ``target`` [rad]."""
-    return Rotation.from_matrix(target @ current.T).as_rotvec()
-
-
-__all__ = ["Pose", "EULER_CONVENTIONS", "rotation_error", "as_vector"]
+__all__ = ["Pose", "EULER_CONVENTIONS", "as_vector"]

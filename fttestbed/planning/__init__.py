@@ -1,4 +1,18 @@
-"""Failure-tolerant planning: self-motion manifolds, measures, monotonic paths, the failure surface, the plan."""
+"""Failure-tolerant planning: self-motion manifolds, measures, the necessary and sufficient
+conditions, the failure surface, the plan and its escapes (paper Sections III-V).
+
+One concept per module: ``manifolds`` and ``tracing`` (self-motion manifolds, traced in
+lockstep), ``measures`` (global tolerance measures, critical joints), ``necessary`` (eq. 6:
+crossings, windows, exact hits, the exact θ_s search), ``monotonic`` (the path shapes of
+eqs. 7-9), ``builder`` and ``surface`` (the certified triangulated surface), ``escape`` (level
+sets of a locked joint), ``planner`` (steps 1-4 within a time budget), ``options`` (planner
+options and the deadline), ``plan`` and ``binding`` (the plan record, its file and its
+binding to the inputs).
+
+Why: the planner answers the testbed's question before anything moves; everything here
+depends only on kinematics and collision (and its certification bound), so that the
+simulator and the audit can check its answers independently.
+"""
 
 from __future__ import annotations
 
@@ -46,7 +60,6 @@ from .monotonic import (
     random_quadratic,
 )
 from .necessary import (
-    candidate_pairs,
     CandidatePair,
     coincident_joints,
     crossings,
@@ -55,9 +68,6 @@ from .necessary import (
     hyperplane_slack,
     joint_ranges,
     JointRanges,
-    make_pairs,
-    PairSearch,
-    shift_arc,
     shift_multiples,
     Shortfall,
     shortfall,
@@ -112,7 +122,6 @@ from .escape import (
     SURFACE_SLACK_M,
 )
 from .planner import (
-    Plan,
     plan,
 )
 
@@ -152,7 +161,6 @@ __all__ = [
     "quadratic_coeffs",
     "random_cubic",
     "random_quadratic",
-    "candidate_pairs",
     "CandidatePair",
     "coincident_joints",
     "crossings",
@@ -161,9 +169,6 @@ __all__ = [
     "hyperplane_slack",
     "joint_ranges",
     "JointRanges",
-    "make_pairs",
-    "PairSearch",
-    "shift_arc",
     "shift_multiples",
     "Shortfall",
     "shortfall",
@@ -206,6 +211,5 @@ __all__ = [
     "LevelSetWalk",
     "START_CANDIDATES",
     "SURFACE_SLACK_M",
-    "Plan",
     "plan",
 ]

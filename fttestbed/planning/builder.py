@@ -6,6 +6,10 @@ polyline; neighbouring paths are joined by straight-line connections into a tria
 surface whose every triangle is certified (surface.py, certify.py). All paths first share
 one shape ŝ (so they vary smoothly along γ_g); failing that, each path gets its own,
 starting from its neighbour's, and blocked strips are repaired with a neighbour's shape.
+
+Why a builder object: the planner tries pairs one after the other, and the builder keeps
+what they share (scene, options, the Generator, the time budget) and reports why a pair
+failed (``SurfaceBuilder.build`` returns the surface or the reason).
 """
 
 from __future__ import annotations
@@ -202,7 +206,8 @@ class SurfaceBuilder:
                 for src, dst in ((k, k + 1), (k + 1, k)):
                     P = path_from_shape(pair.theta_s, pair.window[idx[dst]], shapes[src], self.t)
                     cl = self.scene.clearance_geoms(P)
-                    if np.all(cl >= self.scene.margin) and certified_polyline(self.scene, P, self.scene.margin, clear=cl)[1].all():
+                    if (np.all(cl >= self.scene.margin)
+                            and certified_polyline(self.scene, P, self.scene.margin, clear=cl)[1].all()):
                         paths_a[dst] = P
                         C[dst * T : (dst + 1) * T] = cl
                         shapes[dst] = shapes[src]
@@ -213,8 +218,10 @@ class SurfaceBuilder:
             if not ok_all:
                 n = int(np.flatnonzero(~ok)[0]) % ((K - 1) * (T - 1))
                 k = n // (T - 1)
-                return None, f"straight-line connection between the paths to u={us[k]:.2f} and u={us[k + 1]:.2f} is blocked"
+                return None, (f"straight-line connection between the paths to u={us[k]:.2f} and "
+                              f"u={us[k + 1]:.2f} is blocked")
         return BuiltSurface(paths_a, kinds, np.array(us)), None
 
 
-__all__ = ["SurfaceBuilder", "BuiltSurface", "path_from_shape", "select_targets", "shape_linear", "shape_quadratic", "shape_cubic"]
+__all__ = ["SurfaceBuilder", "BuiltSurface", "path_from_shape", "select_targets", "shape_linear", "shape_quadratic",
+           "shape_cubic"]

@@ -2,7 +2,13 @@
 
 Per manifold, joint i's excursion Δθ_i is its range over the manifold. For a pose with
 several disjoint manifolds, ``tolerance_measures`` takes each joint's largest excursion
-over them (the best manifold per joint) and also reports the per-manifold values.
+over them (the best manifold per joint) and also reports the per-manifold values. A joint
+whose excursion is below CRITICAL_EXCURSION is critical: no hyperplane H_i can cross the
+goal's manifolds, so no failure of it can be tolerated (the planner drops it or refuses).
+
+Why: the measures decide which joints the planner even tries to tolerate, and they are
+the paper's numbers for an arm (τ_min, τ_ave, τ_ratio, τ_prod, eqs. 10-13:
+``measures_from_excursion``; ``estimate_robot_measures`` samples poses for a whole arm).
 """
 
 from __future__ import annotations
@@ -10,11 +16,12 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import numpy as np
+from tqdm import tqdm
 
 from ..errors import InputError
 from ..kinematics.ik import random_configuration
-from .manifolds import SelfMotionManifold, trace_many, DEFAULT_GAP
 from ..kinematics.robot import Robot
+from .manifolds import DEFAULT_GAP, SelfMotionManifold, trace_many
 
 #: Poses traced together in one lockstep batch by estimate_robot_measures.
 BATCH_POSES = 64
@@ -122,8 +129,6 @@ def estimate_robot_measures(
         raise InputError(f"rng: expected numpy.random.Generator, got {type(rng).__name__}")
     if int(samples) < 1:
         raise InputError(f"samples: must be >= 1, got {samples!r}")
-    from tqdm import tqdm
-
     exs, per = [], []
     Q = random_configuration(robot, rng, int(samples))
     with tqdm(total=len(Q), desc="manifolds", disable=not progress, unit="pose") as bar:

@@ -7,6 +7,9 @@ p(0) = θ_s, p(1) = θ_g and every coordinate monotonic on [0, 1]:
 * quadratic (eq. 7): p = θ_s (1 - t) + θ_g t + α t (1 - t), monotonic iff |α| <= |θ_g - θ_s|;
 * cubic case 1 (eq. 8): p' = K (t^2 + 2 a t + a^2 + b^2), a = tan φ1, b = tan φ2 >= 0;
 * cubic case 2 (eq. 9): p' = K (t - t1)(t - t2) with t1, t2 outside (0, 1).
+
+Why monotonic: a monotonic path crosses each hyperplane θ_i = c at most once, which is what
+makes the failure surface's level sets escape paths (escape.py).
 """
 
 from __future__ import annotations
@@ -65,12 +68,12 @@ def is_monotonic(C: np.ndarray, tol: float = 1e-12) -> np.ndarray:
     out = np.ones(len(C), dtype=bool)
     for i, (c0, c1, c2, c3) in enumerate(C):
         # p' = c1 + 2 c2 t + 3 c3 t^2; it changes sign in (0, 1) iff it takes both signs there
-        cand = [0.0, 1.0]
-        roots = np.roots([3 * c3, 2 * c2, c1]) if abs(c3) > 0 or abs(c2) > 0 else []
+        ends = [0.0, 1.0]
+        roots = np.roots([3 * c3, 2 * c2, c1]) if abs(c3) > 0 or abs(c2) > 0 else np.zeros(0)
         for r in roots:
             if abs(np.imag(r)) < 1e-12 and 0 < np.real(r) < 1:
-                cand.append(float(np.real(r)))
-        cand = np.sort(np.array(cand))
+                ends.append(float(np.real(r)))
+        cand = np.sort(np.array(ends))
         mids = np.concatenate([cand, (cand[1:] + cand[:-1]) / 2])
         d = c1 + 2 * c2 * mids + 3 * c3 * mids * mids
         scale = max(abs(c1), abs(c2), abs(c3), 1e-300)

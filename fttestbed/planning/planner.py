@@ -1,30 +1,21 @@
 """Failure-tolerant planner (paper Sections III-IV, algorithm steps 1-4).
 
-1. M_s, M_g: self-motion manifolds of the start and goal poses (or a pinned θ_s).
-2. Candidates: the obstacle-free arcs of M_s and M_g.
-3. Necessary condition (eq. 6), solved exactly for θ_s: H_i(θ_s) meets a continuous goal arc
-   iff θ_si lies in the arc's θ_i range (mod 2 pi on wrapping joints), so for each goal arc
-   the feasible θ_s form intervals along the free arcs of M_s (necessary.feasible_intervals;
-   the intersection over the tolerated joints). Candidates from them (largest slack first,
-   then spread over the set, at most ``start_candidates`` per arc) are paired with their
-   windows: γ_g is a shortest stretch of the arc holding one hit of every tolerated joint,
-   from the first (H^0, u = 0) to the last (H^1, u = 1) bounding hyperplane, u by
-   joint-space arc length. Pairs are tried in order of their estimated score (window length
-   plus distance from θ_s); each is made exact (Newton hits) only when its turn comes. An
-   empty feasible set is reported with the joint whose hyperplane has no room and by how much
-   (degrees); with ``planner.fallback`` the joints that cannot be met are dropped instead.
-4. Sufficient condition: monotonic paths (linear, then quadratic eq. 7, then cubic eqs. 8-9)
-   from θ_s to points of γ_g (every exact hyperplane hit among them), each certified
-   collision free, joined by straight-line connections into a triangulated surface whose
-   every triangle is certified (see surface.py). The next pair is tried when one fails.
+1. M_s, M_g: the self-motion manifolds of the start and goal poses (or a pinned θ_s).
+2. Candidates: the obstacle-free arcs of M_s and M_g (certified, collision/certify.py).
+3. Necessary condition (eq. 6), solved exactly for θ_s: the feasible θ_s of each goal arc
+   (necessary.py), paired with windows γ_g of the arc holding one hit of every tolerated
+   joint, tried best estimated score first (``_PairQueue``); with ``planner.fallback`` the
+   joints that cannot be met are dropped instead of failing.
+4. Sufficient condition: a certified triangulated surface of monotonic paths from θ_s to
+   γ_g (builder.py, surface.py); the next pair is tried when one fails.
 
-The whole search is bounded by ``planner.time_budget_s`` (a PlanningError naming the stage
-and what was tried); progress goes to stderr (tqdm) when a plan runs over a second in a terminal.
-
-Each step lives in its own module: manifolds.py (1), necessary.py (2-3: arc shifts,
-crossings, windows, exact hits), builder.py and surface.py (4), and the certification bound
-(clearance is 1-Lipschitz in w = sum_i R_i |Δθ_i|) only in collision/certify.py. The result
-is a Plan (plan.py), whose escapes are in escape.py.
+Why this shape: steps 2-4 run inside one time budget (``planner.time_budget_s``): ``plan``
+does step 1 and hands a frozen ``SearchContext`` (the inputs) and a ``SearchProgress`` (stage,
+what was tried, timing, dropped joints) to ``_search``; long certifications call
+``progress.check`` through ``certify.budget_check``, so a PlanningError names the stage and
+what was tried. Progress goes to stderr (tqdm) when a plan runs over a second in a terminal.
+The result is a Plan (plan.py), whose escapes are in escape.py. The full description of
+each step is in docs/planning.md.
 """
 
 from __future__ import annotations
@@ -32,10 +23,11 @@ from __future__ import annotations
 import heapq
 import sys
 import time
-from dataclasses import replace
+from dataclasses import dataclass, field, replace
 from typing import TYPE_CHECKING
 
 import numpy as np
+from tqdm import tqdm
 
 from ..collision.scene import Scene
 from ..errors import InputError, PlanningError
@@ -43,9 +35,10 @@ from ..kinematics.angles import TWO_PI
 from ..kinematics.ik import newton_project
 from ..kinematics.robot import Robot
 from ..collision.certify import budget_check
+from ..kinematics.pose import Pose
 from .builder import SurfaceBuilder
-from .manifolds import free_arcs_many, self_motion_manifolds_many, trace_manifold
-from .measures import tolerance_measures
+from .manifolds import SelfMotionManifold, free_arcs_many, self_motion_manifolds_many, trace_manifold
+from .measures import ToleranceMeasures, tolerance_measures
 from .necessary import (
     Shortfall,
     coincident_joints,
@@ -53,12 +46,13 @@ from .necessary import (
     joint_ranges,
     shift_multiples,
     start_candidates,
+    CandidatePair,
     window_pair,
     window_score,
     windows,
     WINDOWS_PER_ARC,
 )
-from .options import COINCIDENT_TOL, EXACT_TOL, Deadline  # noqa: F401  (re-exported)
+from .options import EXACT_TOL, Deadline, PlannerOptions
 from .plan import Plan
 
 if TYPE_CHECKING:
@@ -70,7 +64,8 @@ MSG_NO_FREE_START = "start: no obstacle-free configuration on any start self-mot
 #: ``{detail}``: each joint violated at the closest θ_s, e.g. "θ_s2 is 3.10° outside the arc's θ_2 range".
 MSG_NECESSARY = ("necessary condition (eq. 6) fails: H_{joint}(θ_s) crosses no obstacle-free arc of M_g "
                  "for any θ_s on M_s (closest: {detail})")
-MSG_SUFFICIENT = "sufficient condition fails: no collision-free failure surface after {pairs} (θ_s, γ_g) pairs ({detail})"
+MSG_SUFFICIENT = ("sufficient condition fails: no collision-free failure surface after {pairs} (θ_s, γ_g) pairs "
+                  "({detail})")
 #: planner.tolerate names a critical joint and planner.fallback is false.
 MSG_TOLERATE_CRITICAL = ("planner.tolerate: joint {joint} is critical (its self-motion excursion is too small "
                          "to cross any H_{joint}); remove it or set planner.fallback = true")
@@ -149,8 +144,6 @@ class _Progress:
         self.bar = None
         try:
             if sys.stderr.isatty():
-                from tqdm import tqdm
-
                 self.bar = tqdm(total=total, desc=desc, unit="pair", file=sys.stderr, delay=PROGRESS_DELAY_S,
                                 leave=False)
         except Exception:  # pragma: no cover - progress is cosmetic
@@ -165,6 +158,58 @@ class _Progress:
             self.bar.close()
 
 
+@dataclass(frozen=True)
+class SearchContext:
+    """The inputs of steps 2-4 (``_search``), fixed once step 1 is done."""
+
+    scenario: Scenario
+    opts: PlannerOptions
+    """The planner options (with the run's time budget)."""
+    rng: np.random.Generator
+    """The plan's Generator (the surface builder draws from it)."""
+    robot: Robot
+    scene: Scene
+    checks0: int
+    """``scene.checks`` before planning (the plan records the difference)."""
+    goal: Pose
+    start_pose: Pose
+    theta_s: np.ndarray | None
+    """(dof,) the pinned θ_s [rad], or None (θ_s is searched on M_s)."""
+    mg: list[SelfMotionManifold]
+    """Goal self-motion manifolds."""
+    ms: list[SelfMotionManifold]
+    """Start self-motion manifolds (θ_s's own one when pinned)."""
+    requested: frozenset[int]
+    """0-based joints the options ask to tolerate."""
+    critical_all: frozenset[int]
+    """0-based joints critical on M_g or M_s."""
+    meas_g: ToleranceMeasures
+    meas_s: ToleranceMeasures
+    t0: float
+    """Start of the plan [s] (perf_counter)."""
+
+
+@dataclass
+class SearchProgress:
+    """What the search has reached, for the time budget's error and the plan record: the
+    stage and what it tried (``check`` raises PlanningError naming them once the budget is
+    spent), the timing per stage [s] and the joints dropped so far (0-based -> reason)."""
+
+    deadline: Deadline
+    stage: str = "manifolds"
+    tried: str = ""
+    timing: dict[str, float] = field(default_factory=dict)
+    dropped: dict[int, str] = field(default_factory=dict)
+
+    def at(self, stage: str, tried: str) -> None:
+        """Enter ``stage``, having tried ``tried`` so far."""
+        self.stage, self.tried = stage, tried
+
+    def check(self) -> None:
+        """``Deadline.check`` with the current stage and what it tried."""
+        self.deadline.check(self.stage, self.tried)
+
+
 def plan(scenario: Scenario, rng: np.random.Generator | None = None, time_budget_s: float | None = None) -> Plan:
     """Plan a failure-tolerant motion for a scenario (see module docstring); PlanningError if none.
 
@@ -174,7 +219,7 @@ def plan(scenario: Scenario, rng: np.random.Generator | None = None, time_budget
     t0 = time.perf_counter()
     if time_budget_s is not None:
         opts = replace(opts, time_budget_s=time_budget_s)  # validated by PlannerOptions
-    deadline = Deadline(opts.time_budget_s, t0)
+    progress = SearchProgress(Deadline(opts.time_budget_s, t0))
     rng = np.random.default_rng(opts.seed) if rng is None else rng
     if not isinstance(rng, np.random.Generator):
         raise InputError(f"rng: expected numpy.random.Generator, got {type(rng).__name__}")
@@ -182,7 +227,6 @@ def plan(scenario: Scenario, rng: np.random.Generator | None = None, time_budget
     requested = set(opts.tolerated(robot.dof))
     scene: Scene = scenario.scene()
     checks0 = scene.checks
-    timing = {}
     gap = opts.manifold_gap_rad
     goal = scenario.goal_pose
     # step 1: manifolds (goal and start pose discovered in lockstep, as one after the other)
@@ -191,45 +235,48 @@ def plan(scenario: Scenario, rng: np.random.Generator | None = None, time_budget
     if pinned:
         ts = robot.check_q(scenario.start_config, "start.configuration")
         start_pose = robot.forward(ts)
-    else:
+    elif scenario.start_pose is not None:
         start_pose = scenario.start_pose
-    what = "goal manifolds" if pinned else "goal and start manifolds"
-    tick = lambda: deadline.check("manifolds", f"discovering the {what}")  # noqa: E731
+    else:
+        raise InputError("start: the scenario has neither a start pose nor a start configuration")
+    progress.at("manifolds", f"discovering the {'goal manifolds' if pinned else 'goal and start manifolds'}")
     found = self_motion_manifolds_many(robot, [goal] if pinned else [goal, start_pose], rng, opts.ik_seeds, gap,
-                                       names=["goal", "start"], check=tick)
+                                       names=["goal", "start"], check=progress.check)
     mg = found[0]
-    deadline.check("manifolds", f"{len(mg)} goal manifolds traced")
+    progress.deadline.check("manifolds", f"{len(mg)} goal manifolds traced")
     # with θ_s pinned, only θ_s's own manifold is needed
-    ms = [trace_manifold(robot, start_pose, ts, gap)] if pinned else found[1]
-    timing["manifolds"] = time.perf_counter() - t0
-    deadline.check("manifolds", f"{len(mg)} goal and {len(ms)} start manifolds traced")
+    ms = [trace_manifold(robot, start_pose, ts, gap)] if ts is not None else found[1]
+    progress.timing["manifolds"] = time.perf_counter() - t0
+    progress.deadline.check("manifolds", f"{len(mg)} goal and {len(ms)} start manifolds traced")
     meas_g = tolerance_measures(mg)
     meas_s = tolerance_measures(ms)
     critical_all = set(i - 1 for i in meas_g.critical_joints) | set(i - 1 for i in meas_s.critical_joints)
-    dropped: dict[int, str] = {}
     if opts.tolerate != "all":
         for i in sorted(requested & critical_all):
             if not opts.fallback:
                 raise PlanningError(MSG_TOLERATE_CRITICAL.format(joint=i + 1))
-            dropped[i] = WHY_CRITICAL
-    tolerant = sorted(requested - critical_all)
-    # step 2: candidates (long certifications check the budget as they go: budget_check)
-    t1 = time.perf_counter()
-    status = {"stage": "candidates", "tried": ""}
-    with budget_check(lambda: deadline.check(status["stage"], status["tried"])):
-        return _search(scenario, opts, rng, deadline, status, robot, scene, checks0, timing, goal, mg, ms,
-                       start_pose, ts, requested, dropped, tolerant, critical_all, meas_g, meas_s, t0, t1)
+            progress.dropped[i] = WHY_CRITICAL
+    ctx = SearchContext(scenario, opts, rng, robot, scene, checks0, goal, start_pose, ts, mg, ms,
+                        frozenset(requested), frozenset(critical_all), meas_g, meas_s, t0)
+    # steps 2-4 (long certifications check the budget as they go: budget_check)
+    progress.at("candidates", "")
+    with budget_check(progress.check):
+        return _search(ctx, progress)
 
 
-def _search(scenario, opts, rng, deadline, status, robot, scene, checks0, timing, goal, mg, ms, start_pose, ts,
-            requested, dropped, tolerant, critical_all, meas_g, meas_s, t0, t1) -> Plan:
+def _search(ctx: SearchContext, progress: SearchProgress) -> Plan:
     """Steps 2-4 of ``plan`` (inside its time-budget scope)."""
+    t1 = time.perf_counter()
+    robot, scene, opts, goal, start_pose, ts = ctx.robot, ctx.scene, ctx.opts, ctx.goal, ctx.start_pose, ctx.theta_s
+    mg, ms, critical_all, timing, dropped = ctx.mg, ctx.ms, set(ctx.critical_all), progress.timing, progress.dropped
+    deadline = progress.deadline
+    tolerant = sorted(ctx.requested - ctx.critical_all)
     if ts is not None:
         c = scene.clearance(ts)
         if c < scene.margin:
             raise PlanningError(MSG_START_COLLIDES.format(c=c, m=scene.margin))
     # the obstacle-free arcs of all goal (and start) manifolds, clearances evaluated in batches
-    status["tried"] = f"certifying the obstacle-free arcs of {len(mg)} goal" + (
+    progress.tried = f"certifying the obstacle-free arcs of {len(mg)} goal" + (
         "" if ts is not None else f" and {len(ms)} start") + " manifolds"
     per_manifold = free_arcs_many(mg if ts is not None else mg + ms, scene)
     goal_free = [a for arcs in per_manifold[: len(mg)] for a in arcs]
@@ -252,7 +299,7 @@ def _search(scenario, opts, rng, deadline, status, robot, scene, checks0, timing
     timing["candidates"] = time.perf_counter() - t1
     # step 3: necessary condition, exact θ_s search per goal arc
     t2 = time.perf_counter()
-    status["stage"], status["tried"] = "necessary", f"θ_s feasible sets of {len(arcs)} goal arcs"
+    progress.at("necessary", f"θ_s feasible sets of {len(arcs)} goal arcs")
 
     def project(q: np.ndarray) -> np.ndarray | None:
         qp, res, _ = newton_project(robot, q, start_pose, tol=EXACT_TOL, max_iter=30)
@@ -279,24 +326,26 @@ def _search(scenario, opts, rng, deadline, status, robot, scene, checks0, timing
                            for i in viol)
         if not viol:  # feasible only between samples of M_s, and the projection failed there
             raise PlanningError(MSG_NECESSARY.format(
-                joint=best.joint + 1, detail="feasible θ_s only between samples of M_s, not projectable onto the start"))
+                joint=best.joint + 1,
+                detail="feasible θ_s only between samples of M_s, not projectable onto the start"))
         if not opts.fallback or len(viol) >= len(tolerant):
             raise PlanningError(MSG_NECESSARY.format(joint=viol[0] + 1, detail=detail))
         for i in viol:
             dropped[i] = WHY_NECESSARY.format(joint=i + 1, deg=float(np.degrees(best.deficits[i])))
         tolerant = [i for i in tolerant if i not in viol]
     # windows of the (candidate, arc) combinations, best estimated score first (lazily expanded)
-    queue = _PairQueue(robot, arcs, per_arc, tolerant, critical_all, frozenset(requested))
+    queue = _PairQueue(robot, arcs, per_arc, tolerant, critical_all, ctx.requested)
     timing["necessary"] = time.perf_counter() - t2
     # step 4: failure surface
     t3 = time.perf_counter()
-    status["stage"] = "surface"
-    builder = SurfaceBuilder(scene, opts, rng, deadline=deadline)
-    reasons = []
+    progress.stage = "surface"
+    builder = SurfaceBuilder(scene, opts, ctx.rng, deadline=deadline)
+    reasons: list[str] = []
     n_pairs = opts.max_pairs
     bar = _Progress(n_pairs, "surface")
     n_try = 0
     built = None
+    chosen: CandidatePair | None = None
     try:
         while n_try < opts.max_pairs:
             item = queue.pop()
@@ -313,22 +362,24 @@ def _search(scenario, opts, rng, deadline, status, robot, scene, checks0, timing
             n_try += 1
             builder.tried = (f"{n_try - 1} of up to {n_pairs} (θ_s, γ_g) pairs tried"
                              + (f", last: {reasons[-1]}" if reasons else ""))
-            status["tried"] = builder.tried
+            progress.tried = builder.tried
             deadline.check("surface", builder.tried)
             built, why = builder.build(pair)
             bar.update()
             if built is None:
-                reasons.append(why)
+                reasons.append(why or "no surface")
                 continue
+            chosen = pair
             break
     finally:
         bar.close()
-    if built is None:
+    if built is None or chosen is None:
         detail = reasons[0] if reasons else "no pair"
         raise PlanningError(MSG_SUFFICIENT.format(pairs=n_try, detail=detail))
+    pair = chosen
     paths, kinds, us = built
     timing["surface"] = time.perf_counter() - t3
-    timing["total"] = time.perf_counter() - t0
+    timing["total"] = time.perf_counter() - ctx.t0
     lengths = [robot.path_length(P) for P in paths]
     coinc = pair.coincident
     for i in coinc:
@@ -336,7 +387,7 @@ def _search(scenario, opts, rng, deadline, status, robot, scene, checks0, timing
     critical = tuple(sorted(i + 1 for i in critical_all - coinc))
     tolerant_set = set(tolerant) | set(coinc)
     tolerant_1 = tuple(i + 1 for i in range(robot.dof) if i in tolerant_set)
-    hits_out = []
+    hits_out: list[float | None] = []
     for i in range(robot.dof):
         if i not in tolerant_set:
             hits_out.append(None)
@@ -350,35 +401,35 @@ def _search(scenario, opts, rng, deadline, status, robot, scene, checks0, timing
         surface_certified=True,
         robot_name=robot.name,
         robot_path=robot.path,
-        joint_limits=robot.joint_limits,
+        joint_limits=bool(robot.enforced.any()),
         obstacles=scene.obstacles,
         self_collision=scene.self_collision,
         floor=scene.floor,
-        scenario_name=getattr(scenario, "name", ""),
+        scenario_name=getattr(ctx.scenario, "name", ""),
         start_pose=start_pose,
         goal_pose=goal,
         theta_s=pair.theta_s.copy(),
         gamma_g=pair.window,
         gamma_u=pair.u,
-        hyperplane_hits=hits_out,
-        hits_all=[list(h) for h in pair.hits],
+        hyperplane_hits=tuple(hits_out),
+        hits_all=tuple(tuple(h) for h in pair.hits),
         critical_joints=critical,
         tolerant_joints=tolerant_1,
         coincident_joints=tuple(sorted(i + 1 for i in coinc)),
         dropped_joints=tuple((i + 1, dropped[i]) for i in sorted(dropped)),
         surface_u=us,
         surface_paths=paths,
-        path_kinds=kinds,
+        path_kinds=tuple(kinds),
         nominal_index=int(np.argmin(lengths)),
         margin_m=scene.margin,
         resolution_rad=float(np.abs(np.diff(paths, axis=1)).max()),
-        collision_checks=int(scene.checks - checks0),
+        collision_checks=int(scene.checks - ctx.checks0),
         timing_s=timing,
-        measures={"goal": meas_g.to_dict(), "start": meas_s.to_dict()},
-        manifold_start=start_free,
-        manifold_goal=goal_free,
+        measures={"goal": ctx.meas_g.to_dict(), "start": ctx.meas_s.to_dict()},
+        manifold_start=tuple(start_free),
+        manifold_goal=tuple(goal_free),
         pairs_tried=n_try,
     )
 
 
-__all__ = ["Plan", "plan"]
+__all__ = ["plan", "SearchContext", "SearchProgress"]
