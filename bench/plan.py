@@ -75,7 +75,7 @@ for d in cases:
 
 def make_cases(n: int, first: int) -> list[dict]:
     """``n`` hidden-like cases as scenario dicts both versions load (see module docstring)."""
-    from fttestbed.scenario.format import random_scenario
+    from fttestbed.scenario.random import random_scenario
 
     out = []
     for seed in range(first, first + n):

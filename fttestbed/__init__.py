@@ -1,15 +1,20 @@
 """fttestbed: a MuJoCo testbed for failure-tolerant path planning of redundant arms.
 
 Data flows one way: scenario -> plan -> simulate -> render. The flat API below is the
-public one; the subpackages hold one concept per module:
+public one; the subpackages hold one concept per module. They are layered: a module imports
+only its own layer or the ones listed before it (tests/test_imports.py checks this, and
+that the module-level import graph has no cycle):
 
-* :mod:`fttestbed.kinematics` (robot, pose, angles, Newton step, IK),
-* :mod:`fttestbed.collision` (scene, certification bound),
-* :mod:`fttestbed.planning` (manifolds, measures, monotonic paths, surface, plan),
-* :mod:`fttestbed.scenario` (file format, workspace, random scenarios),
-* :mod:`fttestbed.sim` (time scaling, failures, controller, simulator, outcome),
-* :mod:`fttestbed.viz` (renders, plots), :mod:`fttestbed.experiments` (campaigns),
-* :mod:`fttestbed.cli` (the ``fttestbed`` command).
+0. the ground floor: ``version``, ``errors``, ``digest``, ``io``, ``resources``;
+1. :mod:`fttestbed.kinematics` (robot, pose, angles, Newton step, IK);
+2. :mod:`fttestbed.collision` (scene, probe, certification bound);
+3. :mod:`fttestbed.planning` (options, manifolds, measures, surface, the plan and its binding);
+4. :mod:`fttestbed.scenario` (file format, workspace, random scenarios; holds PlannerOptions);
+5. :mod:`fttestbed.sim` (time scaling, failures, controller, simulator, outcome);
+6. :mod:`fttestbed.env` (the dm_env task);
+7. :mod:`fttestbed.experiments` (campaigns, the audit);
+8. :mod:`fttestbed.viz` (renders, plots; reads campaign files);
+9. :mod:`fttestbed.cli` (the ``fttestbed`` command), then this package's flat API.
 """
 
 from __future__ import annotations

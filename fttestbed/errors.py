@@ -1,4 +1,9 @@
-"""Exceptions of fttestbed: one base class, so callers (and the CLI) catch one type."""
+"""Exceptions of fttestbed: one base class, so callers (and the CLI) catch one type.
+
+Every error's message is one line naming the offending field and value (the CLI prints it
+as ``fttestbed: error: <message>``); :func:`first_line` is the one way to quote another
+exception inside such a line.
+"""
 
 from __future__ import annotations
 
@@ -34,7 +39,15 @@ class SimulationError(FTError):
     """The simulator could not execute a request (bad failure spec, missing plan, ...)."""
 
 
+def first_line(exc: BaseException) -> str:
+    """The first line of ``exc``'s message, or its type name when the message is empty
+    (``str(exc).splitlines()[0]`` raises IndexError on an empty message)."""
+    lines = str(exc).splitlines()
+    return lines[0] if lines and lines[0] else type(exc).__name__
+
+
 __all__ = [
+    "first_line",
     "FTError",
     "RobotError",
     "InputError",

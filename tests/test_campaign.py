@@ -19,6 +19,7 @@ import pytest
 from fttestbed.errors import InputError
 from fttestbed.experiments import campaign as cmod
 from fttestbed.experiments import campaign_file as cfile
+from fttestbed.experiments import trials as tmod
 from fttestbed.experiments.campaign import run_campaign
 from fttestbed.resources import SCENARIOS_DIR
 
@@ -171,14 +172,14 @@ def test_huge_trials_stream_at_once_in_bounded_memory(tmp_path):
 
 
 def test_a_trial_that_raises_is_a_failed_record(tmp_path, monkeypatch):
-    real = cmod._run_trial
+    real = tmod._run_trial
 
     def flaky(plan, sim, t, path, timing):
         if t.trial == 2:
             raise RuntimeError("solver blew up")
         return real(plan, sim, t, path, timing)
 
-    monkeypatch.setattr(cmod, "_run_trial", flaky)
+    monkeypatch.setattr(tmod, "_run_trial", flaky)
     r = _run(tmp_path / "e.jsonl", trials=4)
     recs = list(r)
     bad = [x for x in recs if x["error"] is not None]
@@ -252,21 +253,75 @@ def test_workers_reuse_one_simulator_per_scenario_with_fresh_outcomes():
     from fttestbed.sim import LockedJointFailure, nominal_duration, simulate
 
     plans = [make_plan(load_scenario(p)) for p in (SCEN, SCEN_B)]
-    payload = cmod.Payload(token="reuse-test", plans=tuple(p.to_dict() for p in plans), paths=(SCEN, SCEN_B))
+    payload = tmod.Payload(token="reuse-test", plans=tuple(p.to_dict() for p in plans), paths=(SCEN, SCEN_B))
     trials = []
     for k in range(3):
         for si, p in enumerate(plans):
             j, t = cmod.trial_failure(p, 5, si, k, "tolerant", nominal_duration(p))
             for mode in cmod.MODES:
-                trials.append(cmod.Trial(f"s{si}", si, k, 5, mode, j, t))
-    first = cmod.run_chunk(payload, trials[:4])
-    _, sims = cmod._plans(payload)
+                trials.append(tmod.Trial(f"s{si}", si, k, 5, mode, j, t))
+    first = tmod.run_chunk(payload, trials[:4])
+    _, sims = tmod._plans(payload)
     assert all(s is not None for s in sims) and sims[0] is not sims[1]
-    rest = cmod.run_chunk(payload, trials[4:])
-    assert cmod._plans(payload)[1] == sims  # the same objects: nothing recompiled
+    rest = tmod.run_chunk(payload, trials[4:])
+    assert tmod._plans(payload)[1] == sims  # the same objects: nothing recompiled
     for t, rec in zip(trials, first + rest):
-        live = cmod._plans(payload)[0][t.scenario_index]
+        live = tmod._plans(payload)[0][t.scenario_index]
         out = simulate(live.scene, live, failure=LockedJointFailure(t.joint, t.time), mode=t.mode)
         want = out.to_dict()
         want.pop("final_qpos", None)
         assert rec["error"] is None and {k: rec[k] for k in want} == want
+
+
+class _ReversedExecutor:
+    """A toy executor (the Executor protocol): finishes the submitted chunks newest first."""
+
+    slots = 2
+
+    def __init__(self, payload):
+        self.payload, self.todo, self.closed = payload, [], False
+
+    def submit(self, chunk):
+        from concurrent.futures import Future
+
+        fut = Future()
+        self.todo.append((fut, chunk))
+        return fut
+
+    def next_done(self):
+        fut, chunk = self.todo.pop()  # newest first: the campaign must still write in trial order
+        fut.set_result(tmod.run_chunk(self.payload, chunk))
+        return fut
+
+    def result(self, fut, chunk):
+        return fut.result()
+
+    def finished(self, fut):
+        return fut.done()
+
+    def close(self, cancel=False):
+        self.closed = True
+
+
+def test_campaign_spec_validates_and_any_executor_gives_the_same_bytes(tmp_path):
+    """CampaignSpec refuses bad fields with the one-line errors; run_spec on an Executor that
+    finishes chunks out of order writes the same bytes as the in-process run."""
+    from fttestbed.experiments.executors import Executor, InlineExecutor
+
+    with pytest.raises(InputError, match=r"^mode: unknown 'fast'; valid: dynamic, kinematic$"):
+        cmod.CampaignSpec((SCEN,), 3, 0, mode="fast")
+    with pytest.raises(InputError, match=r"^limit: must be an integer >= 0, got -1$"):
+        cmod.CampaignSpec((SCEN,), 3, 0, limit=-1)
+    spec = cmod.CampaignSpec([Path(SCEN), SCEN_B], 3, 7, mode="kinematic", workers=1, batch=1)
+    assert spec.scenario_paths == (SCEN, SCEN_B) and spec.chunk_size == 1
+    with pytest.raises(AttributeError):
+        spec.trials = 4  # frozen
+    a, b = tmp_path / "a.jsonl", tmp_path / "b.jsonl"
+    cmod.run_spec(spec, a, progress=False)
+    scenarios, entries = cmod._load(spec)
+    _, payload = cmod._plan_all(spec, scenarios, entries)
+    toy = _ReversedExecutor(payload)
+    assert isinstance(toy, Executor) and isinstance(InlineExecutor(payload), Executor)
+    r = cmod.run_spec(spec, b, progress=False, executor=toy)
+    assert toy.closed and r.written == 6
+    assert a.read_bytes() == b.read_bytes()

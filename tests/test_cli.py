@@ -9,6 +9,7 @@ from pathlib import Path
 
 import pytest
 
+import fttestbed.cli.scenario as cli_scenario
 import fttestbed.scenario.format as S
 from fttestbed import cli
 from fttestbed.io import atomic_write
@@ -178,14 +179,14 @@ def test_interrupt_and_value_error(monkeypatch, capsys):
     def interrupted(*_a, **_k):
         raise KeyboardInterrupt
 
-    monkeypatch.setattr(S, "random_scenario", interrupted)
+    monkeypatch.setattr(cli_scenario, "random_scenario", interrupted)
     code, _, err = run(["scenario", "random", "--seed", "1"], capsys)
     assert code == 130 and err == "fttestbed: interrupted\n"
 
     def bad_value(*_a, **_k):
         raise ValueError("could not convert string to float: 'x'\nsecond line")
 
-    monkeypatch.setattr(S, "random_scenario", bad_value)
+    monkeypatch.setattr(cli_scenario, "random_scenario", bad_value)
     code, _, err = run(["scenario", "random", "--seed", "1"], capsys)
     assert code == 2
     assert one_error_line(err) == "could not convert string to float: 'x'; second line"

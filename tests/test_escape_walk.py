@@ -279,7 +279,7 @@ def test_untrusted_surface_always_checked_exactly(monkeypatch, tmp_path):
     import dataclasses
 
     import fttestbed.planning.escape as esc
-    from fttestbed.planning.plan import Plan
+    from fttestbed.planning.live_plan import Plan
 
     p = _plan("paper_a")
     assert p.surface_certified

@@ -16,7 +16,8 @@ import pytest
 import fttestbed as ft
 from fttestbed.planning import monotonic as mono
 from fttestbed.planning.planner import MSG_NO_FREE_GOAL, Plan, plan
-from fttestbed.scenario.format import load_scenario, random_scenario, scenario_from_dict
+from fttestbed.scenario.format import load_scenario, scenario_from_dict
+from fttestbed.scenario.random import random_scenario
 from fttestbed.collision.scene import Scene
 from fttestbed.planning.surface import grid_triangles
 

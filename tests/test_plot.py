@@ -69,7 +69,7 @@ def test_pa10_three_panels(tmp_path):
 
 def test_plan_record_object(tmp_path):
     # a PlanRecord (what Plan is built on) draws like its plan.json dict
-    from fttestbed.planning.plan import PlanRecord
+    from fttestbed.planning.plan_record import PlanRecord
 
     rec = PlanRecord.from_dict(synthetic_plan())
     a = plot.plot_failure_surface(rec, tmp_path / "obj.png")
@@ -242,7 +242,7 @@ def test_real_planar3r_plan_and_its_json(tmp_path):
     import json
 
     from fttestbed.planning import planner
-    from fttestbed.scenario.format import random_scenario
+    from fttestbed.scenario.random import random_scenario
 
     p = planner.plan(random_scenario(0, "planar3r"))
     w, h = png_size(plot.plot_failure_surface(p, tmp_path / "plan.png"))

@@ -13,7 +13,12 @@ from scipy.spatial.transform import Rotation
 
 import fttestbed as ft
 from fttestbed.collision.scene import CLEARANCE_CAP
+from fttestbed.collision.probe import SphereProbe
 from fttestbed.scenario import format as S
+from fttestbed.scenario import obstacles as O
+from fttestbed.scenario import random as R
+from fttestbed.scenario import validate as V
+from fttestbed.scenario.workspace import workspace
 from fttestbed.kinematics.ik import require_reachable
 from fttestbed.planning.options import (
     MSG_OPT_NOT_FINITE,
@@ -70,7 +75,7 @@ def test_good_file_loads(tmp_path):
     assert len(s.obstacles) == 11 and s.n_generated == 10
     assert s.obstacles[0] == ft.Sphere((0.5, 0.0, 0.5), 0.127)
     assert all(o.radius == pytest.approx(0.127) for o in s.obstacles)
-    assert s.obstacles_random == S.RandomObstacles(10, 0.254, 3)
+    assert s.obstacles_random == O.RandomObstacles(10, 0.254, 3)
     assert s.planner == PlannerOptions(margin_m=0.02, path_samples=30)
     scene = s.scene()
     assert scene.margin == 0.02 and len(scene.obstacles) == 11
@@ -143,19 +148,19 @@ ERROR_CASES = {
     ),
     "robot not a string": (
         _case(PA10_START, '"pa10"', "7"),
-        lambda w: S.MSG_NOT_STRING.format(where=w, key="robot", value=7),
+        lambda w: V.MSG_NOT_STRING.format(where=w, key="robot", value=7),
     ),
     "unknown top-level key": (
         "colour = 1\n" + PA10_START,
-        lambda w: S.MSG_UNKNOWN_KEY.format(where=w, key="colour", valid=", ".join(S.TOP_KEYS)),
+        lambda w: V.MSG_UNKNOWN_KEY.format(where=w, key="colour", valid=", ".join(S.TOP_KEYS)),
     ),
     "unknown start key": (
         _case(PA10_START, POS, POS + "\nspeed = 3"),
-        lambda w: S.MSG_UNKNOWN_KEY.format(where=w, key="start.speed", valid=", ".join(S.POSE_KEYS)),
+        lambda w: V.MSG_UNKNOWN_KEY.format(where=w, key="start.speed", valid=", ".join(S.POSE_KEYS)),
     ),
     "start not a table": (
         'start = 3\nrobot = "pa10"\n[goal]\nposition = [0.5, 0.4, 0.3]\neuler_zxz_deg = [0, 0, 0]\n',
-        lambda w: S.MSG_NOT_TABLE.format(where=w, key="start", value=3),
+        lambda w: V.MSG_NOT_TABLE.format(where=w, key="start", value=3),
     ),
     "missing start": (
         'robot = "pa10"\n[goal]\nposition = [0.5, 0.4, 0.3]\neuler_zxz_deg = [0, 0, 0]\n',
@@ -182,32 +187,32 @@ ERROR_CASES = {
     ),
     "wrong length": (
         _case(PA10_START, POS, "position = [0.4, -0.5]"),
-        lambda w: S.MSG_LENGTH.format(where=w, key="start.position", n=3, got=2, value=[0.4, -0.5]),
+        lambda w: V.MSG_LENGTH.format(where=w, key="start.position", n=3, got=2, value=[0.4, -0.5]),
     ),
     "not a list": (
         _case(PA10_START, POS, "position = 0.4"),
-        lambda w: S.MSG_NOT_LIST.format(where=w, key="start.position", n=3, value=0.4),
+        lambda w: V.MSG_NOT_LIST.format(where=w, key="start.position", n=3, value=0.4),
     ),
     "configuration wrong length": (
         'robot = "pa10"\n[start]\nconfiguration_deg = [1, 2, 3]\n[goal]\nposition = [0.5, 0.4, 0.3]\n'
         "euler_zxz_deg = [0, 0, 0]\n",
-        lambda w: S.MSG_LENGTH.format(where=w, key="start.configuration_deg", n=7, got=3, value=[1, 2, 3]),
+        lambda w: V.MSG_LENGTH.format(where=w, key="start.configuration_deg", n=7, got=3, value=[1, 2, 3]),
     ),
     "nan": (
         _case(PA10_START, POS, "position = [0.4, nan, 0.6]"),
-        lambda w: S.MSG_NOT_FINITE.format(where=w, key="start.position[1]", value=math.nan),
+        lambda w: V.MSG_NOT_FINITE.format(where=w, key="start.position[1]", value=math.nan),
     ),
     "inf": (
         _case(PA10_START, "[10.0, 150.0, -20.0]", "[10.0, -inf, -20.0]"),
-        lambda w: S.MSG_NOT_FINITE.format(where=w, key="goal.euler_zxz_deg[1]", value=-math.inf),
+        lambda w: V.MSG_NOT_FINITE.format(where=w, key="goal.euler_zxz_deg[1]", value=-math.inf),
     ),
     "non-numeric": (
         _case(PA10_START, POS, 'position = [0.4, "a", 0.6]'),
-        lambda w: S.MSG_NOT_NUMBER.format(where=w, key="start.position[1]", value="a"),
+        lambda w: V.MSG_NOT_NUMBER.format(where=w, key="start.position[1]", value="a"),
     ),
     "bool in vector": (
         _case(PA10_START, POS, "position = [0.4, true, 0.6]"),
-        lambda w: S.MSG_NOT_NUMBER.format(where=w, key="start.position[1]", value=True),
+        lambda w: V.MSG_NOT_NUMBER.format(where=w, key="start.position[1]", value=True),
     ),
     "zero quaternion": (
         _case(PA10_START, "euler_zxz_deg = [10.0, 150.0, -20.0]", "quaternion_wxyz = [0, 0, 0, 0]"),
@@ -215,12 +220,12 @@ ERROR_CASES = {
     ),
     "negative radius": (
         PA10_START + "[[obstacles]]\ncenter = [1, 1, 1]\nradius = -0.1\n",
-        lambda w: S.MSG_NOT_POSITIVE.format(where=w, key="obstacles[0].radius", unit="m", value=-0.1),
+        lambda w: V.MSG_NOT_POSITIVE.format(where=w, key="obstacles[0].radius", unit="m", value=-0.1),
     ),
     "nan radius": (
         PA10_START + "[[obstacles]]\ncenter = [1, 1, 1]\nradius = 0.1\n[[obstacles]]\ncenter = [1, 1, 1]\n"
         "radius = nan\n",
-        lambda w: S.MSG_NOT_FINITE.format(where=w, key="obstacles[1].radius", value=math.nan),
+        lambda w: V.MSG_NOT_FINITE.format(where=w, key="obstacles[1].radius", value=math.nan),
     ),
     "missing radius": (
         PA10_START + "[[obstacles]]\ncenter = [1, 1, 1]\n",
@@ -228,7 +233,7 @@ ERROR_CASES = {
     ),
     "unknown obstacle key": (
         PA10_START + "[[obstacles]]\ncenter = [1, 1, 1]\nradius = 0.1\ncolor = 'red'\n",
-        lambda w: S.MSG_UNKNOWN_KEY.format(where=w, key="obstacles[0].color", valid="center, radius"),
+        lambda w: V.MSG_UNKNOWN_KEY.format(where=w, key="obstacles[0].color", valid="center, radius"),
     ),
     "obstacles not an array of tables": (
         "obstacles = 3\n" + PA10_START,
@@ -236,33 +241,33 @@ ERROR_CASES = {
     ),
     "flag not a bool": (
         "floor = 1\n" + PA10_START,
-        lambda w: S.MSG_NOT_BOOL.format(where=w, key="floor", value=1),
+        lambda w: V.MSG_NOT_BOOL.format(where=w, key="floor", value=1),
     ),
     "name not a string": (
         "name = 3\n" + PA10_START,
-        lambda w: S.MSG_NOT_STRING.format(where=w, key="name", value=3),
+        lambda w: V.MSG_NOT_STRING.format(where=w, key="name", value=3),
     ),
     "random unknown key": (
         PA10_START + "[obstacles_random]\ncount = 3\nradius = 0.1\n",
-        lambda w: S.MSG_UNKNOWN_KEY.format(where=w, key="obstacles_random.radius",
+        lambda w: V.MSG_UNKNOWN_KEY.format(where=w, key="obstacles_random.radius",
                                            valid="count, diameter, seed"),
     ),
     "random count not integer": (
         PA10_START + "[obstacles_random]\ncount = 2.5\n",
-        lambda w: S.MSG_NOT_INT.format(where=w, key="obstacles_random.count", low=0, value=2.5),
+        lambda w: V.MSG_NOT_INT.format(where=w, key="obstacles_random.count", low=0, value=2.5),
     ),
     "random negative seed": (
         PA10_START + "[obstacles_random]\nseed = -1\n",
-        lambda w: S.MSG_NOT_INT.format(where=w, key="obstacles_random.seed", low=0, value=-1),
+        lambda w: V.MSG_NOT_INT.format(where=w, key="obstacles_random.seed", low=0, value=-1),
     ),
     "random zero diameter": (
         PA10_START + "[obstacles_random]\ndiameter = 0\n",
-        lambda w: S.MSG_NOT_POSITIVE.format(where=w, key="obstacles_random.diameter", unit="m", value=0),
+        lambda w: V.MSG_NOT_POSITIVE.format(where=w, key="obstacles_random.diameter", unit="m", value=0),
     ),
     "random obstacles do not fit": (
         PA10_START + "[obstacles_random]\ncount = 1\ndiameter = 10.0\n",
-        lambda w: S.MSG_RANDOM_FULL.format(where=w, placed=0, count=1, diameter=10.0,
-                                           draws=S.RANDOM_MAX_DRAWS),
+        lambda w: O.MSG_RANDOM_FULL.format(where=w, placed=0, count=1, diameter=10.0,
+                                           draws=O.RANDOM_MAX_DRAWS),
     ),
     "planner negative margin": (
         PA10_START + "[planner]\nmargin_m = -1\n",
@@ -290,7 +295,7 @@ ERROR_CASES = {
     ),
     "xy position wrong length": (
         'robot = "planar3r"\n[start]\nposition = [1.2]\n[goal]\nposition = [-1.0, 1.0]\n',
-        lambda w: S.MSG_LENGTH.format(where=w, key="start.position", n="2 or 3", got=1, value=[1.2]),
+        lambda w: V.MSG_LENGTH.format(where=w, key="start.position", n="2 or 3", got=1, value=[1.2]),
     ),
     "joint limit": (
         'robot = "pa10"\njoint_limits = true\n[start]\nconfiguration_deg = [0, 100, 0, 0, 0, 0, 0]\n'
@@ -355,7 +360,7 @@ def test_pinned_start_floor_collision(tmp_path):
     text = ('robot = "pa10"\nfloor = true\n[start]\nconfiguration_deg = [0, 90, 0, 90, 0, 0, 0]\n'
             "[goal]\nposition = [0.5, 0.4, 0.3]\neuler_zxz_deg = [0, 180, 0]\n")
     p = write(tmp_path, text)
-    assert load_error(p) == S.MSG_START_COLLIDES.format(where=p, what="floor")
+    assert load_error(p) == S.MSG_PINNED_START_COLLIDES.format(where=p, what="floor")
     S.load_scenario(write(tmp_path, text.replace("floor = true", "floor = false"), "nofloor.toml"))
 
 
@@ -381,13 +386,13 @@ def test_generated_obstacles_keep_clear_of_start(tmp_path, seed):
     scene = s.scene()
     assert scene.clearance(q0) >= margin - 1e-9
     assert not scene.in_collision(q0)
-    ws = S.workspace(robot)
+    ws = workspace(robot)
     centers = np.array([o.center for o in s.obstacles])
     for i, o in enumerate(s.obstacles):
         assert o.radius == pytest.approx(0.127)
         assert o.center[2] > o.radius
         r = np.linalg.norm(np.array(o.center) - ws.shoulder)
-        assert S.RANDOM_INNER_RADIUS - 1e-12 <= r <= ws.reach + 1e-12
+        assert O.RANDOM_INNER_RADIUS - 1e-12 <= r <= ws.reach + 1e-12
         gaps = np.linalg.norm(centers - centers[i], axis=1)
         gaps[i] = np.inf
         assert gaps.min() >= 2 * o.radius
@@ -411,7 +416,7 @@ def test_planar_random_obstacles_in_plane(tmp_path):
     text = ('robot = "planar3r"\n[start]\nposition = [1.2, 0.5]\n[goal]\nposition = [-1.0, 1.0]\n'
             "[obstacles_random]\ncount = 8\ndiameter = 0.254\nseed = 2\n")
     s = S.load_scenario(write(tmp_path, text))
-    ws = S.workspace(s.robot)
+    ws = workspace(s.robot)
     assert ws.plane_z == pytest.approx(0.1) and ws.reach == pytest.approx(2.4)
     q0 = require_reachable(s.robot, s.start_pose, np.random.default_rng(2)).q
     assert s.scene().clearance(q0) >= s.planner.margin_m - 1e-9
@@ -421,7 +426,7 @@ def test_planar_random_obstacles_in_plane(tmp_path):
 
 
 def test_workspace_pa10(pa10):
-    ws = S.workspace(pa10)
+    ws = workspace(pa10)
     np.testing.assert_allclose(ws.shoulder, [0, 0, 0.315], atol=1e-12)
     assert ws.reach == pytest.approx(1.25) and ws.plane_z is None
     # the bound is the straight arm's tool distance, and no random configuration exceeds it
@@ -433,7 +438,7 @@ def test_workspace_pa10(pa10):
 
 def test_probe_agrees_with_scene_clearance(pa10):
     robot = pa10
-    probe = S.SphereProbe(robot)
+    probe = SphereProbe(robot)
     rng = np.random.default_rng(4)
     for _ in range(5):
         q = rng.uniform(-np.pi, np.pi, 7)
@@ -446,19 +451,19 @@ def test_probe_agrees_with_scene_clearance(pa10):
 
 # ------------------------------------------------------------ random_scenario
 def test_random_scenario_deterministic_and_paper_like():
-    a, b, c = S.random_scenario(7), S.random_scenario(7), S.random_scenario(8)
+    a, b, c = R.random_scenario(7), R.random_scenario(7), R.random_scenario(8)
     assert a.isclose(b) and a.to_toml() == b.to_toml()
     assert not a.isclose(c)
     assert a.name == "random_7" and a.robot.name == "pa10"
     assert len(a.obstacles) == 10 and all(o.radius == pytest.approx(0.127) for o in a.obstacles)
     for s in (a, c):
-        assert min(s.start_pose.position[2], s.goal_pose.position[2]) >= S.RANDOM_MIN_TOOL_Z
-        assert s.start_pose.position_error(s.goal_pose) >= S.RANDOM_MIN_TASK_DISTANCE
+        assert min(s.start_pose.position[2], s.goal_pose.position[2]) >= R.RANDOM_MIN_TOOL_Z
+        assert s.start_pose.position_error(s.goal_pose) >= R.RANDOM_MIN_TASK_DISTANCE
         s.check_reachable()
 
 
 def test_random_scenario_planar():
-    s = S.random_scenario(3, robot="planar3r")
+    s = R.random_scenario(3, robot="planar3r")
     assert s.name == "random_planar3r_3" and s.robot.task == "xy" and len(s.obstacles) == 10
 
 
@@ -494,7 +499,7 @@ def test_to_toml_round_trips_configs_quaternions_and_planar(tmp_path):
     for k, text in enumerate(texts):
         s = S.load_scenario(write(tmp_path, text, f"in{k}.toml"))
         _roundtrip(tmp_path, s, f"rt{k}.toml")
-    s = S.random_scenario(2)
+    s = R.random_scenario(2)
     _roundtrip(tmp_path, s, "random.toml")
     assert S.scenario_from_dict(s.to_dict()).isclose(s)
 

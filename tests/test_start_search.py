@@ -19,7 +19,8 @@ from fttestbed.planning.planner import (
     WHY_CRITICAL,
     plan,
 )
-from fttestbed.scenario.format import load_scenario, random_scenario
+from fttestbed.scenario.format import load_scenario
+from fttestbed.scenario.random import random_scenario
 
 SCENARIOS = Path(__file__).resolve().parent.parent / "scenarios"
 

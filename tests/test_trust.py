@@ -20,9 +20,10 @@ from fttestbed import cli
 from fttestbed.cli.common import EXIT_ERROR, EXIT_FAILED, EXIT_OK, trial_exit
 from fttestbed.io import staged_outputs
 from fttestbed.planning import binding
-from fttestbed.planning.binding import content_digest
+from fttestbed.planning.plan_record import INPUT_FIELDS, content_digest
 from fttestbed.resources import SCENARIOS_DIR
-from fttestbed.scenario import format as fmt
+from fttestbed.errors import ScenarioError
+from fttestbed.scenario import validate
 from fttestbed.scenario.format import load_scenario
 
 REPO = Path(__file__).resolve().parents[1]
@@ -73,7 +74,7 @@ SIM = ["--fail-joint", "2", "--fail-time", "0.5", "--mode", "kinematic"]
 # ------------------------------------------------------------- 1. plans bound to inputs
 def test_plan_records_digests(plans):
     d = json.loads(plans["a"].read_text())
-    assert d["inputs_digest"].startswith("sha256:") and list(d["inputs"]) == list(binding.INPUT_FIELDS)
+    assert d["inputs_digest"].startswith("sha256:") and list(d["inputs"]) == list(INPUT_FIELDS)
     assert d["content_digest"] == content_digest(d)
     assert d["inputs"] == binding.field_digests(load_scenario(PAPER_A))
     assert "timing_s" not in d and json.loads(plans["a"].with_name("a.timing.json").read_text())["timing_s"]["total"] > 0
@@ -306,10 +307,10 @@ def test_configuration_angle_range(tmp_path):
         "[goal]" + SCEN.split("[goal]")[1]
     p = tmp_path / "cfg.toml"
     p.write_text(t)
-    with pytest.raises(fmt.ScenarioError) as exc:
+    with pytest.raises(ScenarioError) as exc:
         load_scenario(p)
-    assert str(exc.value) == fmt.MSG_ANGLE_RANGE.format(where=str(p), key="start.configuration_deg[3]",
-                                                        max=fmt.MAX_ANGLE_DEG, value=1e300)
+    assert str(exc.value) == validate.MSG_ANGLE_RANGE.format(where=str(p), key="start.configuration_deg[3]",
+                                                        max=validate.MAX_ANGLE_DEG, value=1e300)
 
 
 # --------------------------------------------------------------- 7. reproducible bytes
@@ -360,9 +361,7 @@ def test_every_command_and_option_has_help():
 
 
 def test_interrupted_simulate_exit_130_no_outputs(plans, tmp_path, capsys, monkeypatch):
-    import importlib
-
-    sim_mod = importlib.import_module("fttestbed.sim.simulate")  # the module (the package exports the function)
+    import fttestbed.cli.sim as sim_mod  # the command module: patch the simulate it calls
 
     def interrupted(*args, **kwargs):
         raise KeyboardInterrupt

@@ -9,6 +9,10 @@ from __future__ import annotations
 import argparse
 
 from .common import EXIT_OK, finite_float, nonneg_int, positive_int
+from ..experiments.audit import DEFAULT_PLANNER, DEFAULT_TIME_LIMIT, PATH_POSE_TOL, PLANNERS, audit
+from ..io import atomic_write, staged_outputs
+from ..planning.plan_record import PlanRecord
+from ..scenario.format import load_scenario
 
 
 def _joint_list(text: str) -> list[int]:
@@ -19,8 +23,6 @@ def _joint_list(text: str) -> list[int]:
 
 
 def _setup_audit(sub: argparse._SubParsersAction) -> None:
-    from ..experiments.audit import DEFAULT_PLANNER, DEFAULT_TIME_LIMIT, PATH_POSE_TOL, PLANNERS
-
     p = sub.add_parser(
         "audit", help="exhaustive per-instant check of a path: where would a locked joint strand the arm?",
         description="For each selected joint and each of N instants along a path (evenly in the path "
@@ -56,11 +58,6 @@ def _cmd_audit(args: argparse.Namespace) -> int:
     import json
 
     import numpy as np
-
-    from ..experiments.audit import audit
-    from ..io import atomic_write, staged_outputs
-    from ..planning.plan import PlanRecord
-    from ..scenario.format import load_scenario
 
     with staged_outputs() as stage:  # an unwritable -o / --plot fails before the audit
         out_json = stage(args.output)

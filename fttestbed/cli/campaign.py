@@ -11,6 +11,10 @@ from __future__ import annotations
 
 
 from .common import EXIT_FAILED, EXIT_OK, positive_int, seed_int
+from ..experiments.campaign import run_campaign
+from ..io import staged_outputs
+from ..viz.campaign_plot import plot_campaign
+from ..viz.plot import check_output_path
 
 #: Failed expected-tolerant trials listed with their replay command (the count is always printed).
 MAX_LISTED = 20
@@ -55,10 +59,6 @@ def _setup_campaign(sub) -> None:
 
 
 def _cmd_campaign(args) -> int:
-    from ..io import staged_outputs
-    from ..viz.campaign_plot import plot_campaign
-    from ..viz.plot import check_output_path
-
     if args.plot:
         check_output_path(args.plot)
     with staged_outputs() as stage:  # the picture appears only if the campaign ran to its end
@@ -71,8 +71,6 @@ def _cmd_campaign(args) -> int:
 
 
 def _run(args) -> int:
-    from ..experiments.campaign import run_campaign
-
     res = run_campaign(args.scenarios, args.trials, args.seed, args.output, joints=args.joints, mode=args.mode,
                        workers=args.workers, resume=args.resume, progress=args.progress, scheduler=args.scheduler,
                        batch=args.batch, limit=args.limit, timing=args.timing)

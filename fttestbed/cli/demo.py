@@ -9,6 +9,13 @@ import numpy as np
 from ..resources import DEFAULT_SCENARIO
 from .common import EXIT_FAILED, seed_int, trial_exit
 from .sim import outcome_lines, render_outcome
+from ..io import atomic_write, staged_outputs
+from ..planning.plan_record import timing_path
+from ..planning.planner import plan as make_plan
+from ..scenario.format import load_scenario
+from ..sim.failure import LockedJointFailure
+from ..sim.simulate import simulate
+from ..viz.plot import plot_failure_surface
 
 #: Exit code of a demo whose simulated arm did not reach the goal cleanly (common.EXIT_FAILED).
 EXIT_NOT_REACHED = EXIT_FAILED
@@ -31,14 +38,6 @@ def _setup_demo(sub) -> None:
 
 
 def _cmd_demo(args) -> int:
-    from ..io import atomic_write, staged_outputs
-    from ..planning.plan import timing_path
-    from ..planning.planner import plan as make_plan
-    from ..viz.plot import plot_failure_surface
-    from ..scenario.format import load_scenario
-    from ..sim.failure import LockedJointFailure
-    from ..sim.simulate import simulate
-
     out_dir = Path(args.out)
     scenario = load_scenario(args.scenario)  # before creating anything
     name = scenario.name

@@ -10,6 +10,7 @@ import numpy as np
 
 from ..kinematics.robot import ROBOTS, TOOL_SITE, load_robot
 from .common import EXIT_OK
+from ..scenario.workspace import workspace
 
 
 def _setup_info(sub: argparse._SubParsersAction) -> None:
@@ -24,8 +25,6 @@ def _setup_info(sub: argparse._SubParsersAction) -> None:
 
 
 def _cmd_info(args: argparse.Namespace) -> int:
-    from ..scenario.workspace import workspace
-
     robot = load_robot(args.robot, tool_site=args.tool_site)
     m = robot.model
     ws = workspace(robot)

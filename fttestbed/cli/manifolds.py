@@ -14,6 +14,9 @@ from ..io import atomic_write
 from ..kinematics.pose import Pose
 from ..kinematics.robot import TOOL_SITE, load_robot
 from .common import EXIT_OK, finite_float, nonneg_int
+from ..planning.manifolds import self_motion_manifolds
+from ..planning.measures import estimate_robot_measures, tolerance_measures
+from ..viz.plot import FORMATS, plot_manifolds
 
 
 def _pose_from_args(robot, position: Sequence[float], euler: Sequence[float] | None):
@@ -67,17 +70,11 @@ def _setup_manifolds(sub: argparse._SubParsersAction) -> None:
 
 
 def _cmd_manifolds(args: argparse.Namespace) -> int:
-    from ..planning.manifolds import self_motion_manifolds
-    from ..planning.measures import tolerance_measures
-
     robot = load_robot(args.robot, tool_site=args.tool_site)
     pose = _pose_from_args(robot, args.position, args.euler_zxz)
     if args.plot is not None:  # bad image extension: fail before the work
-        from ..viz import plot as _plot
-
-        formats = getattr(_plot, "FORMATS", (".png", ".pdf", ".svg"))
-        if os.path.splitext(args.plot)[1].lower() not in formats:
-            raise InputError(f"--plot: {args.plot!r} must end in one of {', '.join(formats)}")
+        if os.path.splitext(args.plot)[1].lower() not in FORMATS:
+            raise InputError(f"--plot: {args.plot!r} must end in one of {', '.join(FORMATS)}")
     ms = self_motion_manifolds(robot, pose, np.random.default_rng(args.seed))
     meas = tolerance_measures(ms)
     out = [f"robot: {robot.name}, pose: position {np.round(pose.position, 4).tolist()} m"
@@ -88,8 +85,6 @@ def _cmd_manifolds(args: argparse.Namespace) -> int:
         out.append(f"  M{k + 1}: {len(m.configs)} samples, closed={m.closed}, excursion [deg]: {ex}")
     out += _measure_lines(meas)
     if args.plot is not None:
-        from ..viz.plot import plot_manifolds
-
         plot_manifolds([m.loop() for m in ms], args.plot)
         out.append(f"wrote {args.plot}")
     if args.output is not None:
@@ -121,8 +116,6 @@ def _setup_measure(sub: argparse._SubParsersAction) -> None:
 
 
 def _cmd_measure(args: argparse.Namespace) -> int:
-    from ..planning.measures import estimate_robot_measures
-
     robot = load_robot(args.robot, tool_site=args.tool_site)
     r = estimate_robot_measures(robot, args.samples, np.random.default_rng(args.seed), progress=True)
     out = [f"robot: {robot.name}, samples: {r.samples}, seed: {args.seed}",

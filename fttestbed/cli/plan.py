@@ -7,6 +7,11 @@ import argparse
 import numpy as np
 
 from .common import EXIT_OK, finite_float, joint_pair, nonneg_int
+from ..io import atomic_write, staged_outputs
+from ..planning.plan_record import PlanRecord, timing_path
+from ..planning.planner import plan
+from ..scenario.format import load_scenario
+from ..viz.plot import plot_failure_surface
 
 
 def _setup_plan(sub: argparse._SubParsersAction) -> None:
@@ -36,11 +41,6 @@ def _positive_seconds(text: str) -> float:
 
 
 def _cmd_plan(args: argparse.Namespace) -> int:
-    from ..io import atomic_write, staged_outputs
-    from ..planning.plan import timing_path
-    from ..planning.planner import plan
-    from ..scenario.format import load_scenario
-
     with staged_outputs() as stage:  # an unwritable -o fails before planning
         out_plan, out_timing = stage(args.output), stage(timing_path(args.output))
         s = load_scenario(args.scenario)
@@ -78,9 +78,6 @@ def _setup_plot(sub: argparse._SubParsersAction) -> None:
 
 
 def _cmd_plot(args: argparse.Namespace) -> int:
-    from ..planning.plan import PlanRecord
-    from ..viz.plot import plot_failure_surface
-
     d = PlanRecord.read_json(args.plan)  # the plan codec's reader: format checked, one-line errors
     written = plot_failure_surface(d, args.output, pairs=args.pairs, trajectory=args.trajectory)
     print(f"wrote {written}")

@@ -6,6 +6,8 @@ import argparse
 
 from ..errors import FTError
 from .common import EXIT_ERROR, EXIT_OK, Parser, finite_float, nonneg_int, print_error, write_or_print
+from ..scenario.format import load_scenario
+from ..scenario.random import random_scenario
 
 
 def _setup_scenario(sub: argparse._SubParsersAction) -> None:
@@ -36,8 +38,6 @@ def _setup_scenario(sub: argparse._SubParsersAction) -> None:
 
 
 def _cmd_scenario_random(args: argparse.Namespace) -> int:
-    from ..scenario.format import random_scenario  # looked up at call time (tests patch it there)
-
     s = random_scenario(args.seed, robot=args.robot, spread=args.spread, far=args.far)
     write_or_print(s.to_toml(), args.output)
     if args.output not in (None, "-"):
@@ -46,8 +46,6 @@ def _cmd_scenario_random(args: argparse.Namespace) -> int:
 
 
 def _cmd_scenario_check(args: argparse.Namespace) -> int:
-    from ..scenario.format import load_scenario
-
     failed = 0
     for k, path in enumerate(args.files):
         try:

@@ -4,12 +4,23 @@ failure (and render it); the failure and outcome helpers the demo shares."""
 from __future__ import annotations
 
 import argparse
+from dataclasses import fields
 import json
 
 import numpy as np
 
 from ..errors import InputError
 from .common import print_warning, seed_int, trial_exit
+from ..io import atomic_write, staged_outputs
+from ..planning.binding import verify_plan
+from ..planning.live_plan import Plan
+from ..planning.plan_record import PlanRecord
+from ..planning.planner import plan
+from ..scenario.format import load_scenario
+from ..sim.failure import LockedJointFailure, draw_failure
+from ..sim.simulate import simulate
+from ..sim.timing import nominal_duration
+from ..viz.render import Track, parse_size, render_compare, render_trajectory
 
 
 def failure_args(p: argparse.ArgumentParser) -> None:
@@ -54,13 +65,6 @@ def load_or_plan(args):
     A loaded plan is verified against the scenario first (planning.binding.verify_plan: inputs
     digest, content digest, the record against the scenario, cheap consistency re-checks); it
     then runs in the *scenario's* robot and scene, never in a world the plan file describes."""
-    from dataclasses import fields
-
-    from ..planning.binding import verify_plan
-    from ..planning.plan import Plan, PlanRecord
-    from ..planning.planner import plan
-    from ..scenario.format import load_scenario
-
     scenario = load_scenario(args.scenario)
     if not args.plan:
         return scenario, plan(scenario)
@@ -73,7 +77,7 @@ def load_or_plan(args):
     for warning in warnings:
         print_warning(f"{warning.split('; re-plan')[0]} (--force: running it anyway)")
     data = {f.name: getattr(record, f.name) for f in fields(PlanRecord)}
-    data["robot_spec"] = None
+    data["robot_spec"] = scenario.robot.robot_spec
     # bound to this scenario and intact: its surface was certified in this scene
     return scenario, Plan(**data, robot=scenario.robot, scene=scenario.scene(), surface_certified=not warnings)
 
@@ -82,9 +86,6 @@ def failure_from_args(args: argparse.Namespace, plan):
     """The LockedJointFailure of ``--fail-joint`` / ``--fail-time`` (None for ``none``); random
     parts come from :func:`~fttestbed.sim.failure.draw_failure` with ``--seed`` (joint first,
     then time: the same seed gives the same failure as the library and campaigns)."""
-    from ..sim.failure import LockedJointFailure, draw_failure
-    from ..sim.timing import nominal_duration
-
     rng = np.random.default_rng(args.seed)
     fj, ft_ = str(args.fail_joint), str(args.fail_time)
     if fj == "none":
@@ -145,8 +146,6 @@ def render_outcome(scenario, plan, out, path: str, gif: bool = False, snapshots:
                    camera: str = "auto", size: tuple[int, int] = (640, 480), compare=None):
     """Render a simulated Outcome to ``path``: goal marker, traced path, locked link, outcome
     caption; with ``compare`` (a second Outcome) both trials side by side."""
-    from ..viz.render import Track, render_compare, render_trajectory
-
     w, h = size
     if compare is not None:
         return render_compare(plan.scene, Track.of(out), Track.of(compare), path, width=w, height=h,
@@ -177,9 +176,6 @@ def _setup_simulate(sub) -> None:
 
 
 def _cmd_simulate(args) -> int:
-    from ..io import atomic_write, staged_outputs
-    from ..sim.simulate import simulate
-
     check_failure_args(args)
     with staged_outputs() as stage:  # unwritable destinations fail here, before any work
         dest = {k: stage(v) for k, v in (("json", args.json), ("trajectory", args.trajectory),
@@ -219,10 +215,6 @@ def _setup_render(sub) -> None:
 
 def _cmd_render(args) -> int:
     from pathlib import Path
-
-    from ..io import staged_outputs
-    from ..sim.simulate import simulate
-    from ..viz.render import parse_size
 
     size = parse_size(args.size)
     check_failure_args(args)

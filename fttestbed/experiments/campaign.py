@@ -1,45 +1,45 @@
 """Failure-injection campaigns: many random locked-joint trials, one JSON line per trial.
 
-Each scenario is planned once (on the client, i.e. the calling process); trial k of
-scenario s draws its failure from ``numpy.random.default_rng([seed, s, k])``: a joint
-uniformly from the pool (tolerant joints, or all joints) and a time uniformly over the
-nominal motion. Trials are generated lazily (trial-major: trial 0 of every scenario, then
-trial 1, ...) and run in bounded batches on an executor: in process (``workers=1``), a local
-process pool (default), or a Dask cluster (``client=`` / ``scheduler=``, see
-:mod:`fttestbed.experiments.dask_backend`). The plans go to each worker once.
+A :class:`CampaignSpec` says what a campaign is (scenarios, trials per scenario, seed, joint
+pool, mode) and how it runs (workers, batch, limit, timing, scheduler); :func:`run_spec`
+runs it, :func:`run_campaign` is its keyword form. Each scenario is planned once in the
+calling process; trial k of scenario s draws its failure from ``default_rng([seed, s, k])``
+(:func:`trial_failure`: a joint from the pool, a time over the nominal motion). Trials are
+generated lazily (trial-major) and run in bounded chunks on an executor (:mod:`.executors`:
+in process or a local pool; :mod:`.dask_backend`: a Dask cluster); the workers' side is
+:mod:`.trials`. The plans go to each worker once.
 
-The caller alone writes the campaign file (:mod:`fttestbed.experiments.campaign_file`): a
-header line, then one complete line per trial, flushed, *in trial order* whatever the
-executor, so equal inputs give byte-identical files (wall-clock timings only with
-``timing=True``). ``resume=True`` checks the header, drops a torn last line and skips the
-trials already in the file. A trial that raises is recorded with its ``error``; Ctrl-C
-stops submitting, writes every finished trial and re-raises KeyboardInterrupt.
+The caller alone writes the campaign file (:mod:`.campaign_file`): a header line, then one
+line per trial, flushed, *in trial order* whatever the executor, so equal inputs give
+byte-identical files (wall-clock timings only with ``timing``). Resuming checks the header,
+drops a torn last line and skips the trials already in the file. A trial that raises is
+recorded with its ``error``; Ctrl-C stops submitting, writes every finished trial and
+re-raises KeyboardInterrupt.
 """
 
 from __future__ import annotations
 
 import concurrent.futures as cf
 import itertools
-import multiprocessing as mp
-import queue
-import signal
 import sys
-import threading
-from collections import deque
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
-from collections.abc import Iterable, Iterator, Sequence
+from collections.abc import Callable, Iterable, Iterator, Sequence
 
 import numpy as np
+from tqdm import tqdm
 
-from ..collision.scene import batch_threads
 from ..errors import InputError, SimulationError
+from ..planning.planner import plan as make_plan
+from ..scenario.format import Scenario, load_scenario
+from ..sim.failure import draw_failure
+from ..sim.timing import nominal_duration
 from ..version import __version__
-from ..sim.failure import LockedJointFailure, draw_failure
-from ..sim.simulate import simulate
-from ..sim.simulator import Simulator
 from . import campaign_file as cfile
+from .dask_backend import DaskExecutor
+from .executors import Executor, InlineExecutor, PoolExecutor
+from .trials import Payload, Trial
 
 MODES = ("dynamic", "kinematic")
 JOINT_POOLS = ("tolerant", "all")
@@ -53,12 +53,6 @@ POOL_BATCH = 8
 KINEMATIC_BATCH = 32
 #: Chunks in flight (submitted or finished but not yet written) per worker slot.
 WINDOW_PER_SLOT = 4
-#: Outcome fields of a record (null in the record of a trial that raised).
-OUTCOME_FIELDS = ("reached", "position_error_m", "orientation_error_rad", "obstacle_contact_steps", "min_clearance_m",
-                  "failure", "expected_tolerant", "max_tracking_error_rad", "mode", "sim_time_s", "steps",
-                  "timestep_s", "nominal_duration_s", "saturated_steps")
-#: Modules the local pool's forkserver imports once, before forking the workers.
-POOL_PRELOAD = ("fttestbed.experiments.campaign", "fttestbed.sim", "fttestbed.planning.planner")
 #: Failed expected-tolerant trials kept in :class:`CampaignResult` (the count is exact).
 MAX_FAILURES_KEPT = 1000
 
@@ -69,24 +63,6 @@ MSG_POOL_DIED = (
 )
 
 
-@dataclass(frozen=True)
-class Trial:
-    """One trial to run."""
-
-    scenario: str
-    """Scenario name."""
-    scenario_index: int
-    trial: int
-    seed: int
-    mode: str
-    joint: int
-    """1-based failed joint."""
-    time: float
-    """Failure time [s]."""
-    expected_tolerant: bool = True
-    """``joint`` is one of the plan's tolerant joints."""
-
-
 def trial_failure(plan, seed: int, scenario_index: int, trial: int, pool: str, duration: float) -> tuple[int, float]:
     """(joint 1-based, time [s]) of a trial: :func:`~fttestbed.sim.failure.draw_failure` from
     its own Generator ``default_rng([seed, s, k])`` over the joint pool and [0, duration]."""
@@ -94,203 +70,6 @@ def trial_failure(plan, seed: int, scenario_index: int, trial: int, pool: str, d
     joints = plan.tolerant_joints if pool == "tolerant" else tuple(range(1, plan.dof + 1))
     f = draw_failure(rng, joints, duration)
     return f.joint, f.time
-
-
-# ============================================================== worker side
-@dataclass(frozen=True)
-class Payload:
-    """What every worker receives once: the plans (JSON data) and how to record trials."""
-
-    token: str
-    """Digest of the plans: the key of the worker-side cache of built plans."""
-    plans: tuple[dict, ...]
-    """``Plan.to_dict()`` per scenario index."""
-    paths: tuple[str, ...]
-    """Scenario path per scenario index (for the records and replay commands)."""
-    timing: bool = False
-    """Keep ``wall_time_s`` in the records."""
-
-
-_LOCAL = threading.local()  # per worker thread: {token: ([Plan, ...], [Simulator, ...])} (MjData is not thread-safe)
-_POOL_PAYLOAD: list[Payload] = []
-
-
-def _plans(payload: Payload) -> tuple[list, list]:
-    """The payload's plans and one :class:`~fttestbed.sim.simulator.Simulator` per plan (built
-    on first use, as ``simulate`` builds its own), cached per worker thread and payload."""
-    cache = getattr(_LOCAL, "plans", None)
-    if cache is None:
-        cache = _LOCAL.plans = {}
-    hit = cache.get(payload.token)
-    if hit is None:
-        from ..planning.planner import Plan
-
-        if len(cache) >= 4:
-            for _, sims in cache.values():
-                for sim in sims:
-                    if sim is not None:
-                        sim.close()
-            cache.clear()
-        plans = [Plan.from_dict(d) for d in payload.plans]
-        hit = cache[payload.token] = (plans, [None] * len(plans))
-    return hit
-
-
-def _simulator(payload: Payload, index: int) -> Any:
-    """The worker thread's Simulator of scenario ``index`` (compiled once, reused by every trial:
-    ``simulate`` resets it per trial, with the same outcomes as a fresh one)."""
-    plans, sims = _plans(payload)
-    sim = sims[index]
-    if sim is None:
-        sim = sims[index] = Simulator(plans[index].scene, sensors=False)
-    return sim
-
-
-def _base_record(t: Trial, path: str) -> dict:
-    return {
-        "scenario": t.scenario,
-        "scenario_path": path,
-        "trial": t.trial,
-        "seed": t.seed,
-        "mode": t.mode,
-        "joint": t.joint,
-        "time_s": t.time,
-    }
-
-
-def _replay(t: Trial, path: str) -> str:
-    return f"fttestbed simulate {path} --fail-joint {t.joint} --fail-time {t.time!r} --mode {t.mode}"
-
-
-def failed_record(t: Trial, path: str, error: str) -> dict:
-    """The record of a trial that raised instead of producing an outcome: the outcome fields
-    are null (``reached`` false), ``error`` says what was raised."""
-    rec = _base_record(t, path)
-    rec.update({k: None for k in OUTCOME_FIELDS})
-    rec.update(reached=False, expected_tolerant=bool(t.expected_tolerant), mode=t.mode, error=error,
-               replay=_replay(t, path))
-    return rec
-
-
-def _run_trial(plan: Any, sim: Any, t: Trial, path: str, timing: bool) -> dict:
-    out = simulate(sim, plan, failure=LockedJointFailure(t.joint, t.time), mode=t.mode)
-    rec = _base_record(t, path)
-    rec.update(out.to_dict(timing=timing, final_qpos=False))
-    rec["error"] = None
-    rec["replay"] = _replay(t, path)
-    return rec
-
-
-def run_chunk(payload: Payload, trials: Sequence[Trial]) -> list[dict]:
-    """Run ``trials`` with the payload's plans; one record per trial, never raises for a trial.
-
-    Batched clearance queries run on one thread here (:func:`~fttestbed.collision.scene.batch_threads`):
-    a campaign already runs one trial per worker and core (same numbers on any thread count)."""
-    with batch_threads(1):
-        return _run_chunk(payload, trials)
-
-
-def _run_chunk(payload: Payload, trials: Sequence[Trial]) -> list[dict]:
-    plans, _ = _plans(payload)
-    out = []
-    for t in trials:
-        path = payload.paths[t.scenario_index]
-        try:
-            sim = _simulator(payload, t.scenario_index)
-            out.append(_run_trial(plans[t.scenario_index], sim, t, path, payload.timing))
-        except Exception as exc:  # noqa: BLE001 - a trial that raises is a result, not a crash
-            out.append(failed_record(t, path, f"{type(exc).__name__}: {exc}"))
-    return out
-
-
-def _init_pool(payload: Payload) -> None:
-    signal.signal(signal.SIGINT, signal.SIG_IGN)  # Ctrl-C is the parent's to handle
-    _POOL_PAYLOAD[:] = [payload]
-
-
-def _pool_chunk(trials: Sequence[Trial]) -> list[dict]:
-    return run_chunk(_POOL_PAYLOAD[0], trials)
-
-
-# ============================================================== executors
-class Executor:
-    """Runs chunks of trials; the campaign loop needs only these methods."""
-
-    slots: int = 1
-    """Chunks that run at the same time."""
-
-    def submit(self, chunk: list[Trial]) -> Any:
-        raise NotImplementedError
-
-    def next_done(self) -> Any:
-        """Block until a submitted future is done; return it."""
-        raise NotImplementedError
-
-    def result(self, fut: Any, chunk: list[Trial]) -> list[dict]:
-        """The records of a done future (failed records if its task raised)."""
-        raise NotImplementedError
-
-    def finished(self, fut: Any) -> bool:
-        """``fut`` is done and has records."""
-        return bool(fut.done())
-
-    def close(self, cancel: bool = False) -> None:
-        pass
-
-
-class InlineExecutor(Executor):
-    """Runs each chunk in the calling process when its result is asked for."""
-
-    def __init__(self, payload: Payload) -> None:
-        self.payload = payload
-        self._todo: deque = deque()
-
-    def submit(self, chunk: list[Trial]) -> Any:
-        fut: cf.Future = cf.Future()
-        self._todo.append((fut, chunk))
-        return fut
-
-    def next_done(self) -> Any:
-        fut, chunk = self._todo.popleft()
-        fut.set_result(run_chunk(self.payload, chunk))
-        return fut
-
-    def result(self, fut: Any, chunk: list[Trial]) -> list[dict]:
-        return fut.result()
-
-
-class PoolExecutor(Executor):
-    """A local pool of ``workers`` processes, each given the payload once.
-
-    Workers come from a ``forkserver`` (a clean process with fttestbed preloaded): forking
-    the caller itself could deadlock a child on a lock held by one of MuJoCo's threads.
-    """
-
-    def __init__(self, payload: Payload, workers: int) -> None:
-        self.slots = int(workers)
-        ctx = mp.get_context("forkserver")
-        ctx.set_forkserver_preload(list(POOL_PRELOAD))
-        self._pool = cf.ProcessPoolExecutor(
-            max_workers=int(workers), mp_context=ctx, initializer=_init_pool, initargs=(payload,)
-        )
-        self._done: queue.SimpleQueue = queue.SimpleQueue()
-
-    def submit(self, chunk: list[Trial]) -> Any:
-        fut = self._pool.submit(_pool_chunk, chunk)
-        fut.add_done_callback(self._done.put)
-        return fut
-
-    def next_done(self) -> Any:
-        return self._done.get()
-
-    def result(self, fut: Any, chunk: list[Trial]) -> list[dict]:
-        return fut.result()  # BrokenProcessPool propagates: the loop stops and reports it
-
-    def finished(self, fut: Any) -> bool:
-        return fut.done() and not fut.cancelled() and fut.exception() is None
-
-    def close(self, cancel: bool = False) -> None:
-        self._pool.shutdown(wait=not cancel, cancel_futures=cancel)
 
 
 # ============================================================== results
@@ -381,6 +160,53 @@ class CampaignResult:
 
 
 # ============================================================== the campaign
+@dataclass(frozen=True)
+class CampaignSpec:
+    """What a campaign is and how it runs; validated on construction (InputError naming the field).
+
+    ``scenario_paths``, ``trials``, ``seed``, ``joints`` and ``mode`` define the trials (the
+    file header records them); ``workers``, ``batch``, ``limit``, ``timing`` and
+    ``scheduler`` only say how they run (see :func:`run_campaign`), never what they give.
+    """
+
+    scenario_paths: tuple[str, ...]
+    """Scenario TOML files (their names must be unique)."""
+    trials: int
+    """Trials per scenario, >= 1."""
+    seed: int
+    """Seed of every failure draw (``default_rng([seed, s, k])``), >= 0."""
+    joints: str = "tolerant"
+    """Joint pool of the draw: one of :data:`JOINT_POOLS`."""
+    mode: str = "dynamic"
+    """Simulation mode: one of :data:`MODES`."""
+    workers: int = 2
+    """Local worker processes (1 = in process), or of a ``scheduler="local"`` cluster."""
+    batch: int | None = None
+    """Trials per task; None = 1 in process, else :data:`POOL_BATCH` or :data:`KINEMATIC_BATCH`."""
+    limit: int | None = None
+    """Stop after this many new trials (None = all)."""
+    timing: bool = False
+    """Keep each trial's ``wall_time_s`` (then lines are not byte-reproducible)."""
+    scheduler: str | None = None
+    """Dask scheduler: ``"local"`` or an address such as ``tcp://10.0.0.5:8786``; None = no Dask."""
+
+    def __post_init__(self) -> None:
+        _validate(self.trials, self.seed, self.workers, self.mode, self.joints, self.batch, self.limit)
+        set_ = object.__setattr__
+        set_(self, "scenario_paths", tuple(str(p) for p in self.scenario_paths))
+        for name in ("trials", "seed", "workers"):
+            set_(self, name, int(getattr(self, name)))
+        for name in ("batch", "limit"):
+            v = getattr(self, name)
+            set_(self, name, None if v is None else int(v))
+        set_(self, "timing", bool(self.timing))
+
+    @property
+    def chunk_size(self) -> int:
+        """Trials per task on a pool or a cluster (``batch`` or the mode's default)."""
+        return self.batch or (KINEMATIC_BATCH if self.mode == "kinematic" else POOL_BATCH)
+
+
 def _validate(trials: Any, seed: Any, workers: Any, mode: str, joints: str, batch: Any, limit: Any) -> None:
     if mode not in MODES:
         raise InputError(f"mode: unknown {mode!r}; valid: {', '.join(MODES)}")
@@ -391,6 +217,7 @@ def _validate(trials: Any, seed: Any, workers: Any, mode: str, joints: str, batc
             continue
         if isinstance(v, bool) or not isinstance(v, (int, np.integer)) or int(v) < lo:
             raise InputError(f"{name}: must be an integer >= {lo}, got {v!r}")
+
 
 
 class _Done:
@@ -446,7 +273,7 @@ def _is_bad(r: dict) -> bool:
 
 
 def run_campaign(
-    scenario_paths: list[str],
+    scenario_paths: Sequence[str | Path],
     trials: int,
     seed: int,
     out_path: str | Path,
@@ -464,6 +291,7 @@ def run_campaign(
 ) -> CampaignResult:
     """Run (or resume) a campaign of ``trials`` trials per scenario into ``out_path``.
 
+    The keyword form of :func:`run_spec` (the arguments are the :class:`CampaignSpec` fields).
     Executor: ``client`` (a ``dask.distributed.Client``), else ``scheduler`` (``"local"``
     starts a ``LocalCluster`` of ``workers`` processes; any other value is a scheduler
     address such as ``tcp://10.0.0.5:8786``), else a local pool of ``workers`` processes
@@ -474,48 +302,36 @@ def run_campaign(
     each trial's ``wall_time_s`` in its line (then lines are not byte-reproducible).
     The results do not depend on the executor or the worker count.
     """
-    from tqdm import tqdm
+    spec = CampaignSpec(scenario_paths=tuple(scenario_paths), trials=trials, seed=seed, joints=joints, mode=mode,
+                        workers=workers, batch=batch, limit=limit, timing=timing, scheduler=scheduler)
+    return run_spec(spec, out_path, resume=resume, progress=progress, client=client)
 
-    from ..planning.planner import plan as make_plan
-    from ..scenario.format import load_scenario
-    from ..sim import nominal_duration
 
-    _validate(trials, seed, workers, mode, joints, batch, limit)
-    trials, workers, seed = int(trials), int(workers), int(seed)
+def run_spec(spec: CampaignSpec, out_path: str | Path, *, resume: bool = False, progress: bool = True,
+             client: Any = None, executor: Executor | None = None) -> CampaignResult:
+    """Run (or resume) the campaign ``spec`` into ``out_path`` (see :func:`run_campaign`).
+
+    ``executor``: run the chunks on this :class:`~.executors.Executor` instead of the one
+    ``spec`` and ``client`` choose (it is closed at the end); chunks of ``spec.batch`` trials
+    (default 1).
+    """
     out_path = Path(out_path)
     if out_path.exists() and not resume:
         raise InputError(cfile.MSG_EXISTS.format(path=str(out_path)))
-    if scheduler is not None and client is not None:
+    if spec.scheduler is not None and client is not None:
         raise InputError("scheduler: give either client or scheduler, not both")
-    scenarios = [load_scenario(p) for p in scenario_paths]
-    names = [s.name for s in scenarios]
-    if len(set(names)) != len(names):
-        raise InputError(f"scenarios: names must be unique, got {names}")
-    paths = [str(s.path) for s in scenarios]
-    entries = [{"name": s.name, "path": p, "scenario_digest": cfile.scenario_digest(s), "plan_digest": None}
-               for s, p in zip(scenarios, paths)]
+    scenarios, entries = _load(spec)
     old = None
     if resume and out_path.exists():  # refuse a foreign or different file before planning
         old = cfile.scan(out_path)
-        cfile.check_header(out_path, old.header, cfile.make_header(__version__, seed, joints, mode, trials, entries),
-                           digests=False)
-    infos, plan_dicts = [], []
-    for s, e in zip(scenarios, entries):
-        p = make_plan(s)
-        d = p.to_dict()
-        e["plan_digest"] = cfile.plan_digest(d)
-        if joints == "tolerant" and not p.tolerant_joints:
-            raise InputError(MSG_NO_TOLERANT.format(name=s.name))
-        plan_dicts.append(d)
-        infos.append((s.name, p, nominal_duration(p)))
-    header = cfile.make_header(__version__, seed, joints, mode, trials, entries)
-    payload = Payload(token=cfile.digest([e["plan_digest"] for e in entries]), plans=tuple(plan_dicts),
-                      paths=tuple(paths), timing=bool(timing))
+        cfile.check_header(out_path, old.header, _header(spec, entries), digests=False)
+    infos, payload = _plan_all(spec, scenarios, entries)
+    header = _header(spec, entries)
     tally = _Tally()
     done = None
     if old is not None:
         cfile.check_header(out_path, old.header, header)
-        done = _Done(names, trials, out_path)
+        done = _Done([s.name for s in scenarios], spec.trials, out_path)
 
         def on_record(r: dict) -> None:
             done.add(r)
@@ -523,20 +339,14 @@ def run_campaign(
 
         old = cfile.scan(out_path, on_record)
     skipped = done.count if done is not None else 0
-    todo = trials * len(scenarios) - skipped
-    if limit is not None:
-        todo = min(todo, int(limit))
+    todo = spec.trials * len(scenarios) - skipped
+    if spec.limit is not None:
+        todo = min(todo, spec.limit)
     # the executor first (a Dask scheduler that cannot be reached leaves no file behind)
-    default_batch = KINEMATIC_BATCH if mode == "kinematic" else POOL_BATCH
-    if client is not None or scheduler is not None:
-        from .dask_backend import DaskExecutor
-
-        executor: Executor = DaskExecutor(payload, client=client, scheduler=scheduler, workers=workers)
-        size = batch or default_batch
-    elif workers == 1 or todo <= 1:
-        executor, size = InlineExecutor(payload), batch or 1
+    if executor is not None:
+        size = spec.batch or 1
     else:
-        executor, size = PoolExecutor(payload, workers), batch or default_batch
+        executor, size = _executor(spec, payload, client, todo)
     torn = 0
     try:
         if old is not None:
@@ -552,62 +362,23 @@ def run_campaign(
         executor.close(cancel=True)
         raise
     written = 0
+
+    def write(recs: list[dict]) -> None:
+        nonlocal written
+        for r in recs:
+            writer.write(r)
+            tally.add(r)
+            written += 1
+
     try:
-        stream = _trial_stream(infos, seed, trials, joints, mode, done)
-        if limit is not None:
-            stream = itertools.islice(stream, int(limit))
-        bar = tqdm(total=todo, desc=f"campaign ({mode})", unit="trial", disable=not progress, file=sys.stderr)
-        bad = errors = 0
-        window = max(2, WINDOW_PER_SLOT * executor.slots)
-        chunks = _chunks(stream, size)
-        pending: dict[Any, tuple[int, list[Trial]]] = {}
-        ready: dict[int, list[dict]] = {}
-        seq = next_write = 0
-        exhausted = False
-
-        def write(recs: list[dict]) -> None:
-            nonlocal written
-            for r in recs:
-                writer.write(r)
-                tally.add(r)
-                written += 1
-
+        stream: Iterator[Trial] = _trial_stream(infos, spec.seed, spec.trials, spec.joints, spec.mode, done)
+        if spec.limit is not None:
+            stream = itertools.islice(stream, spec.limit)
+        bar = tqdm(total=todo, desc=f"campaign ({spec.mode})", unit="trial", disable=not progress, file=sys.stderr)
         try:
-            while True:
-                while not exhausted and len(pending) + len(ready) < window:
-                    chunk = next(chunks, None)
-                    if chunk is None:
-                        exhausted = True
-                        break
-                    pending[executor.submit(chunk)] = (seq, chunk)
-                    seq += 1
-                if not pending:
-                    break
-                fut = executor.next_done()
-                s, chunk = pending.pop(fut)
-                recs = executor.result(fut, chunk)
-                ready[s] = recs
-                bad += sum(map(_is_bad, recs))
-                errors += sum(r.get("error") is not None for r in recs)
-                bar.update(len(recs))
-                bar.set_postfix(failed=bad, raised=errors, refresh=False)
-                while next_write in ready:  # in trial order, whatever order they finish in
-                    write(ready.pop(next_write))
-                    next_write += 1
-        except BaseException as exc:
-            # stop submitting; keep every trial that finished, then re-raise
-            for fut, (s, chunk) in list(pending.items()):
-                if executor.finished(fut):
-                    try:
-                        ready[s] = executor.result(fut, chunk)
-                    except BaseException:  # noqa: BLE001
-                        continue
-            for s in sorted(ready):
-                write(ready[s])
-            ready.clear()
-            if isinstance(exc, cf.process.BrokenProcessPool):
-                raise SimulationError(MSG_POOL_DIED.format(error=exc, written=written, path=str(out_path))) from None
-            raise
+            _drive(executor, _chunks(stream, size), write, bar)
+        except cf.process.BrokenProcessPool as exc:
+            raise SimulationError(MSG_POOL_DIED.format(error=exc, written=written, path=str(out_path))) from None
         finally:
             bar.close()
     finally:
@@ -620,34 +391,108 @@ def run_campaign(
     )
 
 
-def done_keys(path: Path) -> set[tuple[str, int, str]]:
-    """(scenario, trial, mode) of every complete trial record in a campaign file."""
-    path = Path(path)
-    if not path.exists():
-        return set()
-    return {(r["scenario"], int(r["trial"]), r["mode"]) for r in cfile.iter_records(path)}
+def _load(spec: CampaignSpec) -> tuple[list[Scenario], list[dict]]:
+    """The scenarios (unique names) and their header entries (plan digests still None)."""
+    scenarios = [load_scenario(p) for p in spec.scenario_paths]
+    names = [s.name for s in scenarios]
+    if len(set(names)) != len(names):
+        raise InputError(f"scenarios: names must be unique, got {names}")
+    entries = [{"name": s.name, "path": str(s.path), "scenario_digest": cfile.scenario_digest(s), "plan_digest": None}
+               for s in scenarios]
+    return scenarios, entries
+
+
+def _header(spec: CampaignSpec, entries: list[dict]) -> dict:
+    return cfile.make_header(__version__, spec.seed, spec.joints, spec.mode, spec.trials, entries)
+
+
+def _plan_all(spec: CampaignSpec, scenarios: list[Scenario], entries: list[dict]) -> tuple[list, Payload]:
+    """Plan every scenario once (filling the entries' plan digests): the trial stream's
+    (name, plan, nominal duration) per scenario, and the workers' payload."""
+    infos, plan_dicts = [], []
+    for s, e in zip(scenarios, entries):
+        p = make_plan(s)
+        d = p.to_dict()
+        e["plan_digest"] = cfile.plan_digest(d)
+        if spec.joints == "tolerant" and not p.tolerant_joints:
+            raise InputError(MSG_NO_TOLERANT.format(name=s.name))
+        plan_dicts.append(d)
+        infos.append((s.name, p, nominal_duration(p)))
+    payload = Payload(token=cfile.digest([e["plan_digest"] for e in entries]), plans=tuple(plan_dicts),
+                      paths=tuple(e["path"] for e in entries), timing=spec.timing)
+    return infos, payload
+
+
+def _executor(spec: CampaignSpec, payload: Payload, client: Any, todo: int) -> tuple[Executor, int]:
+    """The executor ``spec`` and ``client`` ask for, and the trials per task."""
+    if client is not None or spec.scheduler is not None:
+        executor: Executor = DaskExecutor(payload, client=client, scheduler=spec.scheduler, workers=spec.workers)
+        return executor, spec.chunk_size
+    if spec.workers == 1 or todo <= 1:
+        return InlineExecutor(payload), spec.batch or 1
+    return PoolExecutor(payload, spec.workers), spec.chunk_size
+
+
+def _drive(executor: Executor, chunks: Iterator[list[Trial]], write: Callable[[list[dict]], None], bar: Any) -> None:
+    """Keep a window of chunks in flight and ``write`` their records in trial order.
+
+    On any exception (Ctrl-C, a dead pool) stop submitting, write every chunk that finished,
+    then re-raise.
+    """
+    bad = errors = 0
+    window = max(2, WINDOW_PER_SLOT * executor.slots)
+    pending: dict[Any, tuple[int, list[Trial]]] = {}
+    ready: dict[int, list[dict]] = {}
+    seq = next_write = 0
+    exhausted = False
+    try:
+        while True:
+            while not exhausted and len(pending) + len(ready) < window:
+                chunk = next(chunks, None)
+                if chunk is None:
+                    exhausted = True
+                    break
+                pending[executor.submit(chunk)] = (seq, chunk)
+                seq += 1
+            if not pending:
+                break
+            fut = executor.next_done()
+            s, chunk = pending.pop(fut)
+            recs = executor.result(fut, chunk)
+            ready[s] = recs
+            bad += sum(map(_is_bad, recs))
+            errors += sum(r.get("error") is not None for r in recs)
+            bar.update(len(recs))
+            bar.set_postfix(failed=bad, raised=errors, refresh=False)
+            while next_write in ready:  # in trial order, whatever order they finish in
+                write(ready.pop(next_write))
+                next_write += 1
+    except BaseException:
+        # stop submitting; keep every trial that finished, then re-raise
+        for fut, (s, chunk) in list(pending.items()):
+            if executor.finished(fut):
+                try:
+                    ready[s] = executor.result(fut, chunk)
+                except BaseException:  # noqa: BLE001
+                    continue
+        for s in sorted(ready):
+            write(ready[s])
+        ready.clear()
+        raise
 
 
 __all__ = [
     "run_campaign",
+    "run_spec",
+    "CampaignSpec",
     "summarize",
     "trial_failure",
-    "done_keys",
-    "run_chunk",
-    "failed_record",
-    "Trial",
-    "Payload",
     "CampaignResult",
-    "Executor",
-    "InlineExecutor",
-    "PoolExecutor",
     "MODES",
     "JOINT_POOLS",
     "WINDOW_PER_SLOT",
     "POOL_BATCH",
     "KINEMATIC_BATCH",
-    "POOL_PRELOAD",
-    "OUTCOME_FIELDS",
     "MAX_FAILURES_KEPT",
     "MSG_NO_TOLERANT",
     "MSG_POOL_DIED",

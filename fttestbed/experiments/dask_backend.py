@@ -1,9 +1,9 @@
 """Campaign trials on a Dask cluster (``dask.distributed``).
 
 What is sent where: the client plans every scenario once and scatters one
-:class:`~fttestbed.experiments.campaign.Payload` (the plans as JSON data and the scenario
+:class:`~fttestbed.experiments.trials.Payload` (the plans as JSON data and the scenario
 paths) to all workers with ``broadcast=True``; every task then carries only a chunk of
-:class:`~fttestbed.experiments.campaign.Trial` values (scenario index, trial index, joint,
+:class:`~fttestbed.experiments.trials.Trial` values (scenario index, trial index, joint,
 time) and returns their JSON records. Each worker thread builds the plans' MuJoCo models
 once and keeps them for the whole campaign. The client alone writes the campaign file.
 
@@ -24,8 +24,9 @@ import sys
 import threading
 from typing import Any
 
-from ..errors import InputError, SimulationError
-from .campaign import Executor, Payload, Trial, failed_record, run_chunk
+from ..errors import InputError, SimulationError, first_line
+from .executors import Executor
+from .trials import Payload, Trial, failed_record, run_chunk
 
 MSG_CONNECT = "scheduler: cannot connect to {address!r}: {error}"
 MSG_LOST = "campaign: lost the Dask scheduler ({error}); the finished trials are in the file; rerun with --resume"
@@ -68,8 +69,7 @@ def connect(address: str) -> Any:
     try:
         client = Client(address, timeout=CONNECT_TIMEOUT_S)
     except (OSError, TimeoutError, ValueError) as exc:
-        raise InputError(MSG_CONNECT.format(address=address, error=str(exc).splitlines()[0] if str(exc) else
-                                            type(exc).__name__)) from None
+        raise InputError(MSG_CONNECT.format(address=address, error=first_line(exc))) from None
     info = client.scheduler_info()
     board = (f"{client.dashboard_link} (served if bokeh is installed on the scheduler)"
              if "dashboard" in info.get("services", {}) else "none")

@@ -29,7 +29,7 @@ from collections.abc import Sequence
 import mujoco
 import numpy as np
 
-from ..errors import InputError, RobotError
+from ..errors import InputError, RobotError, first_line
 from .angles import wrap_delta
 from .pose import Pose
 
@@ -146,7 +146,7 @@ class Robot:
         try:
             self.model = spec.compile()
         except Exception as exc:  # mujoco raises ValueError with a multi-line text
-            raise RobotError(f"robot {name!r}: MJCF does not compile: {str(exc).splitlines()[0]}")
+            raise RobotError(f"robot {name!r}: MJCF does not compile: {first_line(exc)}")
         m = self.model
         self.site_id = mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_SITE, self.tool_site)
         if self.site_id < 0:
@@ -422,7 +422,7 @@ def load_robot(name_or_path: str | Path, joint_limits: JointLimits = "model", to
     try:
         spec = mujoco.MjSpec.from_file(str(path))
     except Exception as exc:
-        raise RobotError(f"robot {key!r}: cannot parse MJCF: {str(exc).splitlines()[0]}") from None
+        raise RobotError(f"robot {key!r}: cannot parse MJCF: {first_line(exc)}") from None
     return Robot(spec, name, str(path), joint_limits=joint_limits, tool_site=tool_site, task=task)
 
 

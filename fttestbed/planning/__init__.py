@@ -1,4 +1,9 @@
-"""Failure-tolerant planning: self-motion manifolds, measures, monotonic paths, the failure surface, the plan."""
+"""Failure-tolerant planning: self-motion manifolds, measures, monotonic paths, the failure surface, the plan.
+
+The plan is three modules: :mod:`.plan_record` (the data and its plan.json codec),
+:mod:`.binding` (a plan checked against a scenario's inputs) and :mod:`.live_plan` (the
+record with its robot, scene and escapes); :func:`plan` (:mod:`.planner`) makes one.
+"""
 
 from __future__ import annotations
 
@@ -82,26 +87,27 @@ from .builder import (
     shape_quadratic,
     SurfaceBuilder,
 )
-from .plan import (
-    Plan,
+from ..digest import (
+    canonical_json,
+    file_sha256,
+    sha256_of,
+)
+from .plan_record import (
+    content_digest,
+    INPUT_FIELDS,
+    inputs_digest,
     PLAN_FORMAT,
     PlanRecord,
     timing_path,
     TIMING_SUFFIX,
 )
 from .binding import (
-    canonical_json,
     check_consistency,
     CONFIG_TOL,
-    content_digest,
     field_digests,
-    file_sha256,
-    INPUT_FIELDS,
-    inputs_digest,
     POSE_TOL,
     scenario_digest,
     scenario_inputs,
-    sha256_of,
     verify_plan,
 )
 from .escape import (
@@ -111,10 +117,8 @@ from .escape import (
     START_CANDIDATES,
     SURFACE_SLACK_M,
 )
-from .planner import (
-    Plan,
-    plan,
-)
+from .live_plan import Plan
+from .planner import plan
 
 __all__ = [
     "COINCIDENT_TOL",
@@ -206,6 +210,5 @@ __all__ = [
     "LevelSetWalk",
     "START_CANDIDATES",
     "SURFACE_SLACK_M",
-    "Plan",
     "plan",
 ]

@@ -32,18 +32,15 @@ from collections.abc import Mapping
 
 import numpy as np
 
-from ..digest import canonical_json, file_sha256, sha256_of
+from ..digest import file_sha256, sha256_of
 from ..errors import InputError
 from ..version import __version__
 from .measures import CRITICAL_EXCURSION
+from .plan_record import INPUT_FIELDS, PlanRecord, content_digest, inputs_digest
 
 if TYPE_CHECKING:
     from ..scenario.format import Scenario
-    from .plan import PlanRecord
 
-#: The fields a plan is bound to, in the order a mismatch is reported.
-INPUT_FIELDS = ("robot", "model", "start", "goal", "obstacles", "margin", "self_collision", "floor",
-                "planner", "version")
 #: Largest position error [m] and orientation error [rad] of θ_s, γ_g and path end points.
 POSE_TOL = 1e-6
 #: Largest |θ_s - pinned start configuration| [rad].
@@ -54,8 +51,8 @@ MSG_INPUTS_DIFFER = "{where}: the plan was made for other inputs than scenario {
 MSG_CONTENT = "{where}: the plan's content was altered (content_digest does not match); re-plan it or pass --force"
 MSG_RECORD_DIFFERS = "{where}: the plan's {field} differ from scenario {scenario!r}"
 MSG_THETA_S = "{where}: theta_s is not on the scenario's start ({what})"
-MSG_PATH_START = "{where}: surface_paths[{k}] does not start at theta_s (off by {err:.3g} rad)"
-MSG_PATH_GOAL = "{where}: surface_paths[{k}] ends off the goal pose (position error {pos:.3g} m, orientation error {rot:.3g} rad)"
+MSG_SURFACE_PATH_START = "{where}: surface_paths[{k}] does not start at theta_s (off by {err:.3g} rad)"
+MSG_SURFACE_PATH_GOAL = "{where}: surface_paths[{k}] ends off the goal pose (position error {pos:.3g} m, orientation error {rot:.3g} rad)"
 MSG_GAMMA_GOAL = "{where}: gamma_g[{k}] is off the goal pose (position error {pos:.3g} m, orientation error {rot:.3g} rad)"
 MSG_TOLERANT_EXCURSION = (
     "{where}: tolerant_joints lists joint {joint}, but its goal excursion {ex:.3g} rad is < {crit:g} rad "
@@ -104,27 +101,20 @@ def field_digests(scenario: Scenario) -> dict[str, str]:
     return {name: sha256_of(data[name]) for name in INPUT_FIELDS}
 
 
-def inputs_digest(digests: Mapping[str, str]) -> str:
-    """The one digest over the per-field digests."""
-    return sha256_of({k: digests[k] for k in INPUT_FIELDS})
-
-
 def scenario_digest(scenario: Scenario) -> str:
     """The one digest of a scenario's inputs (:func:`inputs_digest` of its :func:`field_digests`):
     what campaign headers and audit files record."""
     return inputs_digest(field_digests(scenario))
 
 
-def content_digest(plan_dict: Mapping[str, Any]) -> str:
-    """sha256 over a plan.json dict without its ``content_digest`` key."""
-    return sha256_of({k: v for k, v in plan_dict.items() if k != "content_digest"})
-
-
 # ------------------------------------------------------------------ checks
 def _first_record_difference(record: PlanRecord, scenario: Scenario) -> str | None:
     """The first field of the record itself that differs from the scenario, or None."""
     r = scenario.robot
-    if record.robot_name != r.name or record.dof != r.dof or record.joint_limits != r.joint_limits:
+    spec = record.robot_spec
+    # a plan from before robot_spec records the enforced-limits flag, a new one the mode
+    if (record.robot_name != r.name or record.dof != r.dof
+            or spec.joint_limits not in (r.robot_spec.joint_limits, bool(r.joint_limits))):
         return "robot"
     obs = [o.to_dict() for o in scenario.obstacles]
     if [o.to_dict() for o in record.obstacles] != obs:
@@ -160,11 +150,11 @@ def check_consistency(record: PlanRecord, scenario: Scenario, where: str = "plan
     starts = np.abs(record.surface_paths[:, 0, :] - ts).max(axis=1)
     for k, err in enumerate(starts):
         if err > CONFIG_TOL:
-            raise InputError(MSG_PATH_START.format(where=where, k=k, err=err))
+            raise InputError(MSG_SURFACE_PATH_START.format(where=where, k=k, err=err))
     for k, q in enumerate(record.surface_paths[:, -1, :]):
         pos, rot = robot.pose_errors(q, goal)
         if pos > POSE_TOL or rot > POSE_TOL:
-            raise InputError(MSG_PATH_GOAL.format(where=where, k=k, pos=pos, rot=rot))
+            raise InputError(MSG_SURFACE_PATH_GOAL.format(where=where, k=k, pos=pos, rot=rot))
     for k in (0, len(record.gamma_g) - 1):
         pos, rot = robot.pose_errors(record.gamma_g[k], goal)
         if pos > POSE_TOL or rot > POSE_TOL:
@@ -222,5 +212,5 @@ def verify_plan(record: PlanRecord, plan_dict: Mapping[str, Any], scenario: Scen
     return warnings
 
 
-__all__ = ["canonical_json", "check_consistency", "content_digest", "field_digests", "file_sha256", "INPUT_FIELDS",
-           "inputs_digest", "scenario_digest", "scenario_inputs", "sha256_of", "verify_plan", "POSE_TOL", "CONFIG_TOL"]
+__all__ = ["check_consistency", "field_digests", "scenario_digest", "scenario_inputs", "verify_plan", "POSE_TOL",
+           "CONFIG_TOL"]

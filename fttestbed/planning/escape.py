@@ -33,7 +33,7 @@ from .options import EXACT_TOL
 if TYPE_CHECKING:
     from ..collision.scene import Scene
     from ..kinematics.robot import Robot
-    from .plan import Plan
+    from .live_plan import Plan
     from .surface import LevelSetTracer
 
 #: Nearest level-set start crossings tried before giving up on the surface.

@@ -59,7 +59,7 @@ from .necessary import (
     WINDOWS_PER_ARC,
 )
 from .options import COINCIDENT_TOL, EXACT_TOL, Deadline  # noqa: F401  (re-exported)
-from .plan import Plan
+from .live_plan import Plan
 
 if TYPE_CHECKING:
     from ..scenario.format import Scenario
@@ -348,9 +348,7 @@ def _search(scenario, opts, rng, deadline, status, robot, scene, checks0, timing
         robot=robot,
         scene=scene,
         surface_certified=True,
-        robot_name=robot.name,
-        robot_path=robot.path,
-        joint_limits=robot.joint_limits,
+        robot_spec=robot.robot_spec,
         obstacles=scene.obstacles,
         self_collision=scene.self_collision,
         floor=scene.floor,

@@ -67,27 +67,16 @@ import numpy as np
 
 from ..collision.probe import SphereProbe
 from ..collision.scene import Scene, Sphere
-from ..errors import FTError, RobotError, ScenarioError
+from ..errors import FTError, RobotError, ScenarioError, first_line
 from ..kinematics.ik import require_reachable
 from ..kinematics.pose import Pose
 from ..kinematics.robot import ROBOTS, TOOL_SITE, JointLimits, Robot, load_robot
 from ..planning.options import PlannerOptions
-from .obstacles import RandomObstacles, generate_obstacles, reference_config
-from .toml import GIMBAL_EPS, euler_zxz_deg, pose_dict, robot_ref, scenario_toml  # noqa: F401
-from .validate import check_bool, check_integer, check_numbers, check_positive, check_table, fail
-
-# The names below are re-exported: every message template and constant of the scenario format,
-# and the scenario API, stays readable as ``fttestbed.scenario.format.NAME``.
-from .obstacles import (  # noqa: F401  (re-exported)
-    MSG_RANDOM_COUNT, MSG_RANDOM_FULL, MSG_UNREACHABLE, RANDOM_DEFAULTS, RANDOM_INNER_RADIUS, RANDOM_MAX_COUNT,
-    RANDOM_MAX_DRAWS,
-)
-from .random import RANDOM_MIN_TASK_DISTANCE, RANDOM_MIN_TOOL_Z, random_scenario  # noqa: F401
-from .validate import (  # noqa: F401  (re-exported)
-    MAX_ANGLE_DEG, MSG_ANGLE_RANGE, MSG_LENGTH, MSG_NOT_BOOL, MSG_NOT_FINITE, MSG_NOT_INT, MSG_NOT_LIST, MSG_NOT_NUMBER, MSG_NOT_POSITIVE,
-    MSG_NOT_STRING, MSG_NOT_TABLE, MSG_UNKNOWN_KEY,
-)
-from .workspace import Workspace, workspace  # noqa: F401  (re-exported)
+from .obstacles import (MSG_RANDOM_COUNT, MSG_UNREACHABLE, RANDOM_DEFAULTS, RANDOM_MAX_COUNT, RandomObstacles,
+                        generate_obstacles, reference_config)
+from .toml import euler_zxz_deg, pose_dict, robot_ref, scenario_toml
+from .validate import (MAX_ANGLE_DEG, MSG_NOT_STRING, check_bool, check_integer, check_numbers, check_positive,
+                       check_table, fail)
 
 # ----------------------------------------------------------------- message templates
 #: The file cannot be read (missing, a directory, not UTF-8).
@@ -101,7 +90,7 @@ MSG_ROBOT = "{where}: {error}"
 #: A [robot] table names neither or both of ``name`` and ``path``.
 MSG_ROBOT_NAME_OR_PATH = "{where}: robot: give exactly one of name ({names}) or path (an MJCF .xml), got keys {keys}"
 #: ``joint_limits`` is not "model", true or false.
-MSG_JOINT_LIMITS = "{where}: {key}: expected \"model\", true or false, got {value!r}"
+MSG_JOINT_LIMITS_VALUE = "{where}: {key}: expected \"model\", true or false, got {value!r}"
 #: ``joint_limits`` is given both at the top level and in the [robot] table.
 MSG_JOINT_LIMITS_TWICE = "{where}: robot.joint_limits: also given at the top level (joint_limits); keep one"
 #: Keys of a [robot] table.
@@ -122,7 +111,7 @@ MSG_START_TOUCHES = (
     "{where}: start.configuration_deg: robot touches obstacle {index} "
     "(clearance {clearance:.3f} m, margin {margin:g} m)"
 )
-MSG_START_COLLIDES = "{where}: start.configuration_deg: robot is in collision ({what})"
+MSG_PINNED_START_COLLIDES = "{where}: start.configuration_deg: robot is in collision ({what})"
 #: The start or goal tool point lies inside an obstacle (0-based index, explicit then random).
 MSG_POINT_IN_OBSTACLE = (
     "{where}: {key}: the tool point {point} m is inside obstacle {index} "
@@ -315,7 +304,7 @@ def _parse_joint_limits(d: Mapping, key: str, where: str, label: str) -> JointLi
         return bool(v)
     if v == "model":
         return "model"
-    raise fail(MSG_JOINT_LIMITS, where=where, key=label, value=v)
+    raise fail(MSG_JOINT_LIMITS_VALUE, where=where, key=label, value=v)
 
 
 def _parse_robot(d: Mapping, where: str, base_dir: Path | None) -> Robot:
@@ -357,7 +346,7 @@ def _parse_robot(d: Mapping, where: str, base_dir: Path | None) -> Robot:
     try:
         return load_robot(ref, joint_limits=joint_limits, tool_site=tool_site, task=task)
     except RobotError as exc:
-        raise fail(MSG_ROBOT, where=where, error=str(exc).splitlines()[0]) from None
+        raise fail(MSG_ROBOT, where=where, error=first_line(exc)) from None
 
 
 def _check_limits(robot: Robot, q: np.ndarray, key: str, where: str) -> None:
@@ -463,7 +452,7 @@ def _check_start(robot: Robot, q: np.ndarray, obstacles: Sequence[Sphere], margi
         scene = Scene(robot, (), margin=margin, self_collision=self_collision, floor=floor)
         if scene.in_collision(q):
             what = " or ".join(w for w, on in (("self-collision", self_collision), ("floor", floor)) if on)
-            raise fail(MSG_START_COLLIDES, where=where, what=what)
+            raise fail(MSG_PINNED_START_COLLIDES, where=where, what=what)
 
 
 def _base_point(robot: Robot) -> np.ndarray:
@@ -557,7 +546,7 @@ def load_scenario(path: str | Path) -> Scenario:
         with open(p, "rb") as f:
             d = tomllib.load(f)
     except tomllib.TOMLDecodeError as exc:
-        raise fail(MSG_TOML, where=where, error=str(exc).splitlines()[0]) from None
+        raise fail(MSG_TOML, where=where, error=first_line(exc)) from None
     except UnicodeDecodeError as exc:
         raise fail(MSG_READ, where=where, error=f"not UTF-8 text ({exc.reason} at byte {exc.start})") from None
     except OSError as exc:

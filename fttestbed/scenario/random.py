@@ -2,7 +2,7 @@
 
 from __future__ import annotations
 
-from typing import TYPE_CHECKING, Any
+from typing import Any
 
 import numpy as np
 
@@ -12,12 +12,10 @@ from ..kinematics.ik import random_configuration
 from ..kinematics.pose import Pose
 from ..kinematics.robot import Robot, load_robot
 from ..planning.options import PlannerOptions
+from .format import Scenario, scenario_from_dict
 from .obstacles import RANDOM_DEFAULTS, RandomObstacles, generate_obstacles
 from .toml import robot_ref
 from .validate import check_integer
-
-if TYPE_CHECKING:
-    from .format import Scenario
 
 #: Smallest tool height [m] above the floor of a random start/goal (spatial arms) ...
 RANDOM_MIN_TOOL_Z = 0.1
@@ -52,8 +50,6 @@ def random_scenario(seed: int, robot: str | Robot = "pa10", spread: float = RAND
     ``far=True``: the v0.1.0 task (start and goal from two independent random configurations,
     ``[obstacles_random]`` with ``seed``); ``spread`` is then unused.
     """
-    from .format import scenario_from_dict  # format re-exports this function: import at call time
-
     seed = check_integer(seed, "seed", "random_scenario", low=0)
     if isinstance(spread, bool) or not isinstance(spread, (int, float)) or not np.isfinite(spread) or spread <= 0:
         raise InputError(f"random_scenario: spread: must be a number > 0 [rad], got {spread!r}")

@@ -16,7 +16,7 @@ from typing import Any, NamedTuple
 
 import numpy as np
 
-from ..errors import PlanningError, SimulationError
+from ..errors import PlanningError, SimulationError, first_line
 from ..kinematics.newton import newton_step
 from ..kinematics.pose import Pose
 from ..kinematics.robot import Robot
@@ -59,10 +59,10 @@ def recovery_path(plan: Any, robot: Robot, joint: int, q_now: np.ndarray) -> Rec
             path = check_path(raw, "plan.escape_path", robot.dof)
             recovery = Recovery.ESCAPE_PATH
         except PlanningError as exc:
-            note = f"plan.escape_path raised PlanningError: {_first_line(exc)}"
+            note = f"plan.escape_path raised PlanningError: {first_line(exc)}"
         except Exception as exc:  # a malformed path is the plan's bug: say so, in one line
             raise SimulationError(f"plan.escape_path({joint}, q_now) failed: "
-                                  f"{type(exc).__name__}: {_first_line(exc)}") from None
+                                  f"{type(exc).__name__}: {first_line(exc)}") from None
     else:
         note = f"joint {joint} is critical (not in plan.tolerant_joints)"
     if path is None:
@@ -105,10 +105,6 @@ def best_effort_path(
         if np.abs(dq).max() < 1e-7:
             break
     return np.array(out)
-
-
-def _first_line(exc: BaseException) -> str:
-    return str(exc).splitlines()[0] if str(exc) else ""
 
 
 __all__ = ["best_effort_path", "recovery_path", "RecoveryPath", "DLS_DAMPING", "DLS_STEP", "DLS_MAX_ITER"]

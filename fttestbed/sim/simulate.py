@@ -37,7 +37,7 @@ with a lock at step L > 0 resumes that run at step L (``mj_setState``) instead o
 it, and its clearance over the steps before the lock is the recorded prefix minimum. The
 kinematic mode keeps the nominal rows and their clearances the same way. Outcomes are those
 of a fresh Simulator, bit for bit (the rows are the same and ``step_clearances`` is exact).
-The checks of a :class:`~fttestbed.planning.plan.Plan`'s arrays (nominal path, ``theta_s``, the
+The checks of a :class:`~fttestbed.planning.live_plan.Plan`'s arrays (nominal path, ``theta_s``, the
 gap between them) are remembered the same way for that Plan object and those limits: a Plan is a
 frozen dataclass with read-only arrays, so a repeated trial cannot see them change (a plan of
 another type, or whose arrays were made writeable again, is checked on every trial).
@@ -96,7 +96,7 @@ from ..collision.scene import Scene
 from ..errors import InputError, SimulationError
 from ..kinematics.pose import Pose
 from ..kinematics.robot import Robot
-from ..planning.plan import Plan
+from ..planning.live_plan import Plan
 from .controller import (
     NATURAL_FREQUENCY,
     REFERENCE_ROUNDING_RAD,
@@ -238,7 +238,7 @@ class _CheckedPlan(NamedTuple):
 
 
 def _frozen(plan: Any) -> bool:
-    """``plan`` cannot change between trials: exactly a :class:`~fttestbed.planning.plan.Plan`
+    """``plan`` cannot change between trials: exactly a :class:`~fttestbed.planning.live_plan.Plan`
     (a frozen dataclass: ``nominal_path`` is a row of ``surface_paths``) whose arrays are read-only."""
     return type(plan) is Plan and not (plan.surface_paths.flags.writeable or plan.theta_s.flags.writeable)
 

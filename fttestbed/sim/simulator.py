@@ -42,7 +42,7 @@ import mujoco
 import numpy as np
 
 from ..collision.scene import Scene
-from ..errors import RobotError, SimulationError
+from ..errors import RobotError, SimulationError, first_line
 from .controller import ComputedTorqueController
 from .timing import DEFAULT_AMAX, DEFAULT_VMAX, Trajectory, check_path, nominal_trajectory, plan_attr
 
@@ -235,7 +235,7 @@ class Simulator:
         try:
             m = spec.compile()
         except Exception as exc:
-            raise SimulationError(f"scene: simulation model does not compile: {str(exc).splitlines()[0]}") from None
+            raise SimulationError(f"scene: simulation model does not compile: {first_line(exc)}") from None
         if m.nq != dof or m.nv != dof:
             raise SimulationError(f"scene: simulation model has nq={m.nq}, nv={m.nv}; expected {dof}")
         if m.nu != dof or not np.all(m.actuator_trntype == mujoco.mjtTrn.mjTRN_JOINT) or \

@@ -24,8 +24,10 @@ from collections.abc import Mapping, Sequence
 
 import numpy as np
 
-from ..errors import InputError
+from ..errors import InputError, RobotError, first_line
 from ..io import atomic_write
+from ..kinematics.robot import RobotSpec
+from ..planning.plan_record import PlanRecord
 
 #: The paper's Fig. 4 projections (1-based joint pairs) for the 7-DOF PA-10.
 PAPER_PAIRS = ((1, 3), (2, 7), (5, 6))
@@ -97,7 +99,7 @@ def load_trajectory(path: str | os.PathLike) -> ExecutedPath:
             q = np.asarray(z["qpos"], dtype=float)
             fj, ftime = int(z["fail_joint"]), float(z["fail_time"])
     except (OSError, ValueError) as exc:
-        raise InputError(f"trajectory: {str(p)!r} is not a .npz file ({str(exc).splitlines()[0]})") from None
+        raise InputError(f"trajectory: {str(p)!r} is not a .npz file ({first_line(exc)})") from None
     if q.ndim != 2 or len(q) != len(t) or len(t) == 0:
         raise InputError(MSG_TRAJ_SHAPE.format(n=len(t), shape=q.shape))
     if not (np.all(np.isfinite(q)) and np.all(np.isfinite(t))):
@@ -121,8 +123,6 @@ def _executed(value: Any) -> ExecutedPath | None:
 def _record(plan: Any):
     """The plan as a ``PlanRecord`` (a ``Plan`` is one); a plan.json dict goes through the one
     plan codec, ``PlanRecord.from_dict``."""
-    from ..planning.plan import PlanRecord
-
     if isinstance(plan, PlanRecord):
         return plan
     if isinstance(plan, Mapping):
@@ -210,6 +210,17 @@ def _breaks(xy: np.ndarray, jump: float = np.pi) -> np.ndarray:
     return np.insert(xy, cut + 1, np.nan, axis=0)
 
 
+def _limits_enforced(spec: RobotSpec) -> bool:
+    """Whether the plan's robot enforces any joint limit: the spec's flag, or for the "model"
+    mode the loaded model's (False when the model cannot be loaded here: every joint wraps)."""
+    if isinstance(spec.joint_limits, bool):
+        return spec.joint_limits
+    try:
+        return spec.load().joint_limits
+    except (RobotError, OSError):
+        return False
+
+
 class _Surface:
     """The plan's arrays, translated to theta_s (and wrapped), ready to draw."""
 
@@ -224,10 +235,10 @@ class _Surface:
         self.robot = str(getattr(robot, "name", None) or rec.robot_name or f"{dof}-DOF arm")
         self.theta_s = ts
         # joints whose offsets wrap at 2 pi: the robot's unlimited hinges when the plan
-        # carries a Robot, none when its plan.json says joint limits were enforced, else all
+        # carries a Robot, none when its robot enforces joint limits, else all
         wraps = getattr(robot, "wraps", None)
         if wraps is None or np.shape(wraps) != (dof,):
-            wraps = np.full(dof, not bool(rec.joint_limits))
+            wraps = np.full(dof, not _limits_enforced(rec.robot_spec))
         self.wraps = np.asarray(wraps, dtype=bool) & bool(wrap)
         gamma = _curves(rec.gamma_g, dof, "gamma_g")
         self.gamma = gamma[0] if gamma else np.zeros((0, dof))

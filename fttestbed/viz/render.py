@@ -45,7 +45,7 @@ import mujoco
 import numpy as np
 
 from ..collision.scene import Scene
-from ..errors import InputError
+from ..errors import InputError, first_line
 from ..io import atomic_write
 from .camera import (
     CAMERAS,
@@ -498,7 +498,7 @@ class _Mp4Writer:
             )
         except Exception as exc:
             self._cleanup()
-            raise RenderError(f"render: cannot start the mp4 encoder (imageio-ffmpeg): {str(exc).splitlines()[0]}") from None
+            raise RenderError(f"render: cannot start the mp4 encoder (imageio-ffmpeg): {first_line(exc)}") from None
 
     def append(self, frame: np.ndarray) -> None:
         self._w.append_data(frame)
@@ -508,7 +508,7 @@ class _Mp4Writer:
             self._w.close()
         except Exception as exc:
             self._cleanup()
-            raise RenderError(f"render: mp4 encoding failed: {str(exc).splitlines()[0]}") from None
+            raise RenderError(f"render: mp4 encoding failed: {first_line(exc)}") from None
         try:
             fd = os.open(self.tmp, os.O_RDONLY)
             try:

@@ -1,32 +1,35 @@
-"""The plan: a frozen record of arrays and its one JSON codec, and the live Plan with escapes.
+"""The plan as data: a frozen record of arrays, and its one JSON codec (``plan.json``).
 
 ``PlanRecord`` holds what a plan *is* (θ_s, γ_g, the failure surface, hyperplane hits,
-measures, ...) as read-only arrays and tuples, with no robot or scene: it is the only
-reader and writer of ``plan.json`` (format ``fttestbed.plan/1``). ``Plan`` is a record
-plus the live ``Robot`` and ``Scene`` it was made for, and answers ``escape_path(joint,
-q_now)`` at runtime (see escape.py).
+measures, how to load its robot) as read-only arrays and tuples, with no live robot or
+scene: it is the only reader and writer of ``plan.json`` (format ``fttestbed.plan/1``),
+including the file's own digests (:func:`content_digest` over its content,
+:func:`inputs_digest` over the recorded input digests). Plans written before
+``robot_spec`` was recorded are still read: their ``robot``, ``robot_path`` and
+``joint_limits`` fields become the spec (new plans no longer write those three).
+
+What builds on it (and is therefore not imported here): the live
+:class:`~fttestbed.planning.live_plan.Plan` (a record plus robot, scene and escapes) and
+:mod:`~fttestbed.planning.binding` (the checks of a plan against a scenario's inputs).
 """
 
 from __future__ import annotations
 
 import json
 import math
-from dataclasses import dataclass, fields, replace
-from functools import cached_property
+from dataclasses import dataclass
 from pathlib import Path
-from typing import TYPE_CHECKING, Any
+from typing import Any
 from collections.abc import Mapping
 
 import numpy as np
 
-from ..collision.scene import Scene, Sphere
-from ..errors import InputError
+from ..collision.scene import Sphere
+from ..digest import sha256_of
+from ..errors import InputError, first_line
+from ..io import atomic_write
 from ..kinematics.pose import Pose
-from ..kinematics.robot import ROBOTS, Robot, RobotSpec, check_joint_limits, load_robot
-from .surface import LevelSetTracer
-
-if TYPE_CHECKING:
-    from .escape import LevelSetWalk
+from ..kinematics.robot import ROBOTS, RobotSpec, check_joint_limits
 
 #: The ``format`` field of plan.json.
 PLAN_FORMAT = "fttestbed.plan/1"
@@ -38,6 +41,9 @@ MSG_PLAN_PATHS = "{where}: surface_paths: expected shape (K, T, {dof}), got {sha
 MSG_PLAN_DOF = "{where}: robot {robot!r} has {dof} joints, the plan has {plan_dof}"
 #: A field of the right name but a wrong value or shape.
 MSG_PLAN_FIELD = "{where}: {field}: {why}"
+#: The fields a plan is bound to (``inputs``: one digest each), in the order a mismatch is reported.
+INPUT_FIELDS = ("robot", "model", "start", "goal", "obstacles", "margin", "self_collision", "floor",
+                "planner", "version")
 #: Suffix of the wall-clock timing file written next to a plan (``plan.json`` -> ``plan.timing.json``).
 TIMING_SUFFIX = ".timing.json"
 
@@ -47,6 +53,16 @@ def timing_path(plan_path: str | Path) -> Path:
     (plan.json itself holds no wall-clock time, so identical inputs give identical bytes)."""
     p = Path(plan_path)
     return p.with_name((p.name[:-5] if p.name.endswith(".json") else p.name) + TIMING_SUFFIX)
+
+
+def inputs_digest(digests: Mapping[str, str]) -> str:
+    """The one digest over the per-field input digests (in :data:`INPUT_FIELDS` order)."""
+    return sha256_of({k: digests[k] for k in INPUT_FIELDS})
+
+
+def content_digest(plan_dict: Mapping[str, Any]) -> str:
+    """sha256 over a plan.json dict without its ``content_digest`` key."""
+    return sha256_of({k: v for k, v in plan_dict.items() if k != "content_digest"})
 
 
 def _frozen(x: Any) -> np.ndarray:
@@ -91,11 +107,8 @@ class PlanRecord:
     """A failure-tolerant plan as data (no robot, no scene); arrays are read-only."""
 
     scenario_name: str
-    robot_name: str
-    """Bundled robot name (pa10, planar3r) or the MJCF file stem."""
-    robot_path: str
-    """Path of the robot's MJCF file."""
-    joint_limits: bool
+    robot_spec: RobotSpec
+    """How to load the robot identically (ref, tool site, task, joint-limit mode)."""
     start_pose: Pose
     goal_pose: Pose
     obstacles: tuple[Sphere, ...]
@@ -139,11 +152,8 @@ class PlanRecord:
     manifold_goal: tuple[np.ndarray, ...] = ()
     """Obstacle-free arcs (N_k, dof) [rad] of the goal manifolds."""
     pairs_tried: int = 1
-    robot_spec: RobotSpec | None = None
-    """How to load the robot identically (ref, tool site, task, joint-limit mode); None in plans
-    written before it was recorded: then ``robot``/``robot_path`` and ``joint_limits`` are used."""
     inputs: Mapping[str, str] | None = None
-    """Per-field sha256 digests of the inputs the plan was made from (binding.INPUT_FIELDS), or None."""
+    """Per-field sha256 digests of the inputs the plan was made from (:data:`INPUT_FIELDS`), or None."""
     planner_seed: int | None = None
     """Seed of the planner's Generator when known (recorded, not part of the binding)."""
     dropped_joints: tuple[tuple[int, str], ...] = ()
@@ -167,6 +177,12 @@ class PlanRecord:
             set_(self, "inputs", {str(k): str(v) for k, v in self.inputs.items()})
 
     @property
+    def robot_name(self) -> str:
+        """Bundled robot name (pa10, panda, planar3r) or the MJCF file stem (as ``load_robot`` names it)."""
+        ref = self.robot_spec.ref
+        return ref if ref in ROBOTS else Path(ref).stem
+
+    @property
     def dof(self) -> int:
         return int(self.theta_s.shape[0])
 
@@ -181,10 +197,7 @@ class PlanRecord:
         d = {
             "format": PLAN_FORMAT,
             "scenario": self.scenario_name,
-            "robot": self.robot_name,
-            "robot_path": self.robot_path,
-            "joint_limits": self.joint_limits,
-            **({"robot_spec": _robot_spec_dict(self.robot_spec)} if self.robot_spec is not None else {}),
+            "robot_spec": _robot_spec_dict(self.robot_spec),
             "dof": self.dof,
             "start_pose": _pose_dict(self.start_pose),
             "goal_pose": _pose_dict(self.goal_pose),
@@ -216,12 +229,8 @@ class PlanRecord:
             "planner_seed": self.planner_seed,
         }
         if self.inputs is not None:
-            from .binding import inputs_digest
-
             d["inputs_digest"] = inputs_digest(self.inputs)
             d["inputs"] = dict(self.inputs)
-        from .binding import content_digest
-
         d = json.loads(json.dumps(d))  # exactly what a reader gets back
         d["content_digest"] = content_digest(d)
         return d
@@ -237,17 +246,9 @@ class PlanRecord:
 
     def save(self, path: str | Path, timing: bool = False) -> None:
         """Write plan.json atomically (with ``timing`` also :func:`timing_path` of it)."""
-        from ..io import atomic_write
-
         atomic_write(path, self.to_json())
         if timing:
             atomic_write(timing_path(path), self.timing_json())
-
-    def bound(self, scenario: Any, planner_seed: int | None = None):
-        """This plan (same type) recording the input digests of ``scenario`` (see binding.py)."""
-        from .binding import field_digests
-
-        return replace(self, inputs=field_digests(scenario), planner_seed=planner_seed)
 
     @classmethod
     def from_dict(cls, d: Mapping[str, Any], where: str = "plan") -> PlanRecord:
@@ -266,8 +267,8 @@ class PlanRecord:
             except InputError:
                 raise
             except (TypeError, ValueError, KeyError, IndexError, AttributeError) as exc:
-                why = f"missing key {exc.args[0]!r}" if isinstance(exc, KeyError) else str(exc).splitlines()[0]
-                raise InputError(MSG_PLAN_FIELD.format(where=where, field=name, why=why or type(exc).__name__)) from None
+                why = f"missing key {exc.args[0]!r}" if isinstance(exc, KeyError) else first_line(exc)
+                raise InputError(MSG_PLAN_FIELD.format(where=where, field=name, why=why)) from None
 
         def pose(p: Any) -> Pose:
             pos, rot = _finite(p["position"], (3,)), _finite(p["rotation"], (3, 3))
@@ -318,9 +319,7 @@ class PlanRecord:
             raise InputError(MSG_PLAN_FIELD.format(where=where, field="gamma_g", why="empty"))
         record = PlanRecord(
             scenario_name=get("scenario", str, ""),
-            robot_name=get("robot", str),
-            robot_path=get("robot_path", str, str(d.get("robot", ""))),
-            joint_limits=get("joint_limits", bool, False),
+            robot_spec=_robot_spec_from(d["robot_spec"], where) if "robot_spec" in d else _legacy_robot_spec(get),
             start_pose=get("start_pose", pose),
             goal_pose=get("goal_pose", pose),
             obstacles=get("obstacles", lambda v: tuple(sphere(o) for o in v)),
@@ -346,7 +345,6 @@ class PlanRecord:
             manifold_start=get("manifold_start", lambda v: tuple(_finite(m, (None, dof)) for m in v), ()),
             manifold_goal=get("manifold_goal", lambda v: tuple(_finite(m, (None, dof)) for m in v), ()),
             pairs_tried=get("pairs_tried", int, 1),
-            robot_spec=_robot_spec_from(d["robot_spec"], where) if "robot_spec" in d else None,
             inputs=get("inputs", lambda v: {str(k): str(x) for k, x in dict(v).items()}, None),
             planner_seed=get("planner_seed", lambda v: None if v is None else int(v), None),
             dropped_joints=get("dropped_joints", lambda v: tuple(
@@ -390,86 +388,17 @@ class PlanRecord:
         return "\n".join(lines)
 
 
-@dataclass(frozen=True, kw_only=True, eq=False)
-class Plan(PlanRecord):
-    """A failure-tolerant plan with the live robot and scene: θ_s, γ_g, the certified failure
-    surface, and runtime escapes (``escape_path``)."""
-
-    robot: Robot
-    scene: Scene
-    surface_certified: bool = False
-    """The failure surface is known to be certified in ``scene`` with ``margin_m``: a plan made
-    by the planner, or read from a plan.json whose ``content_digest`` matches its content (then
-    the scene rebuilt from it is the one it was planned in). Escapes may then skip runtime
-    checks that the surface already implies (:func:`~fttestbed.planning.escape.escape_path`);
-    False (the default, e.g. a Plan built by hand or run with ``--force`` on other inputs)
-    keeps every check."""
-
-    def __post_init__(self) -> None:
-        super().__post_init__()
-        if self.robot_spec is None:
-            object.__setattr__(self, "robot_spec", self.robot.robot_spec)
-        if self.scene.robot is not self.robot or self.robot.name != self.robot_name or self.robot.dof != self.dof:
-            raise InputError(f"plan: scene/robot do not match the record (robot {self.robot_name!r}, {self.dof} joints)")
-
-    @classmethod
-    def from_record(cls, record: PlanRecord, where: str = "plan", surface_certified: bool = False) -> Plan:
-        """The live plan of a record: loads its robot and rebuilds its scene
-        (``surface_certified``: see the field)."""
-        name = record.robot_name
-        if record.robot_spec is not None:
-            robot = record.robot_spec.load()
-        else:
-            robot = load_robot(name if name in ROBOTS else record.robot_path, joint_limits=record.joint_limits)
-        if robot.dof != record.dof:
-            raise InputError(MSG_PLAN_DOF.format(where=where, robot=name, dof=robot.dof, plan_dof=record.dof))
-        scene = Scene(robot, record.obstacles, margin=record.margin_m, self_collision=record.self_collision,
-                      floor=record.floor)
-        return cls(**{f.name: getattr(record, f.name) for f in fields(PlanRecord)}, robot=robot, scene=scene,
-                   surface_certified=bool(surface_certified))
-
-    @property
-    def record(self) -> PlanRecord:
-        """The data of this plan, without robot and scene."""
-        return PlanRecord(**{f.name: getattr(self, f.name) for f in fields(PlanRecord)})
-
-    @classmethod
-    def from_dict(cls, d: Mapping[str, Any], where: str = "plan") -> Plan:  # type: ignore[override]
-        """The live plan of a plan.json dict; ``surface_certified`` if its content digest matches."""
-        from .binding import content_digest
-
-        intact = isinstance(d, Mapping) and d.get("content_digest") == content_digest(d)
-        return cls.from_record(PlanRecord.from_dict(d, where), where, surface_certified=intact)
-
-    @classmethod
-    def load(cls, path: str | Path) -> Plan:  # type: ignore[override]
-        return cls.from_dict(PlanRecord.read_json(path), str(Path(path)))
-
-    @cached_property
-    def tracer(self) -> LevelSetTracer:
-        """Level sets of the triangulated surface (built on first use)."""
-        return LevelSetTracer(self.surface_paths)
-
-    @cached_property
-    def walk(self) -> LevelSetWalk:
-        """The tracer's mesh in array form, for fast escapes (built on first use, once per plan)."""
-        from .escape import LevelSetWalk
-
-        return LevelSetWalk(self.tracer)
-
-    def escape_path(self, joint: int, q_now: np.ndarray) -> np.ndarray:
-        """(N, dof) on-surface path keeping ``joint`` (1-based) at q_now's value, ending on M_g.
-
-        See :func:`fttestbed.planning.escape.escape_path`.
-        """
-        from .escape import escape_path
-
-        return escape_path(self, joint, q_now)
-
-
 def _robot_spec_dict(spec: RobotSpec) -> dict:
     """plan.json ``robot_spec``: {"ref", "tool_site", "task" (null = the model's), "joint_limits"}."""
     return {"ref": spec.ref, "tool_site": spec.tool_site, "task": spec.task, "joint_limits": spec.joint_limits}
+
+
+def _legacy_robot_spec(get: Any) -> RobotSpec:
+    """The spec of a plan written before ``robot_spec`` was recorded: its ``robot`` (a bundled
+    name, else ``robot_path``) loaded with its ``joint_limits`` flag, the tool site "tool"."""
+    name = get("robot", str)
+    ref = name if name in ROBOTS else get("robot_path", str, name)
+    return RobotSpec(ref, joint_limits=get("joint_limits", bool, False))
 
 
 def _robot_spec_from(d: Any, where: str) -> RobotSpec:
@@ -484,4 +413,5 @@ def _robot_spec_from(d: Any, where: str) -> RobotSpec:
     return RobotSpec(d["ref"], str(d.get("tool_site", "tool")), None if task is None else str(task), limits)
 
 
-__all__ = ["PlanRecord", "Plan", "PLAN_FORMAT", "timing_path", "TIMING_SUFFIX"]
+__all__ = ["PlanRecord", "PLAN_FORMAT", "INPUT_FIELDS", "content_digest", "inputs_digest", "timing_path",
+           "TIMING_SUFFIX"]

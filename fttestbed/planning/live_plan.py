@@ -1,0 +1,103 @@
+"""The live plan: a :class:`~.plan_record.PlanRecord` plus the robot and scene it is for.
+
+``Plan`` is what the planner returns and the simulator executes: the record's data (θ_s,
+γ_g, the certified failure surface) together with the loaded ``Robot`` and the ``Scene``
+rebuilt from the record (obstacles, margin, flags), and the runtime escape on the surface
+(``escape_path(joint, q_now)``, :mod:`.escape`). It sits above both the record/codec and
+:mod:`.binding` (it records a scenario's input digests with :meth:`Plan.bound` and trusts
+a plan.json whose content digest matches), so neither of those imports it.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, fields, replace
+from functools import cached_property
+from pathlib import Path
+from typing import TYPE_CHECKING, Any
+from collections.abc import Mapping
+
+import numpy as np
+
+from ..collision.scene import Scene
+from ..errors import InputError
+from ..kinematics.robot import Robot
+from .binding import field_digests
+from .escape import LevelSetWalk, escape_path
+from .plan_record import MSG_PLAN_DOF, PlanRecord, content_digest
+from .surface import LevelSetTracer
+
+if TYPE_CHECKING:
+    from ..scenario.format import Scenario
+
+
+@dataclass(frozen=True, kw_only=True, eq=False)
+class Plan(PlanRecord):
+    """A failure-tolerant plan with the live robot and scene: θ_s, γ_g, the certified failure
+    surface, and runtime escapes (``escape_path``)."""
+
+    robot: Robot
+    scene: Scene
+    surface_certified: bool = False
+    """The failure surface is known to be certified in ``scene`` with ``margin_m``: a plan made
+    by the planner, or read from a plan.json whose ``content_digest`` matches its content (then
+    the scene rebuilt from it is the one it was planned in). Escapes may then skip runtime
+    checks that the surface already implies (:func:`~fttestbed.planning.escape.escape_path`);
+    False (the default, e.g. a Plan built by hand or run with ``--force`` on other inputs)
+    keeps every check."""
+
+    def __post_init__(self) -> None:
+        super().__post_init__()
+        if self.scene.robot is not self.robot or self.robot.name != self.robot_name or self.robot.dof != self.dof:
+            raise InputError(f"plan: scene/robot do not match the record (robot {self.robot_name!r}, {self.dof} joints)")
+
+    @classmethod
+    def from_record(cls, record: PlanRecord, where: str = "plan", surface_certified: bool = False) -> Plan:
+        """The live plan of a record: loads its robot and rebuilds its scene
+        (``surface_certified``: see the field)."""
+        name = record.robot_name
+        robot = record.robot_spec.load()
+        if robot.dof != record.dof:
+            raise InputError(MSG_PLAN_DOF.format(where=where, robot=name, dof=robot.dof, plan_dof=record.dof))
+        scene = Scene(robot, record.obstacles, margin=record.margin_m, self_collision=record.self_collision,
+                      floor=record.floor)
+        return cls(**{f.name: getattr(record, f.name) for f in fields(PlanRecord)}, robot=robot, scene=scene,
+                   surface_certified=bool(surface_certified))
+
+    def bound(self, scenario: Scenario, planner_seed: int | None = None) -> Plan:
+        """This plan recording the input digests of ``scenario`` (see binding.py) and the seed."""
+        return replace(self, inputs=field_digests(scenario), planner_seed=planner_seed)
+
+    @property
+    def record(self) -> PlanRecord:
+        """The data of this plan, without robot and scene."""
+        return PlanRecord(**{f.name: getattr(self, f.name) for f in fields(PlanRecord)})
+
+    @classmethod
+    def from_dict(cls, d: Mapping[str, Any], where: str = "plan") -> Plan:  # type: ignore[override]
+        """The live plan of a plan.json dict; ``surface_certified`` if its content digest matches."""
+        intact = isinstance(d, Mapping) and d.get("content_digest") == content_digest(d)
+        return cls.from_record(PlanRecord.from_dict(d, where), where, surface_certified=intact)
+
+    @classmethod
+    def load(cls, path: str | Path) -> Plan:  # type: ignore[override]
+        return cls.from_dict(PlanRecord.read_json(path), str(Path(path)))
+
+    @cached_property
+    def tracer(self) -> LevelSetTracer:
+        """Level sets of the triangulated surface (built on first use)."""
+        return LevelSetTracer(self.surface_paths)
+
+    @cached_property
+    def walk(self) -> LevelSetWalk:
+        """The tracer's mesh in array form, for fast escapes (built on first use, once per plan)."""
+        return LevelSetWalk(self.tracer)
+
+    def escape_path(self, joint: int, q_now: np.ndarray) -> np.ndarray:
+        """(N, dof) on-surface path keeping ``joint`` (1-based) at q_now's value, ending on M_g.
+
+        See :func:`fttestbed.planning.escape.escape_path`.
+        """
+        return escape_path(self, joint, q_now)
+
+
+__all__ = ["Plan"]
