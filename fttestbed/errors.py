@@ -27,6 +27,11 @@ class ScenarioError(FTError):
     """Malformed or inconsistent scenario file."""
 
 
+class DrawError(ScenarioError):
+    """A random draw (IK seeds, obstacle placement) found no valid value; unlike the other
+    scenario errors it depends on the random numbers, so another draw may succeed."""
+
+
 class UnreachableError(FTError):
     """A task pose that inverse kinematics cannot reach."""
 
@@ -52,6 +57,7 @@ __all__ = [
     "RobotError",
     "InputError",
     "ScenarioError",
+    "DrawError",
     "UnreachableError",
     "PlanningError",
     "SimulationError",

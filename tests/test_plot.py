@@ -209,14 +209,42 @@ def test_campaign_plot_errors(tmp_path):
 
     with pytest.raises(ft.InputError, match="campaign: no such file"):
         campaign_plot.plot_campaign(tmp_path / "none.jsonl", tmp_path / "x.png")
-    (tmp_path / "bad.jsonl").write_text('{"joint": 1}\nnot json\n')
-    with pytest.raises(ft.InputError, match=r"campaign: .*bad.jsonl:2: not a JSON record"):
+    (tmp_path / "bad.jsonl").write_text('{"joint": 1}\nnot json\n')  # no header line
+    with pytest.raises(ft.InputError, match=r"campaign: '.*bad.jsonl' is not a campaign file"):
+        campaign_plot.plot_campaign(tmp_path / "bad.jsonl", tmp_path / "x.png")
+    head = '{"format": "fttestbed.campaign/1"}\n'
+    rec = '{"scenario": "s", "trial": 0, "joint": 1, "time_s": 0.1, "reached": true, "min_clearance_m": 0.1}\n'
+    (tmp_path / "bad.jsonl").write_text(head + rec + "not json\n" + rec)  # a broken line inside the file
+    with pytest.raises(ft.InputError, match=r"campaign: '.*bad.jsonl' line 3: not a trial record"):
         campaign_plot.plot_campaign(tmp_path / "bad.jsonl", tmp_path / "x.png")
     with pytest.raises(ft.InputError, match="campaign: record 0 has no field 'time_s'; needs joint, time_s, reached, min_clearance_m"):
         campaign_plot.plot_campaign([{"joint": 1}], tmp_path / "x.png")
     with pytest.raises(ft.InputError, match="campaign: no trial records to plot"):
         campaign_plot.plot_campaign([], tmp_path / "x.png")
     assert sorted(p.name for p in tmp_path.iterdir()) == ["bad.jsonl"]
+
+
+def _margin_gray_pixels(png) -> int:
+    """Pixels of the dashed margin line's colour (matplotlib gray "0.4" = 102)."""
+    img = imageio.imread(png)[..., :3].astype(int)
+    return int(np.sum((np.abs(img - 102) <= 6).all(axis=-1)))
+
+
+def test_campaign_plot_draws_the_certified_margin_of_real_records(tmp_path):
+    """The margin line comes from the records' ``certified_margin_m`` (a real campaign file's
+    field; the picture used to read ``margin_m``, which no record carries, and drew no line)."""
+    from fttestbed.experiments.campaign import run_campaign
+    from fttestbed.resources import SCENARIOS_DIR
+    from fttestbed.viz import campaign_plot
+
+    path = tmp_path / "c.jsonl"
+    run_campaign([str(SCENARIOS_DIR / "planar3r_a.toml")], 3, 0, path, mode="kinematic", workers=1, progress=False)
+    recs = campaign_plot.read_records(path)
+    assert len(recs) == 3 and all(r[campaign_plot.MARGIN_FIELD] > 0 for r in recs)
+    with_line = campaign_plot.plot_campaign(path, tmp_path / "a.png")
+    bare = [{k: v for k, v in r.items() if k != campaign_plot.MARGIN_FIELD} for r in recs]
+    without = campaign_plot.plot_campaign(bare, tmp_path / "b.png")
+    assert _margin_gray_pixels(with_line) > _margin_gray_pixels(without) + 100
 
 
 def test_plot_manifolds(tmp_path):

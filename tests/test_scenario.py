@@ -467,6 +467,56 @@ def test_random_scenario_planar():
     assert s.name == "random_planar3r_3" and s.robot.task == "xy" and len(s.obstacles) == 10
 
 
+def test_random_scenario_of_a_robot_keeps_its_tool_site_task_and_limit_mode(tmp_path):
+    """random_scenario(robot=Robot) loads the scenario's robot exactly as given (it used to
+    write only the name and the enforced-limits flag: tool site "tool", the model's task)."""
+    robot = ft.load_robot("panda", tool_site="attachment_site", task="position", joint_limits=False)
+    s = R.random_scenario(3, robot=robot)
+    assert s.robot.robot_spec == robot.robot_spec
+    assert s.robot.tool_site == "attachment_site" and s.robot.task == "position" and not s.robot.joint_limits
+    assert _roundtrip(tmp_path, s).robot.robot_spec == robot.robot_spec
+    # the model's own limits on one joint of three: the "model" mode, not "all limits enforced"
+    xml = (MODELS_DIR / "planar3r.xml").read_text().replace(
+        '<joint name="joint2"/>', '<joint name="joint2" limited="true" range="-2 2"/>')
+    assert 'range="-2 2"' in xml
+    partial = ft.load_robot(write(tmp_path, xml, "partial.xml"))
+    assert partial.joint_limits_mode == "model" and partial.enforced.tolist() == [False, True, False]
+    s = R.random_scenario(3, robot=partial)
+    assert s.robot.robot_spec == partial.robot_spec and s.robot.enforced.tolist() == [False, True, False]
+    # a robot whose tool site is not "tool": its scenario used to fail on every one of 200 draws
+    iiwa = ft.load_robot(Path(__file__).parent / "data" / "iiwa14.xml", tool_site="attachment_site")
+    assert R.random_scenario(3, robot=iiwa).robot.robot_spec == iiwa.robot_spec
+
+
+def test_random_scenario_retries_only_draw_errors(monkeypatch):
+    """A DrawError (unreachable start, obstacles that do not fit) is redrawn up to
+    RANDOM_TASK_DRAWS times; any other ScenarioError repeats on every draw: raised at once."""
+    from fttestbed.errors import DrawError, ScenarioError
+
+    calls = []
+
+    def deterministic(d, where):
+        calls.append(where)
+        raise ScenarioError(f"{where}: robot: broken")
+
+    monkeypatch.setattr(R, "scenario_from_dict", deterministic)
+    with pytest.raises(ScenarioError, match=r"^random_scenario\(seed=4\): robot: broken$"):
+        R.random_scenario(4, robot="planar3r")
+    assert len(calls) == 1
+
+    def unlucky(d, where):
+        calls.append(where)
+        raise DrawError(f"{where}: obstacles do not fit")
+
+    calls.clear()
+    monkeypatch.setattr(R, "scenario_from_dict", unlucky)
+    with pytest.raises(DrawError) as e:
+        R.random_scenario(4, robot="planar3r")
+    assert 1 < len(calls) <= R.RANDOM_TASK_DRAWS  # some draws fail the distance tests first
+    assert str(e.value) == R.MSG_NO_TASK.format(seed=4, draws=R.RANDOM_TASK_DRAWS,
+                                                last="random_scenario(seed=4): obstacles do not fit")
+
+
 # ------------------------------------------------------------------ round trip
 def _roundtrip(tmp_path: Path, s: S.Scenario, name: str = "rt.toml") -> S.Scenario:
     text = s.to_toml()

@@ -31,6 +31,7 @@ import numpy as np
 from tqdm import tqdm
 
 from ..errors import InputError, SimulationError
+from ..planning.binding import scenario_digest
 from ..planning.planner import plan as make_plan
 from ..scenario.format import Scenario, load_scenario
 from ..sim.failure import draw_failure
@@ -397,7 +398,7 @@ def _load(spec: CampaignSpec) -> tuple[list[Scenario], list[dict]]:
     names = [s.name for s in scenarios]
     if len(set(names)) != len(names):
         raise InputError(f"scenarios: names must be unique, got {names}")
-    entries = [{"name": s.name, "path": str(s.path), "scenario_digest": cfile.scenario_digest(s), "plan_digest": None}
+    entries = [{"name": s.name, "path": str(s.path), "scenario_digest": scenario_digest(s), "plan_digest": None}
                for s in scenarios]
     return scenarios, entries
 

@@ -22,18 +22,20 @@ from pathlib import Path
 from typing import Any
 from collections.abc import Callable, Iterator
 
+from ..digest import sha256_of
 from ..errors import InputError
-from ..planning.binding import content_digest, scenario_digest, sha256_of  # noqa: F401 (scenario_digest: campaign.py)
+from ..planning.plan_record import content_digest
 
 #: The header's ``format`` value; a file whose first line lacks it is not a campaign file.
 CAMPAIGN_FORMAT = "fttestbed.campaign/1"
 
-MSG_NOT_CAMPAIGN = "resume: {path!r} is not a campaign file ({why}); choose another output file"
+#: Read by resume and by the campaign picture, so the text names neither.
+MSG_NOT_CAMPAIGN = "campaign: {path!r} is not a campaign file ({why})"
 MSG_HEADER_MISMATCH = (
     "resume: {path!r} was written by a different campaign: header field {field!r} is {old!r} "
     "in the file but {new!r} in this run; use a new output file"
 )
-MSG_BAD_LINE = "resume: {path!r} line {line}: {why}; the file was edited or corrupted"
+MSG_BAD_LINE = "campaign: {path!r} line {line}: {why}; the file was edited or corrupted"
 MSG_TORN = "{path}: torn last line ({nbytes} bytes, {why}) removed; that trial runs again"
 MSG_EXISTS = "output: {path!r} exists; pass --resume to continue it or choose another file"
 MSG_LOCKED = "output: {path!r} is being written by another campaign process"
@@ -42,12 +44,12 @@ MSG_LOCKED = "output: {path!r} is being written by another campaign process"
 FSYNC_INTERVAL_S = 1.0
 
 
-#: ``sha256:<hex>`` of canonical JSON (planning/binding.py: the digests of plans and scenarios).
+#: ``sha256:<hex>`` of canonical JSON (:func:`fttestbed.digest.sha256_of`).
 digest = sha256_of
 
 
 def plan_digest(plan_dict: dict) -> str:
-    """Digest of a plan's JSON content (binding.content_digest; plan.json holds no wall-clock time)."""
+    """Digest of a plan's JSON content (``content_digest`` without timing keys; plan.json holds no wall-clock time)."""
     return content_digest({k: v for k, v in plan_dict.items() if "timing" not in k})
 
 

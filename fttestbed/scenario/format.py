@@ -74,7 +74,7 @@ from ..kinematics.robot import ROBOTS, TOOL_SITE, JointLimits, Robot, load_robot
 from ..planning.options import PlannerOptions
 from .obstacles import (MSG_RANDOM_COUNT, MSG_UNREACHABLE, RANDOM_DEFAULTS, RANDOM_MAX_COUNT, RandomObstacles,
                         generate_obstacles, reference_config)
-from .toml import euler_zxz_deg, pose_dict, robot_ref, scenario_toml
+from .toml import euler_zxz_deg, pose_dict, robot_value, scenario_toml
 from .validate import (MAX_ANGLE_DEG, MSG_NOT_STRING, check_bool, check_integer, check_numbers, check_positive,
                        check_table, fail)
 
@@ -202,15 +202,9 @@ class Scenario:
     # ----------------------------------------------------------- serialisation
     def robot_ref(self) -> str | dict:
         """The ``robot`` value to write: the bundled name, or the MJCF's absolute path; a table
-        ``{path or name, tool_site, task}`` when the tool site or task is not the default."""
-        ref = robot_ref(self.robot)
-        spec = self.robot.robot_spec
-        if spec.tool_site == TOOL_SITE and spec.task is None:
-            return ref
-        table: dict = {"name" if self.robot.bundled else "path": ref, "tool_site": spec.tool_site}
-        if spec.task is not None:
-            table["task"] = spec.task
-        return table
+        ``{path or name, tool_site, task}`` when the tool site or task is not the default
+        (:func:`.toml.robot_value`)."""
+        return robot_value(self.robot)
 
     def to_dict(self) -> dict:
         """The scenario in the file format (all obstacles explicit), as plain Python data.

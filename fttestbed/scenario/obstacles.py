@@ -19,11 +19,10 @@ import numpy as np
 
 from ..collision.probe import SphereProbe
 from ..collision.scene import Sphere
-from ..errors import FTError, ScenarioError
+from ..errors import DrawError, FTError
 from ..kinematics.ik import require_reachable
 from ..kinematics.pose import Pose
 from ..kinematics.robot import Robot
-from .validate import fail
 from .workspace import workspace
 
 #: The random spheres do not fit.
@@ -74,7 +73,7 @@ def reference_config(robot: Robot, start_pose: Pose | None, start_config: np.nda
     try:
         return require_reachable(robot, start_pose, rng, what="start").q
     except FTError as exc:
-        raise ScenarioError(MSG_UNREACHABLE.format(where=where, error=exc)) from None
+        raise DrawError(MSG_UNREACHABLE.format(where=where, error=exc)) from None
 
 
 def generate_obstacles(
@@ -89,7 +88,7 @@ def generate_obstacles(
 ) -> tuple[Sphere, ...]:
     """``spec.count`` random spheres (see the module doc for the rules), drawn from ``rng``.
 
-    Raises ScenarioError if RANDOM_MAX_DRAWS draws do not place them all.
+    Raises DrawError (a ScenarioError) if RANDOM_MAX_DRAWS draws do not place them all.
     """
     radius = 0.5 * spec.diameter
     ws = workspace(robot)
@@ -127,8 +126,8 @@ def generate_obstacles(
         placed.append(sphere)
         others.append(sphere)
     if len(placed) < spec.count:
-        raise fail(MSG_RANDOM_FULL, where=where, placed=len(placed), count=spec.count,
-                    diameter=spec.diameter, draws=draws)
+        raise DrawError(MSG_RANDOM_FULL.format(where=where, placed=len(placed), count=spec.count,
+                                               diameter=spec.diameter, draws=draws))
     return tuple(placed)
 
 

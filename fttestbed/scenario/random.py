@@ -1,4 +1,13 @@
-"""Random scenarios like the paper's Section VI examples (all randomness from one seed)."""
+"""Random scenarios like the paper's Section VI examples (all randomness from one seed).
+
+:func:`random_scenario` draws a start configuration, a goal configuration near it (or, with
+``far``, an independent one) and ten obstacle spheres that spare the robot at both, and
+returns the validated :class:`~.format.Scenario` of the two tool poses. The robot is loaded
+again by the scenario exactly as given (a :class:`Robot` keeps its tool site, task and
+joint-limit mode). Draws are retried only when they, not the inputs, were at fault: an
+unreachable start or obstacles that do not fit (:class:`~fttestbed.errors.DrawError`); any
+other error is raised at once (it would repeat on every draw).
+"""
 
 from __future__ import annotations
 
@@ -7,14 +16,14 @@ from typing import Any
 import numpy as np
 
 from ..collision.probe import SphereProbe
-from ..errors import InputError, ScenarioError
+from ..errors import DrawError, InputError
 from ..kinematics.ik import random_configuration
 from ..kinematics.pose import Pose
 from ..kinematics.robot import Robot, load_robot
 from ..planning.options import PlannerOptions
 from .format import Scenario, scenario_from_dict
 from .obstacles import RANDOM_DEFAULTS, RandomObstacles, generate_obstacles
-from .toml import robot_ref
+from .toml import robot_value
 from .validate import check_integer
 
 #: Smallest tool height [m] above the floor of a random start/goal (spatial arms) ...
@@ -24,8 +33,14 @@ RANDOM_MIN_TASK_DISTANCE = 0.3
 #: Default largest joint-space step [rad] per joint from the start to the goal configuration
 #: (paper-like tasks: the goal near the start; the hidden benchmark cases use the same).
 RANDOM_SPREAD_RAD = 0.6
+#: Draws of a start-goal pair (and its obstacles) before giving up.
+RANDOM_TASK_DRAWS = 200
 #: Rounds of obstacle draws allowed to spare the goal configuration too.
 RANDOM_SPARE_ROUNDS = 50
+
+
+MSG_NO_TASK = "random_scenario(seed={seed}): no valid random task in {draws} draws ({last})"
+MSG_SPARE = "random_scenario(seed={seed}): only {kept} of {count} spheres spare both the start and the goal configuration"
 
 
 def _pose_table(robot: Robot, pose: Pose) -> dict:
@@ -59,7 +74,7 @@ def random_scenario(seed: int, robot: str | Robot = "pa10", spread: float = RAND
     margin = PlannerOptions().margin_m
     lo, hi = rob.limits[:, 0], rob.limits[:, 1]
     last: Exception | None = None
-    for _ in range(200):
+    for _ in range(RANDOM_TASK_DRAWS):
         if far:
             qs, qg = random_configuration(rob, rng, 2)
         else:
@@ -75,8 +90,8 @@ def random_scenario(seed: int, robot: str | Robot = "pa10", spread: float = RAND
         name = f"random_{seed}" if rob.name == "pa10" else f"random_{rob.name}_{seed}"
         d = {
             "name": name,
-            "robot": robot_ref(rob),
-            "joint_limits": bool(rob.joint_limits),
+            "robot": robot_value(rob),
+            "joint_limits": rob.joint_limits_mode,
             "start": _pose_table(rob, ps),
             "goal": _pose_table(rob, pg),
         }
@@ -86,9 +101,9 @@ def random_scenario(seed: int, robot: str | Robot = "pa10", spread: float = RAND
             else:
                 d["obstacles"] = [o.to_dict() for o in _spheres_sparing(rob, qs, qg, pg, rng, margin, seed)]
             return scenario_from_dict(d, where=f"random_scenario(seed={seed})")
-        except ScenarioError as exc:  # start unreachable by IK or obstacles do not fit: redraw
+        except DrawError as exc:  # start unreachable by IK or obstacles do not fit: redraw
             last = exc
-    raise ScenarioError(f"random_scenario(seed={seed}): no valid random task in 200 draws ({last})")
+    raise DrawError(MSG_NO_TASK.format(seed=seed, draws=RANDOM_TASK_DRAWS, last=last))
 
 
 def _spheres_sparing(robot: Robot, qs: np.ndarray, qg: np.ndarray, pg: Pose, rng: np.random.Generator,
@@ -107,9 +122,9 @@ def _spheres_sparing(robot: Robot, qs: np.ndarray, qg: np.ndarray, pg: Pose, rng
                                  existing=kept, goal_position=pg.position, where="random_scenario")
         kept += [o for o in new if probe.clearance(o.center, o.radius) >= margin]
     if len(kept) < spec.count:
-        raise ScenarioError(f"random_scenario(seed={seed}): only {len(kept)} of {spec.count} spheres spare "
-                            f"both the start and the goal configuration")
+        raise DrawError(MSG_SPARE.format(seed=seed, kept=len(kept), count=spec.count))
     return kept
 
 
-__all__ = ["random_scenario", "RANDOM_MIN_TASK_DISTANCE", "RANDOM_MIN_TOOL_Z", "RANDOM_SPREAD_RAD"]
+__all__ = ["random_scenario", "RANDOM_MIN_TASK_DISTANCE", "RANDOM_MIN_TOOL_Z", "RANDOM_SPREAD_RAD", "RANDOM_TASK_DRAWS",
+           "MSG_NO_TASK", "MSG_SPARE"]

@@ -12,7 +12,7 @@ from typing import TYPE_CHECKING, Any
 import numpy as np
 
 from ..kinematics.pose import Pose
-from ..kinematics.robot import MODELS_DIR, ROBOTS, Robot
+from ..kinematics.robot import MODELS_DIR, ROBOTS, TOOL_SITE, Robot
 
 if TYPE_CHECKING:
     from .format import Scenario
@@ -27,6 +27,20 @@ def robot_ref(robot: Robot) -> str:
     if name in ROBOTS and Path(robot.path).resolve() == (MODELS_DIR / ROBOTS[name]).resolve():
         return name
     return str(Path(robot.path).resolve())
+
+
+def robot_value(robot: Robot) -> str | dict:
+    """A scenario's ``robot`` value that loads ``robot`` again: :func:`robot_ref`, or a table
+    ``{name or path, tool_site, task}`` when the tool site or task is not the default (the
+    joint-limit mode is the top-level ``joint_limits``)."""
+    ref = robot_ref(robot)
+    spec = robot.robot_spec
+    if spec.tool_site == TOOL_SITE and spec.task is None:
+        return ref
+    table: dict = {"name" if robot.bundled else "path": ref, "tool_site": spec.tool_site}
+    if spec.task is not None:
+        table["task"] = spec.task
+    return table
 
 
 def euler_zxz_deg(pose: Pose) -> np.ndarray:
@@ -99,4 +113,4 @@ def toml_value(v: Any) -> str:
     raise TypeError(f"cannot write {type(v).__name__} to TOML")
 
 
-__all__ = ["euler_zxz_deg", "GIMBAL_EPS", "pose_dict", "robot_ref", "scenario_toml", "toml_value"]
+__all__ = ["euler_zxz_deg", "GIMBAL_EPS", "pose_dict", "robot_ref", "robot_value", "scenario_toml", "toml_value"]

@@ -4,18 +4,21 @@ One panel per failed joint (1-based), x = failure time [s], y = smallest robot-o
 clearance over the trial [mm]. A trial that reached the goal without any obstacle contact is
 a green dot; a miss or a contact is a red cross; hollow markers are trials whose joint is not
 failure tolerant for its plan (critical: misses are expected there). The dashed line is the
-plan's safety margin when the records name it, the solid one zero clearance (contact). The
-title counts trials, goals reached and contact trials per scenario and mode.
+plan's certified safety margin (``certified_margin_m`` of the records), the solid one zero
+clearance (contact). The title counts trials, goals reached and contact trials per scenario
+and mode.
 
 Input: the campaign's JSON-lines records (``fttestbed campaign -o results.jsonl``), as a
-path or as a list of dicts. Fields read per record: ``scenario``, ``mode``, ``joint``,
+path or as a list of dicts. A path is read with the campaign file's own reader
+(:func:`fttestbed.experiments.campaign_file.scan`: header checked, a broken line is an
+error, a torn last line of a running campaign is left out); trials that raised carry no
+outcome and are not drawn. Fields read per record: ``scenario``, ``mode``, ``joint``,
 ``time_s``, ``reached``, ``min_clearance_m``, ``obstacle_contact_steps``,
-``expected_tolerant`` and, optionally, ``position_error_m`` and ``margin_m``.
+``expected_tolerant`` and, optionally, ``certified_margin_m``.
 """
 
 from __future__ import annotations
 
-import json
 import math
 import os
 from pathlib import Path
@@ -25,6 +28,7 @@ from collections.abc import Iterable, Mapping, Sequence
 import numpy as np
 
 from ..errors import InputError
+from ..experiments.campaign_file import scan
 from .plot import check_output_path, new_figure, save_figure
 
 #: Fields every campaign record must carry for the picture.
@@ -35,35 +39,22 @@ BAD_COLOR = "tab:red"
 #: Panels per row.
 COLUMNS = 4
 
+#: The record field of the margin line [m].
+MARGIN_FIELD = "certified_margin_m"
+
 MSG_NO_FILE = "campaign: no such file {path!r}"
-MSG_BAD_LINE = "campaign: {path}:{line}: not a JSON record ({why})"
-MSG_MISSING = "campaign: record {index} has no field {field!r}; needs " + ", ".join(FIELDS)
+MSG_RECORD_FIELD = "campaign: record {index} has no field {field!r}; needs " + ", ".join(FIELDS)
 MSG_EMPTY = "campaign: no trial records to plot"
 
 
 def read_records(path: str | os.PathLike) -> list[dict]:
-    """The trial records of a campaign JSONL file (blank lines and a ``format`` header line
-    skipped; a line that is not JSON is an InputError)."""
+    """The trial records with an outcome of a campaign file (see the module docstring)."""
     p = Path(path)
     if not p.is_file():
         raise InputError(MSG_NO_FILE.format(path=str(p)))
-    out = []
-    with open(p, encoding="utf-8") as fh:
-        for n, line in enumerate(fh, 1):
-            if not line.strip():
-                continue
-            try:
-                rec = json.loads(line)
-            except json.JSONDecodeError as exc:
-                raise InputError(MSG_BAD_LINE.format(path=p, line=n, why=exc.msg)) from None
-            if not isinstance(rec, dict):
-                raise InputError(MSG_BAD_LINE.format(path=p, line=n, why="not an object"))
-            if "format" in rec and "joint" not in rec:  # the campaign file's header line
-                continue
-            if rec.get("error"):  # a trial that raised: no outcome to draw
-                continue
-            out.append(rec)
-    return out
+    out: list[dict] = []
+    scan(p, out.append)
+    return [r for r in out if not r.get("error")]
 
 
 def _check(records: Sequence[Mapping[str, Any]]) -> list[Mapping[str, Any]]:
@@ -72,7 +63,7 @@ def _check(records: Sequence[Mapping[str, Any]]) -> list[Mapping[str, Any]]:
     for k, r in enumerate(records):
         for f in FIELDS:
             if f not in r:
-                raise InputError(MSG_MISSING.format(index=k, field=f))
+                raise InputError(MSG_RECORD_FIELD.format(index=k, field=f))
     return list(records)
 
 
@@ -119,7 +110,7 @@ def plot_campaign(records: str | os.PathLike | Sequence[Mapping[str, Any]], out_
     y_lo = min(float(finite.min()), 0.0) if finite.size else 0.0
     y_hi = max(float(finite.max()), 1.0) if finite.size else 1.0
     pad = 0.08 * (y_hi - y_lo)
-    margins = sorted({float(r["margin_m"]) for r in recs if r.get("margin_m") is not None})
+    margins = sorted({float(r[MARGIN_FIELD]) for r in recs if r.get(MARGIN_FIELD) is not None})
     for ax, j in zip(axes, joints):
         rs = [r for r in recs if int(r["joint"]) == j]
         ok = sum(_success(r) for r in rs)
@@ -161,4 +152,4 @@ def plot_campaign(records: str | os.PathLike | Sequence[Mapping[str, Any]], out_
     return save_figure(fig, out_path)
 
 
-__all__ = ["plot_campaign", "read_records", "summary_line", "FIELDS"]
+__all__ = ["plot_campaign", "read_records", "summary_line", "FIELDS", "MARGIN_FIELD"]
