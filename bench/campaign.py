@@ -69,7 +69,7 @@ def measure(root: Path) -> dict:
     d.qpos[:] = p.theta_s
     n = 3000
     raw_step = raw_eval = raw_kin = np.inf
-    dm = scene._dist_model
+    dm = scene.distance_model
     dd = mujoco.MjData(dm)
     Q = np.random.default_rng(0).uniform(-1.0, 1.0, (n, p.dof)) + p.theta_s
     for _ in range(REPEAT):  # best of REPEAT: the machine is shared

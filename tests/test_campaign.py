@@ -325,3 +325,22 @@ def test_campaign_spec_validates_and_any_executor_gives_the_same_bytes(tmp_path)
     r = cmod.run_spec(spec, b, progress=False, executor=toy)
     assert toy.closed and r.written == 6
     assert a.read_bytes() == b.read_bytes()
+
+
+def test_bench_campaign_reads_only_public_attributes():
+    """bench/campaign.py measures through public API only (it read ``scene._dist_model``; the
+    clearance model is ``Scene.distance_model``)."""
+    import ast
+
+    import mujoco
+
+    from fttestbed.collision.scene import Scene
+    from fttestbed.kinematics.robot import load_robot
+
+    tree = ast.parse((ROOT / "bench" / "campaign.py").read_text())
+    private = [f"line {n.lineno}: .{n.attr}" for n in ast.walk(tree)
+               if isinstance(n, ast.Attribute) and n.attr.startswith("_") and not n.attr.startswith("__")]
+    assert not private, private
+    scene = Scene(load_robot("planar3r"), [], margin=0.01)
+    dm = scene.distance_model
+    assert isinstance(dm, mujoco.MjModel) and dm.nsensor == scene.nsensor

@@ -66,3 +66,30 @@ def test_wheel_plans_bundled_scenario(installed, tmp_path):
     r = _run(installed, tmp_path, "-c", code)
     assert r.returncode == 0, r.stderr
     assert r.stdout.split()[-1] == "6"
+
+
+def _subpackages() -> list[str]:
+    """Every package of the source tree (a folder of fttestbed/ with an __init__.py)."""
+    root = REPO / "fttestbed"
+    return sorted(".".join(("fttestbed", *p.parent.relative_to(root).parts)) for p in root.rglob("__init__.py"))
+
+
+def test_wheel_has_every_subpackage_and_the_env_loads(installed, tmp_path):
+    """Each package of the source tree imports from the installed wheel (the wheel once lacked
+    fttestbed/env: packages were listed by hand), and ``fttestbed.env.load`` runs an episode
+    step of a bundled scenario from outside the checkout."""
+    packages = _subpackages()
+    assert {"fttestbed.env", "fttestbed.experiments", "fttestbed.cli", "fttestbed.viz"} <= set(packages)
+    code = ("import importlib, os, sys; import fttestbed.resources as r\n"
+            f"for name in {packages!r}:\n"
+            "    m = importlib.import_module(name)\n"
+            "    assert os.path.realpath(m.__file__).startswith(sys.argv[1]), (name, m.__file__)\n"
+            "import fttestbed.env as fe, numpy as np\n"
+            "env = fe.load(r.SCENARIOS_DIR / 'planar3r_a.toml', seed=0)\n"
+            "ts = env.reset()\n"
+            "ts = env.step(np.zeros(env.action_spec().shape))\n"
+            "print(len(sys.argv[1:]), sorted(ts.observation))")
+    r = _run(installed, tmp_path, "-c", code, str(installed.resolve()))
+    assert r.returncode == 0, r.stderr
+    count, *keys = r.stdout.split(maxsplit=1)
+    assert count == "1" and "qpos" in keys[0], r.stdout

@@ -340,6 +340,12 @@ class Scene:
         "closer than ``margin``" (read-only; do not modify)."""
         return self._check_model
 
+    @property
+    def distance_model(self) -> mujoco.MjModel:
+        """The clearance model ``clearance``/``clearance_many`` evaluate: obstacles at margin 0,
+        geomdist sensors, contacts off (read-only; do not modify)."""
+        return self._dist_model
+
     def _static_clearance(self) -> float:
         """Exact distance of the robot geoms fixed to the world (e.g. the base) to the sphere
         obstacles [m]; +inf without obstacles or fixed geoms (the floor is not counted: the
