@@ -299,6 +299,29 @@ def test_png_strip_is_deterministic(pa10_scene, tmp_path):
     assert np.array_equal(np.asarray(imageio.mimread(a.gif_path)), np.asarray(imageio.mimread(b.gif_path)))
 
 
+def test_render_options_are_the_keyword_arguments(pa10_scene, tmp_path):
+    """render_tracks with a RenderOptions draws what render_trajectory's keywords draw; the
+    options are frozen and checked with the keyword arguments' one-line errors."""
+    import dataclasses
+
+    robot = pa10_scene.robot
+    t, q = linear(robot.home, robot.home + 0.3, 0.3, 4)
+    opts = render.RenderOptions(fps=10, width=128, height=96, snapshots=2, goal=GOAL, caption="opt", hold=0.1)
+    track = render.Track(t, q, 2, 0.1, render.Verdict(True, 0.0, 0))
+    a = render.render_tracks(pa10_scene, [track], tmp_path / "a.gif", opts)
+    b = render.render_trajectory(pa10_scene, t, q, tmp_path / "b.gif", fail_joint=2, fail_time=0.1,
+                                 outcome=render.Verdict(True, 0.0, 0), fps=10, width=128, height=96, snapshots=2,
+                                 goal=GOAL, caption="opt", hold=0.1)
+    assert a.frames == b.frames == 4 + 1
+    assert open(a.snapshot_path, "rb").read() == open(b.snapshot_path, "rb").read()
+    assert np.array_equal(np.asarray(imageio.mimread(a.gif_path)), np.asarray(imageio.mimread(b.gif_path)))
+    with pytest.raises(dataclasses.FrozenInstanceError):
+        opts.fps = 20
+    with pytest.raises(ft.InputError, match=r"^fps: must be in \(0, 240\] \[Hz\], got 300.0$"):
+        render.render_tracks(pa10_scene, [track], tmp_path / "c.gif", dataclasses.replace(opts, fps=300))
+    assert not (tmp_path / "c.gif").exists()
+
+
 def test_compare_two_panels_in_sync(pa10_scene, tmp_path):
     robot = pa10_scene.robot
     t1, q1 = linear(robot.home, robot.home + 0.4, 0.4, 5)

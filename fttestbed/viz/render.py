@@ -187,6 +187,42 @@ class Track:
         return cls(outcome.time, outcome.qpos, f, None if f is None else float(outcome.fail_time), outcome, label)
 
 
+@dataclass(frozen=True)
+class RenderOptions:
+    """How to draw a video (everything but the scene, the trials and the output path).
+
+    Checked when rendering (one-line InputErrors naming the field); the keyword arguments of
+    :func:`render_trajectory` and :func:`render_compare` are these fields.
+    """
+
+    fps: float = 30
+    """Video frame rate [Hz], in (0, 240]; frames at time[0] + k / fps."""
+    width: int = 640
+    """Frame (panel) width [px], even, 16..8192."""
+    height: int = 480
+    """Frame (panel) height [px], even, 16..8192."""
+    caption: str | None = None
+    """The scene's name, shown at the top of every frame before the failure status."""
+    gif: bool = False
+    """Also write a GIF (half resolution, <= GIF_MAX_FPS) next to an .mp4 (same stem)."""
+    snapshots: int = 0
+    """N > 0 writes N frames side by side as one PNG (paper Fig. 5 with a failure)."""
+    snapshot_path: str | os.PathLike | None = None
+    """That PNG; None = ``<out stem>_snapshots.png`` next to the video."""
+    shadows: bool = False
+    """Render shadows (about 6x slower with Mesa's software EGL)."""
+    goal: Any = None
+    """The goal tool pose (a ``Pose``), drawn as an RGB triad; None draws none."""
+    camera: str = "auto"
+    """One of ``CAMERAS`` (:mod:`fttestbed.viz.camera`)."""
+    hold: float = 0.0
+    """The last frame is repeated for this long in the video [s], in [0, 60]."""
+    ghost: bool = True
+    """Draw the translucent arm at the final configuration."""
+    trace: bool = True
+    """Draw the tool's traced path."""
+
+
 def parse_size(value: object) -> tuple[int, int]:
     """``"640x480"`` (or a (w, h) pair) -> (width, height) [px]; even, 16..8192."""
     try:
@@ -348,7 +384,9 @@ class _Frames:
     """Draws the panels of one video frame by frame with one renderer and one camera."""
 
     def __init__(self, scene: Scene, tracks: Sequence[Track], fps: float, width: int, height: int,
-                 camera: str, goal: Any, caption: str | None, shadows: bool, ghost: bool, trace: bool):
+                 options: RenderOptions):
+        camera, goal, caption, shadows = options.camera, options.goal, options.caption, options.shadows
+        ghost, trace = options.ghost, options.trace
         self.scene = scene
         self.width, self.height = width, height
         self.caption = caption
@@ -568,8 +606,9 @@ def _strip(frames: list[np.ndarray], gap: int = SNAPSHOT_GAP) -> np.ndarray:
 
 
 # ----------------------------------------------------------------------------- main
-def _check_common(fps: object, width: object, height: object, snapshots: object, hold: object,
-                  out_path: Any, snapshot_path: Any, gif: bool, caption: object, camera: object):
+def _check_common(opts: RenderOptions, out_path: Any):
+    fps, width, height, snapshots, hold = opts.fps, opts.width, opts.height, opts.snapshots, opts.hold
+    snapshot_path, gif, caption, camera = opts.snapshot_path, opts.gif, opts.caption, opts.camera
     fps = _finite_float(fps, "fps", "Hz")
     if not 0 < fps <= 240:
         raise InputError(f"fps: must be in (0, 240] [Hz], got {fps!r}")
@@ -599,15 +638,16 @@ def _check_common(fps: object, width: object, height: object, snapshots: object,
     return fps, width, height, snapshots, hold, out, gif_only, gif_path, snap
 
 
-def _render(scene: Scene, tracks: Sequence[Track], out_path, fps, width, height, caption, gif, snapshots,
-            snapshot_path, camera, goal, shadows, hold, ghost, trace) -> RenderResult:
+def render_tracks(scene: Scene, tracks: Sequence[Track], out_path: str | os.PathLike,
+                  options: RenderOptions = RenderOptions()) -> RenderResult:
+    """Render one track (:func:`render_trajectory`) or two side by side (:func:`render_compare`)
+    of ``scene`` to ``out_path`` (.mp4 or .gif) as ``options`` say."""
     t_start = _time.perf_counter()
     if not isinstance(scene, Scene):
         raise InputError(f"scene: expected fttestbed.Scene, got {type(scene).__name__}")
-    fps, width, height, snapshots, hold, out, gif_only, gif_path, snap = _check_common(
-        fps, width, height, snapshots, hold, out_path, snapshot_path, gif, caption, camera)
+    fps, width, height, snapshots, hold, out, gif_only, gif_path, snap = _check_common(options, out_path)
     # validates every track before any GL or file work; the renderer is made last
-    frames = _Frames(scene, tracks, fps, width, height, camera, goal, caption, shadows, ghost, trace)
+    frames = _Frames(scene, tracks, fps, width, height, options)
     try:
         nframes = len(frames.frame_t)
         if snapshots > nframes:
@@ -726,8 +766,10 @@ def render_trajectory(
       RenderResult. Raises InputError on bad arguments, RenderError without EGL.
     """
     track = Track(time, qpos, fail_joint, fail_time, outcome)
-    return _render(scene, [track], out_path, fps, width, height, caption, gif, snapshots, snapshot_path,
-                   camera, goal, shadows, hold, ghost, trace)
+    options = RenderOptions(fps=fps, width=width, height=height, caption=caption, gif=gif, snapshots=snapshots,
+                            snapshot_path=snapshot_path, shadows=shadows, goal=goal, camera=camera, hold=hold,
+                            ghost=ghost, trace=trace)
+    return render_tracks(scene, [track], out_path, options)
 
 
 def render_compare(
@@ -762,8 +804,10 @@ def render_compare(
     for name, tr in (("left", left), ("right", right)):
         if not isinstance(tr, Track):
             raise InputError(f"{name}: expected a fttestbed.viz.render.Track, got {type(tr).__name__}")
-    return _render(scene, [left, right], out_path, fps, width, height, caption, gif, snapshots, snapshot_path,
-                   camera, goal, shadows, hold, ghost, trace)
+    options = RenderOptions(fps=fps, width=width, height=height, caption=caption, gif=gif, snapshots=snapshots,
+                            snapshot_path=snapshot_path, shadows=shadows, goal=goal, camera=camera, hold=hold,
+                            ghost=ghost, trace=trace)
+    return render_tracks(scene, [left, right], out_path, options)
 
 
 def scene_camera(scene: Scene, qpos: np.ndarray, width: int = 640, height: int = 480,
@@ -845,6 +889,6 @@ def frame_time(scene: Scene, q: Sequence[float] | None = None, width: int = 640,
 
 
 __all__ = [
-    "render_trajectory", "render_compare", "Track", "Verdict", "RenderResult", "RenderError", "frame_time",
+    "render_trajectory", "render_compare", "render_tracks", "RenderOptions", "Track", "Verdict", "RenderResult", "RenderError", "frame_time",
     "scene_camera", "pixel_coords", "parse_size", "CAMERAS", "drawn_model",
 ]
