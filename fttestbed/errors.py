@@ -47,8 +47,8 @@ class SimulationError(FTError):
 def first_line(exc: BaseException) -> str:
     """The first line of ``exc``'s message, or its type name when the message is empty
     (``str(exc).splitlines()[0]`` raises IndexError on an empty message)."""
-    lines = str(exc).splitlines()
-    return lines[0] if lines and lines[0] else type(exc).__name__
+    lines = str(exc).strip().splitlines()
+    return lines[0] if lines else type(exc).__name__
 
 
 __all__ = [

@@ -1,4 +1,17 @@
-"""File output helpers: atomic writes, so a failed or interrupted command leaves no half file."""
+"""File output helpers: atomic writes and all-or-nothing command outputs.
+
+:func:`atomic_write` writes one file through a temporary file in the same directory, fsynced
+and ``os.replace``-d over the target, so a crash or Ctrl-C never leaves a half-written file
+(the old file, if any, stays). :func:`staged_outputs` extends this to every output of one
+command: each destination gets a staged path in a temporary directory next to it, and only
+when the whole block succeeds are the staged files moved into place; on any exception
+nothing is moved and the temporary directories (and any parent directories the block
+created) are removed.
+
+Why: a failed ``fttestbed`` command must leave no new output file (README "Exit codes"),
+and plans, campaign pictures and renders are written by code that may fail late. Errors are
+plain ``OSError`` naming the file the caller asked for, never the temporary one.
+"""
 
 from __future__ import annotations
 

@@ -103,3 +103,31 @@ def test_unreachable_pose(pa10):
     goal = pa10.forward(pa10.home)
     sol = require_reachable(pa10, goal, np.random.default_rng(0))
     assert sol.success and max(pa10.pose_errors(sol.q, goal)) < 1e-9
+
+
+def test_first_line_of_any_message():
+    """The one way to quote an exception in a one-line message: its first line, or its type
+    name when it has none (``str(exc).splitlines()[0]`` raised IndexError there)."""
+    from fttestbed.errors import first_line
+
+    assert first_line(ValueError("bad value\nsecond line")) == "bad value"
+    assert first_line(ValueError("  padded  \n")) == "padded"
+    assert first_line(ValueError("")) == "ValueError"
+    assert first_line(OSError()) == "OSError"
+    assert first_line(KeyError("k")) == "'k'"
+
+
+def test_an_empty_error_message_is_still_a_one_line_input_error(tmp_path, monkeypatch):
+    """A call site quoting an exception with an empty message (np.load raising ValueError())
+    gives an InputError naming the file and the exception type, not an IndexError."""
+    from fttestbed.viz import plot
+
+    p = tmp_path / "t.npz"
+    p.write_bytes(b"not a zip")
+
+    def empty(*_a, **_k):
+        raise ValueError()
+
+    monkeypatch.setattr(plot.np, "load", empty)
+    with pytest.raises(ft.InputError, match=r"^trajectory: '.*t\.npz' is not a \.npz file \(ValueError\)$"):
+        plot.load_trajectory(p)

@@ -1,7 +1,15 @@
 """``fttestbed audit``: the exhaustive per-instant failure-tolerance check of a path ([14]).
 
-Writes audit.json (format ``fttestbed.audit/1``), optionally the map picture, and prints the
-map as a text table. Exit 0 when the audit ran (whatever the statuses), 2 on bad input.
+Reads a scenario and a path (a plan's nominal path with ``--plan``, or a path file), and
+for each sampled instant and each joint asks whether a collision-free motion to the goal
+exists with that joint locked there (:func:`fttestbed.experiments.audit.audit`: OMPL search
+with certified edges, ``--planner`` and ``--time-limit`` per cell). Writes audit.json
+(format ``fttestbed.audit/1``), optionally the map picture, and prints the map as a text
+table.
+
+Why a command: the audit is the independent baseline the planner's guarantee is compared
+with; running it from the CLI on the same scenario and plan files keeps the two comparable.
+Exit 0 when the audit ran (whatever the statuses), 2 on bad input.
 """
 
 from __future__ import annotations

@@ -1,8 +1,13 @@
 """``fttestbed campaign``: a randomized failure-injection campaign (JSON lines, resumable).
 
-Runs on a local process pool (default), a Dask ``LocalCluster`` (``--scheduler local``) or an
-existing Dask cluster (``--scheduler tcp://HOST:PORT``). Exit 0 if every trial of an
-expected-tolerant joint reached the goal without obstacle contact, 1 if any did not (they
+Runs ``--trials`` locked-joint trials per scenario (:func:`fttestbed.experiments.campaign.run_campaign`)
+on a local process pool (default), a Dask ``LocalCluster`` (``--scheduler local``) or an
+existing Dask cluster (``--scheduler tcp://HOST:PORT``), writing one JSON line per trial to
+``-o`` in trial order (the same inputs give the same bytes on any executor); ``--resume``
+continues a file, ``--plot`` draws the campaign picture (:mod:`fttestbed.viz.campaign_plot`).
+
+Why: the campaign is the statistical check of the guarantee -- every expected-tolerant trial
+must reach the goal without contact. Exit 0 if every such trial did, 1 if any did not (they
 are listed with their replay commands), 2 on bad input, 130 on Ctrl-C (finished trials are
 in the file; ``--resume`` continues).
 """

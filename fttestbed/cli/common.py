@@ -1,5 +1,17 @@
 """What every command module shares: the parser class, argument types, exit codes, the one-line
-error format and the output helper."""
+error format and the output helpers.
+
+* :class:`Parser`: an ``ArgumentParser`` whose usage errors raise :class:`UsageError`, so they
+  are reported like any other error (one line, exit 2) instead of argparse's usage block;
+* argument types that reject bad values with a one-line message (``nonneg_int``,
+  ``positive_int``, ``finite_float``, ``joint_pair``, ``seed_int``);
+* the exit codes (``EXIT_OK``, ``EXIT_FAILED``, ``EXIT_ERROR``, ``EXIT_INTERRUPT``) and
+  :func:`trial_exit`, the code of a simulated trial's outcome;
+* :func:`error_message` / :func:`print_error` / :func:`print_warning`: ``fttestbed: error:
+  <one line>`` on stderr; :func:`write_or_print`: a text output to a file or stdout.
+
+Why one module: every command reports errors and exits the same way (README "Exit codes").
+"""
 
 from __future__ import annotations
 

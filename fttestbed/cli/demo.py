@@ -1,4 +1,17 @@
-"""``fttestbed demo``: the main job -- plan a paper scenario, simulate a random failure, render."""
+"""``fttestbed demo``: the main job -- plan a paper scenario, simulate a random failure, render.
+
+Plans ``--scenario`` (default: the bundled paper_a), prints the Table-I-style summary, locks
+a random tolerant joint at a random time drawn from ``--seed`` (``LockedJointFailure.random``,
+the library's draw), simulates it in MuJoCo dynamics and writes to ``--out``: the bound plan
+JSON (+ ``.timing.json``), the Fig.-4 failure-surface plot, the trajectory (npz), an mp4 and
+a snapshot strip. Every output is staged (``io.staged_outputs``): a failed or interrupted
+demo leaves no new file.
+
+Why its own module: it is the one command that chains every stage (plan, plot, simulate,
+render) with the same helpers the single-stage commands use (:mod:`.sim`'s outcome lines
+and render call), so its output matches theirs. Exit 0 only when the goal was reached with
+zero obstacle contact (``common.trial_exit``).
+"""
 
 from __future__ import annotations
 

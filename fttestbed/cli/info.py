@@ -1,4 +1,15 @@
-"""``fttestbed info``: a robot model's summary and the rendering backend."""
+"""``fttestbed info``: a robot model's summary and the rendering backend.
+
+Prints the robot's joints (names, limits recorded in the model and whether they are
+enforced), its task and redundancy, link lengths, masses, the Lipschitz bound of the tool
+and the reachable workspace (:mod:`fttestbed.scenario.workspace`), plus the ``MUJOCO_GL``
+value the renderer will use. ``--robot`` takes a bundled name or an MJCF path,
+``--tool-site`` the site that is the tool point (Menagerie arms: ``attachment_site``).
+
+Why: the first thing to check when bringing a new arm: that fttestbed reads its joints,
+tool site and limits as intended, before writing a scenario for it. Exit 0, or 2 on a
+model it cannot use (one line naming the problem).
+"""
 
 from __future__ import annotations
 

@@ -1,4 +1,17 @@
-"""``fttestbed manifolds`` and ``fttestbed measure``: self-motion manifolds and tolerance measures."""
+"""``fttestbed manifolds`` and ``fttestbed measure``: self-motion manifolds and tolerance measures.
+
+``manifolds`` traces every self-motion manifold of one tool pose (``--position``, plus
+``--euler-zxz`` for a 6-D pose task) from ``--seed``'s IK seeds and prints each manifold's
+samples, closure and per-joint excursion [deg] and the tolerance measures of eqs. 10-13;
+``-o`` writes them as JSON, ``--plot`` draws the joint-pair projections (the image
+extension is checked before any work).
+
+``measure`` estimates a robot's global measures from ``--samples`` random poses
+(``planning.measures.estimate_robot_measures``).
+
+Why: the measures and manifolds are the paper's analysis tools on their own, independent
+of any scenario, obstacle or plan.
+"""
 
 from __future__ import annotations
 

@@ -1,4 +1,17 @@
-"""``fttestbed plan`` and ``fttestbed plot``: the failure-tolerant planner and its failure surface."""
+"""``fttestbed plan`` and ``fttestbed plot``: the failure-tolerant planner and its failure surface.
+
+``plan SCENARIO -o plan.json`` runs :func:`fttestbed.planning.planner.plan` with
+``--seed`` (and ``--time-budget``), binds the plan to the scenario's inputs
+(``Plan.bound``: per-field digests, see :mod:`fttestbed.planning.binding`) and writes the
+plan JSON plus its wall-clock ``.timing.json`` (kept apart so equal inputs give equal plan
+bytes), then prints the Table-I-style summary.
+
+``plot plan.json -o fig.png`` reads a plan with the one plan codec
+(``PlanRecord.read_json``) and draws its failure surface (paper Fig. 4) for ``--pairs``,
+optionally with an executed ``--trajectory``.
+
+Why together: both are about one plan file, and plot never re-plans.
+"""
 
 from __future__ import annotations
 

@@ -1,4 +1,15 @@
-"""``fttestbed scenario random|check``: make or validate scenario files."""
+"""``fttestbed scenario random|check``: make or validate scenario files.
+
+``random --seed S [--robot R] [--spread RAD] [--far]`` writes a paper-like random scenario
+(:func:`fttestbed.scenario.random.random_scenario`: ten 0.254 m spheres that spare the start
+and goal configurations) as TOML to ``-o`` or stdout. ``check FILE...`` loads each file
+(format, obstacles, IK reachability of the start and goal poses) and prints its summary;
+a file that fails prints its one-line error and the command exits 2 after checking the rest.
+
+Why: a scenario is the input of every other command; these two make a valid one and tell
+why an invalid one is refused, before any planning time is spent. The format is documented
+in docs/scenario_format.md.
+"""
 
 from __future__ import annotations
 

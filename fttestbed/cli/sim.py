@@ -1,5 +1,18 @@
 """``fttestbed simulate`` and ``fttestbed render``: execute a plan in MuJoCo with a locked-joint
-failure (and render it); the failure and outcome helpers the demo shares."""
+failure (and render it); the failure and outcome helpers the demo shares.
+
+Both take a scenario and either plan it now or load ``--plan`` (:func:`load_or_plan`: the
+plan is verified against the scenario first, ``planning.binding.verify_plan``, and then runs
+in the *scenario's* robot and scene). The failure comes from ``--fail-joint`` /
+``--fail-time`` (``random`` parts drawn from ``--seed`` with the library's draw,
+:func:`failure_from_args`). ``simulate`` prints the outcome line and optionally writes the
+outcome JSON, the trajectory and a video; ``render`` writes a video (mp4 or gif), snapshots,
+and with ``--compare`` the healthy run side by side (:func:`render_outcome`).
+
+Why together: the two commands run the same trial; ``render`` only adds the pictures.
+Exit 0 when the goal was reached with zero obstacle contact, 1 otherwise (a critical-joint
+lock is reported as an expected miss), 2 on bad input; outputs are staged.
+"""
 
 from __future__ import annotations
 

@@ -1,4 +1,17 @@
-"""Experiments: failure-injection campaigns and the exhaustive per-instant audit of a path."""
+"""Experiments: failure-injection campaigns and the exhaustive per-instant audit of a path.
+
+Campaigns are four modules, lowest first: :mod:`.campaign_file` (the JSONL file: header,
+resume checks, torn lines), :mod:`.trials` (what a trial is and how a worker runs a chunk),
+:mod:`.executors` (the ``Executor`` protocol, in-process and local-pool executors) and
+:mod:`.dask_backend` (a Dask cluster), with :mod:`.campaign` on top (``CampaignSpec``,
+``run_spec`` / ``run_campaign``: the lazy trial stream written in trial order).
+
+The audit (:mod:`.audit`, :mod:`.audit_ompl`) checks a path instant by instant with OMPL,
+the baseline the planner's guarantee is compared with.
+
+Why here: both are built on the library (plans, simulation) and produce result files; nothing
+below this package imports it.
+"""
 
 from __future__ import annotations
 

@@ -37,7 +37,7 @@ from collections.abc import Sequence
 import numpy as np
 
 from ..digest import array_sha256
-from ..errors import InputError
+from ..errors import InputError, first_line
 from ..kinematics.angles import TWO_PI
 from ..kinematics.ik import newton_project
 from ..planning.binding import scenario_digest
@@ -284,7 +284,7 @@ def load_path(path: str | os.PathLike, dof: int | None = None) -> np.ndarray:
         except InputError:
             raise
         except Exception as exc:  # zipfile / pickle / format errors
-            raise InputError(MSG_PATH_UNREADABLE.format(where=where, error=_first_line(exc))) from None
+            raise InputError(MSG_PATH_UNREADABLE.format(where=where, error=first_line(exc))) from None
     else:
         rows = []
         try:
@@ -300,17 +300,13 @@ def load_path(path: str | os.PathLike, dof: int | None = None) -> np.ndarray:
                             raise InputError(MSG_PATH_UNREADABLE.format(
                                 where=where, error=f"line {n + 1}: not numbers: {','.join(cells)[:60]!r}")) from None
         except UnicodeDecodeError as exc:
-            raise InputError(MSG_PATH_UNREADABLE.format(where=where, error=_first_line(exc))) from None
+            raise InputError(MSG_PATH_UNREADABLE.format(where=where, error=first_line(exc))) from None
         widths = {len(r) for r in rows}
         if len(widths) > 1:
             raise InputError(MSG_PATH_SHAPE.format(where=where, dof=dof if dof else "dof",
                                                    shape=f"rows of {sorted(widths)} values"))
         Q = np.array(rows, dtype=float) if rows else np.zeros((0, dof or 0))
     return _check_array(Q, dof, where)
-
-
-def _first_line(exc: BaseException) -> str:
-    return (str(exc).splitlines() or [type(exc).__name__])[0]
 
 
 def _check_array(Q: object, dof: int | None, where: str) -> np.ndarray:

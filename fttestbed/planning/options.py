@@ -5,6 +5,12 @@ error is a one-line :class:`~fttestbed.errors.ScenarioError` naming the file, th
 the value, e.g. ``scenarios/x.toml: planner.margin_m: must be >= 0 [m], got -1``.
 Direct construction (``PlannerOptions(margin_m=-1)``) raises :class:`InputError` with the
 same text, prefixed ``PlannerOptions``.
+
+Where PlannerOptions lives (issue 19): here, in planning, because its fields and defaults are
+the planner's; this module imports only :mod:`fttestbed.errors`. A scenario *holds* an
+instance (its ``[planner]`` table), so :mod:`fttestbed.scenario` (the layer above planning)
+imports it from here, and planning never imports scenario at run time (``Scenario`` appears
+in planning only in type hints). tests/test_imports.py keeps it so.
 """
 
 from __future__ import annotations

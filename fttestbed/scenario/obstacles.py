@@ -6,7 +6,11 @@ shell around the shoulder point between :data:`RANDOM_INNER_RADIUS` and the arm'
 ``xy`` arm an annulus in the plane of motion. A draw is rejected if the sphere is closer than
 the planner margin to the robot at the start configuration, overlaps an earlier sphere, or is
 closer than the margin to the goal tool position. All randomness comes from the Generator
-passed in.
+passed in; a draw that places too few spheres, or a start pose IK cannot reach, raises
+:class:`~fttestbed.errors.DrawError` (another draw may succeed, see :mod:`.random`).
+
+Why a module: ``[obstacles_random]`` in files and :func:`~.random.random_scenario` place
+spheres by the same rules.
 """
 
 from __future__ import annotations

@@ -1,4 +1,17 @@
-"""The scenario TOML writer: ``Scenario.to_toml`` and the values it writes."""
+"""The scenario TOML writer: ``Scenario.to_toml`` and the values it writes.
+
+:func:`scenario_toml` writes ``Scenario.to_dict()`` as TOML that :func:`~.format.load_scenario`
+reads back to an equal scenario: top-level keys, ``[start]``/``[goal]`` tables (Euler angles
+unless gimbal-locked, then a quaternion; see :data:`GIMBAL_EPS`), every obstacle as an
+explicit ``[[obstacles]]`` (generated ones noted by a comment naming their random spec), and
+the ``[planner]`` table. :func:`robot_value` is the ``robot`` value that loads the same
+robot again (name or absolute MJCF path, a table when the tool site or task is not the
+default); :func:`toml_value` writes one value (floats as their shortest round-tripping form).
+
+Why a module: the writer is the inverse of the parser and is used by ``scenario random``,
+:func:`~.random.random_scenario` and the tests' round trips; keeping it apart keeps
+format.py the reader only.
+"""
 
 from __future__ import annotations
 

@@ -1,5 +1,15 @@
-"""The shared value checks of scenario data: each raises a one-line ScenarioError naming the
-place (``where``: the file), the key and the value, from one of this module's ``MSG_*`` templates."""
+"""The shared value checks of scenario data, each a one-line ScenarioError.
+
+Every check (:func:`check_table`, :func:`check_bool`, :func:`check_numbers`,
+:func:`check_positive`, :func:`check_integer`) raises a :class:`~fttestbed.errors.ScenarioError`
+naming the place (``where``: the file), the key and the value, from one of this module's
+``MSG_*`` templates (:func:`fail` formats one); unknown keys name the valid ones. Angles
+(``euler_zxz_deg``, ``configuration_deg``) are bounded by :data:`MAX_ANGLE_DEG`.
+
+Why a module: the same checks serve every table of the format (:mod:`.format`) and the
+random-obstacle spec, so a type or range error reads the same wherever it occurs; the
+templates are the one home of these messages (tests format them to compare).
+"""
 
 from __future__ import annotations
 

@@ -1,4 +1,15 @@
-"""Where an arm can reach: the shoulder point and a reach bound (the random-obstacle region)."""
+"""The reachable workspace of an arm: where random obstacles may be placed.
+
+:func:`workspace` returns a :class:`Workspace`: the shoulder point (the last joint anchor, in
+chain order, that no joint moves), the reach (a triangle-inequality bound on the tool's
+distance from it along the kinematic chain, exact for arms that stretch straight) and, for
+a planar ``xy`` arm, the plane of motion (``plane_z``). :mod:`.obstacles` draws spheres in the shell (or annulus) between
+``RANDOM_INNER_RADIUS`` and the reach.
+
+Why: random scenarios (paper Section VI: ten spheres in the workspace) must put obstacles
+where the arm can actually meet them, for any arm MJCF, without per-robot constants. The
+numbers are printed by ``fttestbed info``.
+"""
 
 from __future__ import annotations
 

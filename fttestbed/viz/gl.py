@@ -7,6 +7,9 @@ which needs a display. ``OffscreenRenderer`` instead creates the context class t
 ``mujoco.egl`` / ``mujoco.osmesa`` / ``mujoco.glfw`` modules, so no mujoco internals are
 touched. It exposes the ``MjvScene`` between ``update_scene`` and ``render``, so callers can
 append their own geoms (markers, paths, ghosts: see :mod:`fttestbed.viz.overlay`).
+
+Why: renders must work head-less in tests and CI (EGL on CPU) whatever imported mujoco first;
+without a usable backend the error names ``MUJOCO_GL`` and the valid values.
 """
 
 from __future__ import annotations
@@ -17,7 +20,7 @@ from collections.abc import Callable
 import mujoco
 import numpy as np
 
-from ..errors import FTError
+from ..errors import FTError, first_line
 
 #: MUJOCO_GL values -> the public mujoco module holding that backend's GLContext.
 BACKENDS = {"egl": "mujoco.egl", "osmesa": "mujoco.osmesa", "glfw": "mujoco.glfw"}
@@ -48,10 +51,6 @@ def _context_class(backend: str) -> Callable[[int, int], object]:
     if backend not in BACKENDS:
         raise RenderError(MSG_BAD_BACKEND.format(backend=backend, valid=", ".join(BACKENDS)))
     return importlib.import_module(BACKENDS[backend]).GLContext
-
-
-def _first_line(exc: BaseException) -> str:
-    return (str(exc).strip().splitlines() or [type(exc).__name__])[0]
 
 
 class OffscreenRenderer:
@@ -85,7 +84,7 @@ class OffscreenRenderer:
             mujoco.mjr_setBuffer(mujoco.mjtFramebuffer.mjFB_OFFSCREEN.value, self._con)
         except Exception as exc:  # ImportError, mujoco.FatalError, GLError, RuntimeError ...
             self.close()
-            raise RenderError(MSG_NO_GL.format(backend=backend, detail=_first_line(exc))) from None
+            raise RenderError(MSG_NO_GL.format(backend=backend, detail=first_line(exc))) from None
         self._flip = np.empty((self.height, self.width, 3), dtype=np.uint8)
 
     def update_scene(self, data: mujoco.MjData, camera: mujoco.MjvCamera, option: mujoco.MjvOption) -> None:

@@ -6,6 +6,9 @@ the tool's traced path), ``add_sphere`` and ``tint`` (re-colour geoms already in
 e.g. the translucent ghost of the arm added with ``mjv_addGeoms``).
 2-D (alpha-blended into the RGB image): ``blit_text`` (Pillow text on a dark box) and
 ``banner`` (large centred text, e.g. the "joint 3 locked" flash and the outcome caption).
+
+Why a module: what the pictures *show* (goal, path, locked link, verdict) is kept apart from
+how frames are made (:mod:`.render`) and framed (:mod:`.camera`).
 """
 
 from __future__ import annotations
