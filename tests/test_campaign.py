@@ -54,7 +54,8 @@ def test_header_and_byte_identical_reruns(tmp_path):
     recs = lines[1:]
     assert len(recs) == 10 and ra.written == 10 and ra.total == 10
     # trial-major order: trial k of every scenario before trial k + 1
-    assert [(r["trial"], r["scenario"]) for r in recs] == [(k, s) for k in range(5) for s in ("planar3r_a", "planar3r_b")]
+    want = [(k, s) for k in range(5) for s in ("planar3r_a", "planar3r_b")]
+    assert [(r["trial"], r["scenario"]) for r in recs] == want
     assert not any("wall_time_s" in r for r in recs)
     assert all(r["error"] is None and r["reached"] for r in recs)
     # the draw of trial k is default_rng([seed, scenario_index, k])

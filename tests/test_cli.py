@@ -11,6 +11,7 @@ import pytest
 
 import fttestbed.cli.scenario as cli_scenario
 import fttestbed.scenario.format as S
+from fttestbed.scenario.random import random_scenario
 from fttestbed import cli
 from fttestbed.io import atomic_write
 
@@ -137,7 +138,7 @@ def test_scenario_random_deterministic(tmp_path, capsys):
     assert a.read_bytes() == b.read_bytes()
     assert a.read_bytes() != c.read_bytes()
     s = S.load_scenario(a)
-    assert s.isclose(S.random_scenario(5))
+    assert s.isclose(random_scenario(5))
     code, out, _ = run(["scenario", "random", "--seed", "5"], capsys)  # stdout
     assert code == 0 and out == a.read_text()
     assert sorted(os.listdir(tmp_path)) == ["a.toml", "b.toml", "c.toml"]  # no temporary files

@@ -89,11 +89,13 @@ def test_custom_pairs(tmp_path):
     w2, _ = png_size(plot.plot_failure_surface(synthetic_plan(), tmp_path / "b.png", pairs=[(1, 2), (4, 7)]))
     assert w2 < w3
     # pairs for a 3-DOF plan give 2-D projections instead of the 3-D picture
-    w, h = png_size(plot.plot_failure_surface(synthetic_plan("planar3r", 3), tmp_path / "c.png", pairs=[(1, 2), (2, 3)]))
+    w, h = png_size(plot.plot_failure_surface(synthetic_plan("planar3r", 3), tmp_path / "c.png",
+                                              pairs=[(1, 2), (2, 3)]))
     assert w > 1.5 * h
 
 
-@pytest.mark.parametrize("pairs, bad", [([(0, 3)], "joint 0"), ([(1, 3), (2, 9)], "joint 9"), ([(2, 2)], "joint 2 twice")])
+@pytest.mark.parametrize("pairs, bad", [([(0, 3)], "joint 0"), ([(1, 3), (2, 9)], "joint 9"),
+                                        ([(2, 2)], "joint 2 twice")])
 def test_bad_pairs(tmp_path, pairs, bad):
     with pytest.raises(ft.InputError, match=bad) as info:
         plot.plot_failure_surface(synthetic_plan(), tmp_path / "x.png", pairs=pairs)
@@ -130,7 +132,8 @@ def test_not_a_plan(tmp_path):
 def synthetic_trajectory(d: dict, joint: int = 2, lock: int = 4) -> dict:
     """A trial over the synthetic plan: nominal path up to sample ``lock``, then joint fixed."""
     nominal = np.asarray(d["surface_paths"][d["nominal_index"]])
-    q = np.vstack([nominal[: lock + 1], nominal[lock] + np.outer(np.linspace(0, 1, 6)[1:], nominal[-1] - nominal[lock])])
+    q = np.vstack([nominal[: lock + 1],
+                   nominal[lock] + np.outer(np.linspace(0, 1, 6)[1:], nominal[-1] - nominal[lock])])
     q[lock:, joint - 1] = nominal[lock, joint - 1]
     t = np.linspace(0.0, 1.0, len(q))
     return dict(time=t, qpos=q, fail_joint=np.int64(joint), fail_time=np.float64(t[lock]))
@@ -153,7 +156,8 @@ def test_trajectory_errors(tmp_path):
     with pytest.raises(ft.InputError, match="trajectory: no such file"):
         plot.plot_failure_surface(d, tmp_path / "x.png", trajectory=tmp_path / "none.npz")
     np.savez(tmp_path / "bad.npz", time=np.zeros(3))
-    with pytest.raises(ft.InputError, match=r"trajectory: .* is not a trajectory .npz \(needs time, qpos, fail_joint, fail_time; has time\)"):
+    with pytest.raises(ft.InputError, match=r"trajectory: .* is not a trajectory .npz "
+                                            r"\(needs time, qpos, fail_joint, fail_time; has time\)"):
         plot.plot_failure_surface(d, tmp_path / "x.png", trajectory=tmp_path / "bad.npz")
     t = synthetic_trajectory(d)
     t["qpos"] = t["qpos"][:, :5]
@@ -178,7 +182,8 @@ def campaign_records() -> list[dict]:
         joint = int(rng.integers(1, 5))
         critical = joint == 4
         reached = not critical or k % 3 == 0
-        recs.append({"scenario": "syn", "mode": "kinematic", "trial": k, "joint": joint, "time_s": float(rng.uniform(0, 1)),
+        recs.append({"scenario": "syn", "mode": "kinematic", "trial": k, "joint": joint,
+                     "time_s": float(rng.uniform(0, 1)),
                      "reached": reached, "position_error_m": 0.0 if reached else 0.14,
                      "min_clearance_m": float(rng.uniform(-0.01, 0.3)), "obstacle_contact_steps": int(k == 5),
                      "expected_tolerant": not critical})
@@ -192,7 +197,8 @@ def test_campaign_plot_from_jsonl(tmp_path):
 
     recs = campaign_records()
     path = tmp_path / "c.jsonl"
-    path.write_text(json.dumps({"format": "fttestbed.campaign/1", "seed": 0}) + "\n" + "".join(json.dumps(r) + "\n" for r in recs))
+    head = json.dumps({"format": "fttestbed.campaign/1", "seed": 0}) + "\n"
+    path.write_text(head + "".join(json.dumps(r) + "\n" for r in recs))
     a = campaign_plot.plot_campaign(path, tmp_path / "a.png")
     b = campaign_plot.plot_campaign(recs, tmp_path / "b.png")
     assert open(a, "rb").read() == open(b, "rb").read()  # header skipped; deterministic bytes
@@ -217,7 +223,8 @@ def test_campaign_plot_errors(tmp_path):
     (tmp_path / "bad.jsonl").write_text(head + rec + "not json\n" + rec)  # a broken line inside the file
     with pytest.raises(ft.InputError, match=r"campaign: '.*bad.jsonl' line 3: not a trial record"):
         campaign_plot.plot_campaign(tmp_path / "bad.jsonl", tmp_path / "x.png")
-    with pytest.raises(ft.InputError, match="campaign: record 0 has no field 'time_s'; needs joint, time_s, reached, min_clearance_m"):
+    with pytest.raises(ft.InputError,
+                       match="campaign: record 0 has no field 'time_s'; needs joint, time_s, reached, min_clearance_m"):
         campaign_plot.plot_campaign([{"joint": 1}], tmp_path / "x.png")
     with pytest.raises(ft.InputError, match="campaign: no trial records to plot"):
         campaign_plot.plot_campaign([], tmp_path / "x.png")

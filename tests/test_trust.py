@@ -77,7 +77,8 @@ def test_plan_records_digests(plans):
     assert d["inputs_digest"].startswith("sha256:") and list(d["inputs"]) == list(INPUT_FIELDS)
     assert d["content_digest"] == content_digest(d)
     assert d["inputs"] == binding.field_digests(load_scenario(PAPER_A))
-    assert "timing_s" not in d and json.loads(plans["a"].with_name("a.timing.json").read_text())["timing_s"]["total"] > 0
+    assert "timing_s" not in d
+    assert json.loads(plans["a"].with_name("a.timing.json").read_text())["timing_s"]["total"] > 0
 
 
 def test_good_plan_runs_exit_0(plans, capsys):
@@ -167,8 +168,10 @@ def test_joint4_tolerant_refused(plans, tmp_path, capsys):
     (lambda d: d["obstacles"][0].update(radius=-1), "obstacles: radius must be a number > 0"),
     (lambda d: d.pop("goal_pose"), "missing field 'goal_pose'"),
     (lambda d: d.update(theta_s=[d["theta_s"][0] + 0.1] + d["theta_s"][1:]), "theta_s is not on the scenario's start"),
-    (lambda d: d["surface_paths"][1][0].__setitem__(0, d["theta_s"][0] + 0.1), "surface_paths[1] does not start at theta_s"),
-    (lambda d: d["surface_paths"][2][-1].__setitem__(0, d["theta_s"][0] + 0.1), "surface_paths[2] ends off the goal pose"),
+    (lambda d: d["surface_paths"][1][0].__setitem__(0, d["theta_s"][0] + 0.1),
+     "surface_paths[1] does not start at theta_s"),
+    (lambda d: d["surface_paths"][2][-1].__setitem__(0, d["theta_s"][0] + 0.1),
+     "surface_paths[2] ends off the goal pose"),
 ])
 def test_malformed_plan_one_line(plans, tmp_path, capsys, edit, needle):
     p = edited(plans["a"], tmp_path, edit, rehash=True)

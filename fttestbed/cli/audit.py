@@ -15,6 +15,9 @@ Exit 0 when the audit ran (whatever the statuses), 2 on bad input.
 from __future__ import annotations
 
 import argparse
+import json
+
+import numpy as np
 
 from .common import EXIT_OK, finite_float, nonneg_int, positive_int
 from ..experiments.audit import DEFAULT_PLANNER, DEFAULT_TIME_LIMIT, PATH_POSE_TOL, PLANNERS, audit
@@ -63,10 +66,6 @@ def _setup_audit(sub: argparse._SubParsersAction) -> None:
 
 
 def _cmd_audit(args: argparse.Namespace) -> int:
-    import json
-
-    import numpy as np
-
     with staged_outputs() as stage:  # an unwritable -o / --plot fails before the audit
         out_json = stage(args.output)
         out_plot = stage(args.plot) if args.plot else None

@@ -123,6 +123,6 @@ def print_error(exc: BaseException) -> None:
     print(f"{PROG}: error: {error_message(exc)}", file=sys.stderr)
 
 
-__all__ = ["error_message", "EXIT_ERROR", "EXIT_FAILED", "EXIT_INTERRUPT", "EXIT_OK", "finite_float", "joint_pair", "positive_int",
-           "nonneg_int", "Parser", "print_error", "print_warning", "PROG", "seed_int", "trial_exit", "UsageError",
-           "write_or_print"]
+__all__ = ["error_message", "EXIT_ERROR", "EXIT_FAILED", "EXIT_INTERRUPT", "EXIT_OK", "finite_float", "joint_pair",
+           "positive_int", "nonneg_int", "Parser", "print_error", "print_warning", "PROG", "seed_int", "trial_exit",
+           "UsageError", "write_or_print"]

@@ -46,7 +46,8 @@ def _setup_demo(sub) -> None:
                    help=f"scenario TOML file (default: the bundled {Path(DEFAULT_SCENARIO).name})")
     p.add_argument("--seed", type=seed_int, default=0,
                    help="seed (integer >= 0) of the random failure joint and time (default 0)")
-    p.add_argument("--out", default="renders", metavar="DIR", help="output directory, created if missing (default: renders)")
+    p.add_argument("--out", default="renders", metavar="DIR",
+                   help="output directory, created if missing (default: renders)")
     p.set_defaults(func=_cmd_demo)
 
 
@@ -69,7 +70,8 @@ def _cmd_demo(args) -> int:
         print(f"   wrote {out_dir / (name + '_plan.json')} and {out_dir / fig.name}")
         rng = np.random.default_rng(args.seed)
         failure = LockedJointFailure.random(plan, rng)
-        print(f"2. simulate in MuJoCo dynamics: joint {failure.joint} locks at t = {failure.time:.2f} s (seed {args.seed})")
+        print(f"2. simulate in MuJoCo dynamics: joint {failure.joint} locks at t = {failure.time:.2f} s "
+              f"(seed {args.seed})")
         out = simulate(plan.scene, plan, failure=failure, mode="dynamic")
         print("   " + "\n   ".join(outcome_lines(out)))
         out.save_trajectory(npz)

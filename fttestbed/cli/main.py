@@ -1,35 +1,19 @@
-"""Command-line interface: ``fttestbed <command> ...`` (also ``python -m fttestbed``).
+"""The ``fttestbed`` entry point: build the parser from the command modules and run one command.
 
-Commands:
-
-* ``fttestbed info [--robot pa10]``: model summary and the MUJOCO_GL value.
-* ``fttestbed scenario random --seed S [--robot pa10] [-o FILE]``: a random paper-like
-  scenario as TOML (to FILE, else to stdout).
-* ``fttestbed scenario check FILE...``: validate scenario files (and IK reachability of
-  their start and goal poses) and print a summary of each.
-* ``fttestbed manifolds --robot pa10 --position X Y Z --euler-zxz A B C [--seed S] [-o m.json]
-  [--plot m.png]`` (planar3r: ``--position X Y``): all self-motion manifolds of a pose and
-  the measures (eqs. 10-13).
-* ``fttestbed measure [--robot pa10] [--samples N] [--seed S] [-o FILE]``: a robot's global
-  measures estimated from N random poses.
-* ``fttestbed plan SCENARIO -o plan.json [--seed S]``: the failure-tolerant planner.
-* ``fttestbed plot plan.json -o fig.png [--pairs 1,3 2,7 5,6]``: the failure surface.
-* ``fttestbed simulate|render``, ``campaign``, ``demo``: plan execution with failures.
-
+:func:`main` parses ``argv`` with the parser of every module in :data:`COMMAND_MODULES` (help
+order; the commands are listed in :mod:`fttestbed.cli`) and returns the command's exit code.
 Exit codes (every command; README "Exit codes"): 0 success (simulate/render/demo: the goal
-reached with zero obstacle contact); 1 the trial ran but missed the goal or touched an obstacle
-(also a critical-joint negative control, whose outcome line says the miss was expected); 2 bad
-input or usage: any ``fttestbed.FTError``, ``OSError`` (unreadable/unwritable file) or
-``ValueError`` becomes one line ``fttestbed: error: <message>`` on stderr (no traceback); 130
-interrupted (Ctrl-C). Outputs are staged (``fttestbed.io.staged_outputs``) and moved in only
-when the whole command succeeded, so a failed or interrupted command leaves no new file.
+reached with zero obstacle contact); 1 the trial ran but missed the goal or touched an
+obstacle (also a critical-joint negative control, whose outcome line says the miss was
+expected); 2 bad input or usage: any ``FTError``, ``OSError`` or ``ValueError`` becomes one
+line ``fttestbed: error: <message>`` on stderr (no traceback); 130 interrupted (Ctrl-C).
+Outputs are staged (:func:`fttestbed.io.staged_outputs`), so a failed command leaves no new file.
 
-One module per command group (info, scenario, manifolds, plan, sim, campaign, demo), each with
-``COMMANDS = [setup_fn, ...]``; this module gathers them from :data:`COMMAND_MODULES`. Adding a
-command ``foo``: in ``cli/foo.py`` write ``_setup_foo(sub)`` that calls ``sub.add_parser("foo",
-...)``, adds its arguments and ``set_defaults(func=_cmd_foo)``; write ``_cmd_foo(args) -> int``
-(raise FTError for bad input, return the exit code); set ``COMMANDS = [_setup_foo]`` and add the
-module to ``COMMAND_MODULES``. Shared argument types and the error format: :mod:`.common`.
+Adding a command ``foo``: in ``cli/foo.py`` write ``_setup_foo(sub)`` that calls
+``sub.add_parser("foo", ...)``, adds its arguments and ``set_defaults(func=_cmd_foo)``; write
+``_cmd_foo(args) -> int`` (raise FTError for bad input, return the exit code); set
+``COMMANDS = [_setup_foo]`` and add the module to :data:`COMMAND_MODULES`. Shared argument
+types and the error format: :mod:`.common`.
 """
 
 from __future__ import annotations
@@ -88,8 +72,8 @@ def main(argv: Sequence[str] | None = None) -> int:
         return EXIT_ERROR
 
 
-__all__ = ["build_parser", "COMMAND_MODULES", "COMMANDS", "error_message", "EXIT_ERROR", "EXIT_FAILED", "EXIT_INTERRUPT",
-           "EXIT_OK", "main"]
+__all__ = ["build_parser", "COMMAND_MODULES", "COMMANDS", "error_message", "EXIT_ERROR", "EXIT_FAILED",
+           "EXIT_INTERRUPT", "EXIT_OK", "main"]
 
 
 if __name__ == "__main__":

@@ -44,7 +44,8 @@ def _setup_scenario(sub: argparse._SubParsersAction) -> None:
                                     "start and goal poses, no start/goal tool point or robot base inside "
                                     "an obstacle, angles within +-1e4 deg, at most 100 random spheres) and "
                                     "print a summary. Exit 2 if any fails.")
-    c.add_argument("files", nargs="+", metavar="FILE", help="scenario TOML files (relative paths: from the working directory)")
+    c.add_argument("files", nargs="+", metavar="FILE",
+                   help="scenario TOML files (relative paths: from the working directory)")
     c.set_defaults(func=_cmd_scenario_check)
 
 

@@ -17,8 +17,9 @@ lock is reported as an expected miss), 2 on bad input; outputs are staged.
 from __future__ import annotations
 
 import argparse
-from dataclasses import fields
 import json
+from dataclasses import fields
+from pathlib import Path
 
 import numpy as np
 
@@ -220,15 +221,14 @@ def _setup_render(sub) -> None:
     p.add_argument("--snapshots", type=int, default=0, metavar="N", help="also write an N-frame snapshot strip PNG")
     p.add_argument("--camera", default="auto", choices=("auto", "front", "side", "top"),
                    help="camera direction (default auto: frames the arm, its path, the goal, near obstacles)")
-    p.add_argument("--size", default="640x480", metavar="WxH", help="frame (panel) size in pixels, even (default 640x480)")
+    p.add_argument("--size", default="640x480", metavar="WxH",
+                   help="frame (panel) size in pixels, even (default 640x480)")
     p.add_argument("--compare", action="store_true",
                    help="two panels in sync: this trial and the same plan without failure")
     p.set_defaults(func=_cmd_render)
 
 
 def _cmd_render(args) -> int:
-    from pathlib import Path
-
     size = parse_size(args.size)
     check_failure_args(args)
     with staged_outputs() as stage:  # an unwritable -o fails here: one line, exit 2, no ffmpeg

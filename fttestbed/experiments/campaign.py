@@ -213,7 +213,9 @@ def _validate(trials: Any, seed: Any, workers: Any, mode: str, joints: str, batc
         raise InputError(f"mode: unknown {mode!r}; valid: {', '.join(MODES)}")
     if joints not in JOINT_POOLS:
         raise InputError(f"joints: unknown {joints!r}; valid: {', '.join(JOINT_POOLS)}")
-    for name, v, lo in (("trials", trials, 1), ("seed", seed, 0), ("workers", workers, 1), ("batch", batch, 1), ("limit", limit, 0)):
+    checks = (("trials", trials, 1), ("seed", seed, 0), ("workers", workers, 1), ("batch", batch, 1),
+              ("limit", limit, 0))
+    for name, v, lo in checks:
         if v is None and name in ("batch", "limit"):
             continue
         if isinstance(v, bool) or not isinstance(v, (int, np.integer)) or int(v) < lo:

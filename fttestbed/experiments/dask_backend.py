@@ -41,7 +41,7 @@ def dashboard_available() -> bool:
 
 def start_local_cluster(workers: int) -> tuple[Any, Any]:
     """A ``LocalCluster`` of ``workers`` single-threaded worker processes and its Client."""
-    from distributed import Client, LocalCluster
+    from distributed import Client, LocalCluster  # dask: optional and heavy, only for --scheduler/client=
 
     # the worker processes inherit an ignored SIGINT: Ctrl-C is the client's to handle
     # (it stops submitting and writes what finished), not a traceback in every worker
@@ -64,7 +64,7 @@ def start_local_cluster(workers: int) -> tuple[Any, Any]:
 
 def connect(address: str) -> Any:
     """A Client of the scheduler at ``address``; InputError naming it if it does not answer."""
-    from distributed import Client
+    from distributed import Client  # dask: optional and heavy
 
     try:
         client = Client(address, timeout=CONNECT_TIMEOUT_S)
@@ -82,7 +82,7 @@ class DaskExecutor(Executor):
     """Runs trial chunks as Dask tasks; the payload is scattered to every worker once."""
 
     def __init__(self, payload: Payload, client: Any = None, scheduler: str | None = None, workers: int = 2) -> None:
-        from distributed import as_completed
+        from distributed import as_completed  # dask: optional and heavy
 
         self._own_client = client is None
         self._cluster = None
@@ -116,7 +116,7 @@ class DaskExecutor(Executor):
         return next(self._ac)
 
     def result(self, fut: Any, chunk: list[Trial]) -> list[dict]:
-        from distributed.client import FutureCancelledError
+        from distributed.client import FutureCancelledError  # dask: optional and heavy
 
         try:
             return fut.result()

@@ -47,13 +47,16 @@ POSE_TOL = 1e-6
 CONFIG_TOL = 1e-9
 
 MSG_UNBOUND = "{where}: the plan records no inputs digest (made by an older fttestbed?); re-plan it or pass --force"
-MSG_INPUTS_DIFFER = "{where}: the plan was made for other inputs than scenario {scenario!r}: first differing field {field!r}"
+MSG_INPUTS_DIFFER = ("{where}: the plan was made for other inputs than scenario {scenario!r}: "
+                     "first differing field {field!r}")
 MSG_CONTENT = "{where}: the plan's content was altered (content_digest does not match); re-plan it or pass --force"
 MSG_RECORD_DIFFERS = "{where}: the plan's {field} differ from scenario {scenario!r}"
 MSG_THETA_S = "{where}: theta_s is not on the scenario's start ({what})"
 MSG_SURFACE_PATH_START = "{where}: surface_paths[{k}] does not start at theta_s (off by {err:.3g} rad)"
-MSG_SURFACE_PATH_GOAL = "{where}: surface_paths[{k}] ends off the goal pose (position error {pos:.3g} m, orientation error {rot:.3g} rad)"
-MSG_GAMMA_GOAL = "{where}: gamma_g[{k}] is off the goal pose (position error {pos:.3g} m, orientation error {rot:.3g} rad)"
+MSG_SURFACE_PATH_GOAL = ("{where}: surface_paths[{k}] ends off the goal pose (position error {pos:.3g} m, "
+                         "orientation error {rot:.3g} rad)")
+MSG_GAMMA_GOAL = ("{where}: gamma_g[{k}] is off the goal pose (position error {pos:.3g} m, "
+                  "orientation error {rot:.3g} rad)")
 MSG_TOLERANT_EXCURSION = (
     "{where}: tolerant_joints lists joint {joint}, but its goal excursion {ex:.3g} rad is < {crit:g} rad "
     "(a critical joint)"
@@ -145,7 +148,8 @@ def check_consistency(record: PlanRecord, scenario: Scenario, where: str = "plan
     else:
         pos, rot = robot.pose_errors(ts, scenario.start_pose)
         if pos > POSE_TOL or rot > POSE_TOL:
-            raise InputError(MSG_THETA_S.format(where=where, what=f"position error {pos:.3g} m, orientation error {rot:.3g} rad"))
+            what = f"position error {pos:.3g} m, orientation error {rot:.3g} rad"
+            raise InputError(MSG_THETA_S.format(where=where, what=what))
     goal = scenario.goal_pose
     starts = np.abs(record.surface_paths[:, 0, :] - ts).max(axis=1)
     for k, err in enumerate(starts):

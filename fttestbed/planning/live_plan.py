@@ -48,7 +48,8 @@ class Plan(PlanRecord):
     def __post_init__(self) -> None:
         super().__post_init__()
         if self.scene.robot is not self.robot or self.robot.name != self.robot_name or self.robot.dof != self.dof:
-            raise InputError(f"plan: scene/robot do not match the record (robot {self.robot_name!r}, {self.dof} joints)")
+            raise InputError(f"plan: scene/robot do not match the record (robot {self.robot_name!r}, "
+                             f"{self.dof} joints)")
 
     @classmethod
     def from_record(cls, record: PlanRecord, where: str = "plan", surface_certified: bool = False) -> Plan:

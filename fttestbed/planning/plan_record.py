@@ -379,7 +379,8 @@ class PlanRecord:
     def table(self) -> str:
         """Table-I-style text: θ_s [deg] and where each H_i(θ_s) crosses γ_g (n.a. if critical)."""
         n = self.dof
-        head = " ".join(f"{'θs' + str(i + 1):>7}" for i in range(n)) + " |" + " ".join(f"{'H' + str(i + 1):>5}" for i in range(n))
+        head = (" ".join(f"{'θs' + str(i + 1):>7}" for i in range(n)) + " |"
+                + " ".join(f"{'H' + str(i + 1):>5}" for i in range(n)))
         vals = " ".join(f"{v:7.1f}" for v in np.degrees(self.theta_s))
         hits = " ".join(f"{'n.a.':>5}" if h is None else f"{h:5.2f}" for h in self.hyperplane_hits)
         lines = [head, f"{vals} |{hits}",

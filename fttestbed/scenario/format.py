@@ -24,6 +24,7 @@ from pathlib import Path
 from typing import Any
 from collections.abc import Mapping, Sequence
 
+import mujoco
 import numpy as np
 
 from ..collision.probe import SphereProbe
@@ -412,8 +413,6 @@ def _check_start(robot: Robot, q: np.ndarray, obstacles: Sequence[Sphere], margi
 
 def _base_point(robot: Robot) -> np.ndarray:
     """(3,) the robot base [m]: the anchor of joint 1 (it does not move with q)."""
-    import mujoco
-
     m = robot.model
     d = mujoco.MjData(m)
     mujoco.mj_kinematics(m, d)

@@ -40,7 +40,8 @@ RANDOM_SPARE_ROUNDS = 50
 
 
 MSG_NO_TASK = "random_scenario(seed={seed}): no valid random task in {draws} draws ({last})"
-MSG_SPARE = "random_scenario(seed={seed}): only {kept} of {count} spheres spare both the start and the goal configuration"
+MSG_SPARE = ("random_scenario(seed={seed}): only {kept} of {count} spheres spare both the start and the goal "
+             "configuration")
 
 
 def _pose_table(robot: Robot, pose: Pose) -> dict:

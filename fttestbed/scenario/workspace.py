@@ -3,7 +3,8 @@
 :func:`workspace` returns a :class:`Workspace`: the shoulder point (the last joint anchor, in
 chain order, that no joint moves), the reach (a triangle-inequality bound on the tool's
 distance from it along the kinematic chain, exact for arms that stretch straight) and, for
-a planar ``xy`` arm, the plane of motion (``plane_z``). :mod:`.obstacles` draws spheres in the shell (or annulus) between
+a planar ``xy`` arm, the plane of motion (``plane_z``). :mod:`.obstacles` draws spheres in
+the shell (or annulus) between
 ``RANDOM_INNER_RADIUS`` and the reach.
 
 Why: random scenarios (paper Section VI: ten spheres in the workspace) must put obstacles

@@ -150,7 +150,8 @@ def visible_fraction(eye: np.ndarray, targets: np.ndarray, occluders: np.ndarray
     return float(np.mean(~np.any(hit & ~inside, axis=1)))
 
 
-def auto_view(framing: Framing, planar: bool = False, fovy_deg: float = 45.0, aspect: float = 4 / 3) -> tuple[float, float]:
+def auto_view(framing: Framing, planar: bool = False, fovy_deg: float = 45.0,
+              aspect: float = 4 / 3) -> tuple[float, float]:
     """(azimuth, elevation) [deg] of the auto camera.
 
     Candidates every AUTO_AZIMUTH_STEP deg of azimuth at AUTO_ELEVATIONS; each is fitted

@@ -122,7 +122,8 @@ def plot_campaign(records: str | os.PathLike | Sequence[Mapping[str, Any]], out_
                 x = [float(r["time_s"]) for r in sel]
                 y = [min(_clear_mm(r), y_hi) for r in sel]  # no obstacle at all: drawn on the top edge
                 face = color if tolerant else "none"
-                label = ("reached, no contact" if success else "missed or contact") + ("" if tolerant else " (critical joint)")
+                label = (("reached, no contact" if success else "missed or contact")
+                         + ("" if tolerant else " (critical joint)"))
                 ax.scatter(x, y, s=30 if success else 46, marker=marker, facecolors=face, edgecolors=color,
                            linewidths=1.2, zorder=3, label=label)
         ax.axhline(0.0, color="0.2", lw=0.8, zorder=1, label="contact (0 mm)")

@@ -14,6 +14,7 @@ without a usable backend the error names ``MUJOCO_GL`` and the valid values.
 
 from __future__ import annotations
 
+import importlib
 import os
 from collections.abc import Callable
 
@@ -46,8 +47,6 @@ def backend_name() -> str:
 
 
 def _context_class(backend: str) -> Callable[[int, int], object]:
-    import importlib
-
     if backend not in BACKENDS:
         raise RenderError(MSG_BAD_BACKEND.format(backend=backend, valid=", ".join(BACKENDS)))
     return importlib.import_module(BACKENDS[backend]).GLContext
@@ -89,7 +88,8 @@ class OffscreenRenderer:
 
     def update_scene(self, data: mujoco.MjData, camera: mujoco.MjvCamera, option: mujoco.MjvOption) -> None:
         """Rebuild ``scene`` from ``data`` seen by ``camera`` (drops geoms added before)."""
-        mujoco.mjv_updateScene(self.model, data, option, self._pert, camera, mujoco.mjtCatBit.mjCAT_ALL.value, self.scene)
+        mujoco.mjv_updateScene(self.model, data, option, self._pert, camera, mujoco.mjtCatBit.mjCAT_ALL.value,
+                               self.scene)
 
     def add_geoms(self, data: mujoco.MjData, option: mujoco.MjvOption) -> int:
         """Append the geoms of another pose ``data`` (e.g. a ghost); return the first new index."""

@@ -18,6 +18,7 @@ from collections.abc import Sequence
 
 import mujoco
 import numpy as np
+from PIL import Image, ImageDraw, ImageFont
 
 #: Axis colours of a frame triad (x, y, z), RGBA 0..1.
 TRIAD_RGBA = ((0.95, 0.1, 0.1, 1.0), (0.1, 0.85, 0.1, 1.0), (0.15, 0.35, 1.0, 1.0))
@@ -89,10 +90,8 @@ def tint(scn: mujoco.MjvScene, first: int, rgba: Sequence[float]) -> None:
 # ----------------------------------------------------------------------------- text
 @lru_cache(maxsize=4)
 def _font(size: int):
-    from PIL import ImageFont
-
     try:
-        from matplotlib import font_manager
+        from matplotlib import font_manager  # matplotlib: heavy, loaded only when a caption is drawn
 
         return ImageFont.truetype(font_manager.findfont("DejaVu Sans"), size)
     except Exception:  # no matplotlib font: Pillow's built-in one
@@ -102,14 +101,12 @@ def _font(size: int):
 @lru_cache(maxsize=256)
 def _text_bitmap(text: str, size: int, rgb: tuple[int, int, int], box_alpha: int) -> tuple[np.ndarray, np.ndarray]:
     """(rgb (h, w, 3) float, alpha (h, w, 1) float) of ``text`` on a translucent dark box."""
-    from PIL import Image, ImageDraw
-
     font = _font(size)
-    l, t, r, b = font.getbbox(text)
+    left, top, right, bottom = font.getbbox(text)
     pad = max(2, size // 4)
-    w, h = r - l + 2 * pad, b - t + 2 * pad
+    w, h = right - left + 2 * pad, bottom - top + 2 * pad
     img = Image.new("RGBA", (w, h), (0, 0, 0, box_alpha))
-    ImageDraw.Draw(img).text((pad - l, pad - t), text, font=font, fill=(*rgb, 255))
+    ImageDraw.Draw(img).text((pad - left, pad - top), text, font=font, fill=(*rgb, 255))
     a = np.asarray(img, dtype=np.float32) / 255.0
     return a[..., :3] * 255.0, a[..., 3:4]
 

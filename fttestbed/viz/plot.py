@@ -116,7 +116,8 @@ def _executed(value: Any) -> ExecutedPath | None:
         return ExecutedPath(np.asarray(value.time, float), np.asarray(value.qpos, float),
                             int(value.fail_joint or 0), float(value.fail_time))
     except (AttributeError, TypeError, ValueError):
-        raise InputError(f"trajectory: expected a .npz path, an Outcome or an ExecutedPath, got {type(value).__name__}") from None
+        raise InputError("trajectory: expected a .npz path, an Outcome or an ExecutedPath, "
+                         f"got {type(value).__name__}") from None
 
 
 # ----------------------------------------------------------------------------- input
@@ -244,7 +245,8 @@ class _Surface:
         self.gamma = gamma[0] if gamma else np.zeros((0, dof))
         self.gamma_u = np.asarray(rec.gamma_u, dtype=float).reshape(-1)
         if len(self.gamma) and len(self.gamma_u) != len(self.gamma):
-            raise InputError(f"gamma_u: expected {len(self.gamma)} values (one per gamma_g point), got {len(self.gamma_u)}")
+            raise InputError(f"gamma_u: expected {len(self.gamma)} values (one per gamma_g point), "
+                             f"got {len(self.gamma_u)}")
         h = [np.nan if v is None else float(v) for v in rec.hyperplane_hits]
         if len(h) != dof:
             raise InputError(f"hyperplane_hits: expected {dof} values (one per joint), got {len(h)}")
@@ -316,6 +318,7 @@ class _Surface:
 
 # ----------------------------------------------------------------------------- output
 def new_figure(width: float, height: float):
+    # matplotlib is heavy (~0.3 s): imported only when a figure is drawn, never by ``import fttestbed``
     from matplotlib.backends.backend_agg import FigureCanvasAgg
     from matplotlib.figure import Figure
 
@@ -331,7 +334,7 @@ def save_figure(fig, out_path: str | os.PathLike) -> str:
         raise InputError(f"out_path: {str(path)!r} must end in one of {', '.join(FORMATS)}")
     path.parent.mkdir(parents=True, exist_ok=True)
     buf = _io.BytesIO()
-    from matplotlib import rc_context
+    from matplotlib import rc_context  # matplotlib: heavy, see new_figure
 
     with rc_context({"svg.hashsalt": "fttestbed"}):  # stable SVG ids: same bytes for the same figure
         fig.savefig(buf, format=fmt[1:], dpi=DPI, metadata=_METADATA[fmt])
@@ -393,7 +396,8 @@ def _draw_trial2(ax, s: _Surface, i: int, j: int, breaks: bool) -> None:
     _line2(ax, before, i, j, breaks, label="executed: nominal part", zorder=7, **_STYLE["executed"])
     if after is not None:
         _line2(ax, after, i, j, breaks, label=f"escape, $\\theta_{{{joint}}}$ locked", zorder=7, **_STYLE["escape"])
-        ax.plot([lock[i - 1]], [lock[j - 1]], "s", color="red", mec="black", ms=8, zorder=8, label=f"lock: joint {joint}")
+        ax.plot([lock[i - 1]], [lock[j - 1]], "s", color="red", mec="black", ms=8, zorder=8,
+                label=f"lock: joint {joint}")
     ax.plot([end[i - 1]], [end[j - 1]], "*", color="gold", mec="black", ms=13, zorder=8, label="end of the trial")
 
 
@@ -468,7 +472,7 @@ def _cube(ax, lo: np.ndarray, hi: np.ndarray) -> None:
 
 
 def _space3(s: _Surface, out_path) -> str:
-    from mpl_toolkits.mplot3d.art3d import Poly3DCollection
+    from mpl_toolkits.mplot3d.art3d import Poly3DCollection  # matplotlib: heavy, see new_figure
 
     fig = new_figure(7.0, 6.4)
     ax = fig.add_subplot(projection="3d")
@@ -523,7 +527,8 @@ def _space3(s: _Surface, out_path) -> str:
         _line3(ax, before, w, label="executed: nominal part", **_STYLE["executed"])
         if after is not None:
             _line3(ax, after, w, label=f"escape, $\\theta_{{{joint}}}$ locked", **_STYLE["escape"])
-            ax.scatter(*lock, color="red", marker="s", s=50, edgecolor="black", depthshade=False, label=f"lock: joint {joint}")
+            ax.scatter(*lock, color="red", marker="s", s=50, edgecolor="black", depthshade=False,
+                       label=f"lock: joint {joint}")
         ax.scatter(*end, color="gold", marker="*", s=120, edgecolor="black", depthshade=False, label="end of the trial")
     ax.scatter([0], [0], [0], color="black", s=30, depthshade=False, label="$\\theta_s$")
     ax.text(0, 0, 0, "  $\\theta_s$", fontsize=11)

@@ -1,32 +1,20 @@
 """Off-screen videos, GIFs and snapshot strips of a trial: the arm moving among its obstacles.
 
-``render_trajectory`` resamples a joint trajectory at the video frame rate, poses a copy of
-``scene.model`` frame by frame and renders it off-screen (:mod:`fttestbed.viz.gl`, EGL by
-default: Mesa's software EGL works on a CPU-only machine). Each frame shows, besides the arm
-and its sphere obstacles:
+:func:`render_tracks` (and its keyword forms :func:`render_trajectory`, one trial, and
+:func:`render_compare`, two in sync side by side) resamples each :class:`Track` at the frame
+rate, poses a copy of ``scene.model`` frame by frame and renders it off-screen
+(:mod:`.gl`, EGL by default: works on a CPU-only machine), as a frozen
+:class:`RenderOptions` says (size, fps, camera, caption, gif, snapshots, hold, ...). Each
+frame shows the goal triad and a ghost of the arm at the final configuration, the tool's
+traced path (cyan before the lock, yellow along the escape), the links carried by a locked
+joint in red with a "joint i locked" flash, obstacles closer than the margin tinted violet,
+and on the last frame the outcome ("goal reached: 0.0 mm, 0 contacts" or "goal missed by
+141 mm"). One fixed camera (:mod:`.camera`) frames the arm, path, goal and nearby obstacles.
 
-* the goal: the goal tool frame as an RGB triad and a translucent ghost of the arm at the
-  final configuration;
-* the tool's traced path up to now (cyan before the lock, yellow along the escape);
-* from the failure time on, the links carried by the locked joint in red, with a short
-  "joint i locked" flash;
-* obstacles closer than the scene's margin to the arm at that frame tinted violet;
-* on the last frame (and ``hold`` seconds after it) the outcome, e.g. "goal reached: 0.0 mm,
-  0 contacts" in green or "goal missed by 141 mm" in red.
-
-The camera (:mod:`fttestbed.viz.camera`) is fixed over the video and frames the arm, the
-tool path, the goal and the obstacles near the motion; ``camera`` picks the direction.
-``render_compare`` writes two trials side by side in sync (e.g. the failure trial and the
-same plan without failure), with one camera for both.
-
-Shadows and floor reflections are off by default: with Mesa's llvmpipe (CPU) EGL a
-640x480 PA-10 frame takes ~125-260 ms with shadows, ~22-28 ms without shadows and
-~16-18 ms without either (2 cores; ranges over runs under load). ``shadows=True`` turns
-both back on.
-
-Every output file is written atomically (a temporary file in the same folder, then
-``os.replace``), so an interrupted run leaves no half-written video or image. The same
-inputs give identical frames and byte-identical PNG snapshot strips.
+Why these defaults: shadows and reflections are off (Mesa's llvmpipe: ~125-260 ms per
+640x480 PA-10 frame with shadows, ~16-28 ms without; ``shadows=True`` turns them on). Every
+output is written atomically, and the same inputs give identical frames and byte-identical
+PNG strips, so renders can be compared in tests.
 """
 
 from __future__ import annotations
@@ -42,6 +30,8 @@ from typing import Any
 from collections.abc import Mapping, Sequence
 
 import mujoco
+import imageio.v2 as imageio
+import imageio.v3 as iio
 import numpy as np
 
 from ..collision.scene import Scene
@@ -326,7 +316,8 @@ class _Panel:
         self.fail_time = float("nan")
         if track.fail_joint is not None:
             self.fail_idx = robot.check_joint(track.fail_joint)
-            self.fail_time = float(t[0]) if track.fail_time is None else _finite_float(track.fail_time, "fail_time", "s")
+            self.fail_time = (float(t[0]) if track.fail_time is None
+                              else _finite_float(track.fail_time, "fail_time", "s"))
         elif track.fail_time is not None:
             raise InputError(f"fail_time: given ({track.fail_time!r}) without a fail_joint")
         if track.label is not None and not isinstance(track.label, str):
@@ -455,7 +446,8 @@ class _Frames:
         if failed:  # the locked joint itself, so even a small last link reads as "locked"
             add_sphere(scn, d.xanchor[p.fail_idx], 0.03 * self.reach + 0.02, LOCK_MARK_RGBA)
         if self.goal is not None:
-            add_triad(scn, self.goal[0], self.goal[1], length=0.09 * self.reach + 0.04, radius=0.005 * self.reach + 0.004)
+            add_triad(scn, self.goal[0], self.goal[1], length=0.09 * self.reach + 0.04,
+                      radius=0.005 * self.reach + 0.004)
         if self.trace and k > 0:
             rad = 0.003 * self.reach + 0.003
             lock = p.lock_frame if p.lock_frame is not None and p.lock_frame <= k else None
@@ -518,8 +510,6 @@ class _Mp4Writer:
     """Streams frames to ffmpeg (libx264, yuv420p) into a temporary file; ``commit`` renames."""
 
     def __init__(self, path: Path, fps: float):
-        import imageio.v2 as imageio
-
         self.path = path
         self.tmp = _tmp_path(path)
         try:
@@ -581,8 +571,6 @@ def _half(frame: np.ndarray) -> np.ndarray:
 
 
 def _gif_bytes(frames: list[np.ndarray], fps: float) -> bytes:
-    import imageio.v3 as iio
-
     return iio.imwrite("<bytes>", np.stack(frames), extension=".gif", duration=1000.0 / fps, loop=0)
 
 
@@ -819,7 +807,8 @@ def scene_camera(scene: Scene, qpos: np.ndarray, width: int = 640, height: int =
     g = _check_goal(goal)
     model = drawn_model(scene)
     site = int(mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_SITE, scene.robot.tool_site))
-    framing = framing_spheres(_DrawnScene(scene, model), np.atleast_2d(np.asarray(qpos, dtype=float)), None if g is None else g[0], site)
+    framing = framing_spheres(_DrawnScene(scene, model), np.atleast_2d(np.asarray(qpos, dtype=float)),
+                              None if g is None else g[0], site)
     fovy = float(model.vis.global_.fovy)
     if view is None:
         view = view_of(camera, framing, scene.robot.task == "xy", fovy, width / height)
@@ -858,7 +847,8 @@ def pixel_coords(scene: Scene, cam: mujoco.MjvCamera, points: np.ndarray, width:
     data = mujoco.MjData(model)
     mujoco.mj_kinematics(model, data)
     scn = mujoco.MjvScene(model, maxgeom=model.ngeom + 10)
-    mujoco.mjv_updateScene(model, data, mujoco.MjvOption(), mujoco.MjvPerturb(), cam, mujoco.mjtCatBit.mjCAT_ALL.value, scn)
+    mujoco.mjv_updateScene(model, data, mujoco.MjvOption(), mujoco.MjvPerturb(), cam,
+                           mujoco.mjtCatBit.mjCAT_ALL.value, scn)
     return project(mujoco.mjv_averageCamera(scn.camera[0], scn.camera[1]), points, width, height)
 
 
@@ -889,6 +879,7 @@ def frame_time(scene: Scene, q: Sequence[float] | None = None, width: int = 640,
 
 
 __all__ = [
-    "render_trajectory", "render_compare", "render_tracks", "RenderOptions", "Track", "Verdict", "RenderResult", "RenderError", "frame_time",
+    "render_trajectory", "render_compare", "render_tracks", "RenderOptions", "Track", "Verdict", "RenderResult",
+    "RenderError", "frame_time",
     "scene_camera", "pixel_coords", "parse_size", "CAMERAS", "drawn_model",
 ]
