@@ -299,6 +299,13 @@ def test_png_strip_is_deterministic(pa10_scene, tmp_path):
     assert np.array_equal(np.asarray(imageio.mimread(a.gif_path)), np.asarray(imageio.mimread(b.gif_path)))
 
 
+def test_gl_context_classes_are_gl_contexts():
+    """The renderer's GLContext protocol (make_current, free) is what the backend's class offers."""
+    cls = gl._context_class(gl.backend_name())
+    assert issubclass(cls, gl.GLContext)
+    assert not issubclass(int, gl.GLContext)
+
+
 def test_render_options_are_the_keyword_arguments(pa10_scene, tmp_path):
     """render_tracks with a RenderOptions draws what render_trajectory's keywords draw; the
     options are frozen and checked with the keyword arguments' one-line errors."""

@@ -17,6 +17,7 @@ from __future__ import annotations
 
 import argparse
 import sys
+from typing import NoReturn
 
 import numpy as np
 
@@ -38,7 +39,7 @@ class UsageError(Exception):
 class Parser(argparse.ArgumentParser):
     """An ArgumentParser whose usage errors raise :class:`UsageError` (one line, exit 2)."""
 
-    def error(self, message: str) -> None:  # argparse would print the usage block and exit
+    def error(self, message: str) -> NoReturn:  # argparse would print the usage block and exit
         raise UsageError(f"{message} (see '{self.prog} -h')")
 
 

@@ -40,7 +40,7 @@ def _pose_from_args(robot, position: Sequence[float], euler: Sequence[float] | N
             raise InputError(f"--position: robot {robot.name!r} needs X Y Z [m], got {len(pos)} numbers")
         if euler is None:
             raise InputError(f"--euler-zxz: robot {robot.name!r} has a 6-D pose task: give A B C [deg]")
-        return Pose.from_euler(pos, euler, "ZXZ")
+        return Pose.from_euler(position, euler, "ZXZ")
     if euler is not None:
         raise InputError(f"--euler-zxz: robot {robot.name!r} has a position-only task {robot.task!r}; remove it")
     if robot.task == "xy":

@@ -236,7 +236,8 @@ class _Done:
 
     def add(self, r: dict) -> None:
         self.line += 1
-        si = self.index.get(r.get("scenario"))
+        name = r.get("scenario")
+        si = self.index.get(name) if isinstance(name, str) else None
         k = r.get("trial")
         if si is None or isinstance(k, bool) or not isinstance(k, int) or not 0 <= k < self.trials:
             raise InputError(cfile.MSG_BAD_LINE.format(
@@ -305,8 +306,9 @@ def run_campaign(
     each trial's ``wall_time_s`` in its line (then lines are not byte-reproducible).
     The results do not depend on the executor or the worker count.
     """
-    spec = CampaignSpec(scenario_paths=tuple(scenario_paths), trials=trials, seed=seed, joints=joints, mode=mode,
-                        workers=workers, batch=batch, limit=limit, timing=timing, scheduler=scheduler)
+    spec = CampaignSpec(scenario_paths=tuple(str(p) for p in scenario_paths), trials=trials, seed=seed,
+                        joints=joints, mode=mode, workers=workers, batch=batch, limit=limit, timing=timing,
+                        scheduler=scheduler)
     return run_spec(spec, out_path, resume=resume, progress=progress, client=client)
 
 

@@ -64,7 +64,8 @@ class Executor(Protocol):
         return bool(fut.done())
 
     def close(self, cancel: bool = False) -> None:
-        pass
+        """Release the workers (``cancel``: drop chunks not started); nothing by default."""
+        return None
 
 
 class InlineExecutor(Executor):

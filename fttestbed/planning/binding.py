@@ -146,7 +146,7 @@ def check_consistency(record: PlanRecord, scenario: Scenario, where: str = "plan
         if err > CONFIG_TOL:
             raise InputError(MSG_THETA_S.format(where=where, what=f"off the pinned configuration by {err:.3g} rad"))
     else:
-        pos, rot = robot.pose_errors(ts, scenario.start_pose)
+        pos, rot = robot.pose_errors(ts, scenario.start_tool_pose())  # the start pose (no pinned start)
         if pos > POSE_TOL or rot > POSE_TOL:
             what = f"position error {pos:.3g} m, orientation error {rot:.3g} rad"
             raise InputError(MSG_THETA_S.format(where=where, what=what))

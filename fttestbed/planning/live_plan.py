@@ -74,13 +74,13 @@ class Plan(PlanRecord):
         return PlanRecord(**{f.name: getattr(self, f.name) for f in fields(PlanRecord)})
 
     @classmethod
-    def from_dict(cls, d: Mapping[str, Any], where: str = "plan") -> Plan:  # type: ignore[override]
+    def from_dict(cls, d: Mapping[str, Any], where: str = "plan") -> Plan:
         """The live plan of a plan.json dict; ``surface_certified`` if its content digest matches."""
         intact = isinstance(d, Mapping) and d.get("content_digest") == content_digest(d)
         return cls.from_record(PlanRecord.from_dict(d, where), where, surface_certified=intact)
 
     @classmethod
-    def load(cls, path: str | Path) -> Plan:  # type: ignore[override]
+    def load(cls, path: str | Path) -> Plan:
         return cls.from_dict(PlanRecord.read_json(path), str(Path(path)))
 
     @cached_property

@@ -130,7 +130,7 @@ class PlannerOptions:
     def tolerated(self, dof: int) -> tuple[int, ...]:
         """0-based joints requested by ``tolerate`` on a ``dof``-joint arm; InputError
         (naming ``planner.tolerate``) for a joint outside 1..dof."""
-        if self.tolerate == "all":
+        if isinstance(self.tolerate, str):  # "all" (validated)
             return tuple(range(dof))
         bad = [j for j in self.tolerate if j > dof]
         if bad:
@@ -160,7 +160,7 @@ class PlannerOptions:
                 raise ScenarioError(
                     MSG_OPT_UNKNOWN.format(where=where, label=f"{section}.{key}", valid=", ".join(by_name))
                 )
-        values = {}
+        values: dict[str, Any] = {}
         for name, f in by_name.items():
             if name not in d:
                 continue

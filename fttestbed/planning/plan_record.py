@@ -301,7 +301,7 @@ class PlanRecord:
             c, r = _finite(o["center"], (3,)), o["radius"]
             if isinstance(r, bool) or not isinstance(r, (int, float)) or not math.isfinite(r) or r <= 0:
                 raise ValueError(f"radius must be a number > 0 [m], got {r!r}")
-            return Sphere(tuple(float(x) for x in c), float(r))
+            return Sphere((float(c[0]), float(c[1]), float(c[2])), float(r))
 
         def hits(v: Any) -> tuple:
             out = tuple(None if h is None else float(h) for h in v)

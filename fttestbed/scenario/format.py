@@ -139,7 +139,7 @@ class Scenario:
 
     def start_tool_pose(self) -> Pose:
         """The start tool pose: ``start_pose``, or the FK of the pinned ``start_config``."""
-        return self.start_pose if self.start_pose is not None else self.robot.forward(self.start_config)
+        return _tool_pose(self.robot, self.start_pose, self.start_config)
 
     def scene(self, margin: float | None = None) -> Scene:
         """The robot among the obstacles; ``margin`` [m] defaults to ``planner.margin_m``."""
@@ -203,19 +203,19 @@ class Scenario:
                 self.planner) != (other.name, other.robot_ref(), other.robot.joint_limits,
                                   other.self_collision, other.floor, other.planner):
             return False
-        for a, b in ((self.start_config, other.start_config), (self.goal_config, other.goal_config)):
-            if (a is None) != (b is None) or (a is not None and np.abs(a - b).max() > tol):
+        for qa, qb in ((self.start_config, other.start_config), (self.goal_config, other.goal_config)):
+            if (qa is None) != (qb is None) or (qa is not None and qb is not None and np.abs(qa - qb).max() > tol):
                 return False
-        for a, b in ((self.start_pose, other.start_pose), (self.goal_pose, other.goal_pose)):
-            if (a is None) != (b is None):
+        for pa, pb in ((self.start_pose, other.start_pose), (self.goal_pose, other.goal_pose)):
+            if (pa is None) != (pb is None):
                 return False
-            if a is not None and (np.abs(a.position - b.position).max() > tol
-                                  or np.abs(a.rotation - b.rotation).max() > tol):
+            if pa is not None and pb is not None and (np.abs(pa.position - pb.position).max() > tol
+                                                      or np.abs(pa.rotation - pb.rotation).max() > tol):
                 return False
         if len(self.obstacles) != len(other.obstacles):
             return False
-        for a, b in zip(self.obstacles, other.obstacles):
-            if np.abs(np.subtract(a.center, b.center)).max() > tol or abs(a.radius - b.radius) > tol:
+        for oa, ob in zip(self.obstacles, other.obstacles):
+            if np.abs(np.subtract(oa.center, ob.center)).max() > tol or abs(oa.radius - ob.radius) > tol:
                 return False
         return True
 
@@ -232,7 +232,7 @@ class Scenario:
                 tool = r.forward(config)
                 lines.append(f"{what}: configuration_deg {_fmt(np.degrees(config))} "
                              f"(tool at {_fmt(tool.position, 4)} m)")
-            else:
+            elif pose is not None:
                 text = f"{what}: position {_fmt(pose.position, 4)} m"
                 if r.task == "pose":
                     text += f", euler_zxz_deg {_fmt(euler_zxz_deg(pose))}"
@@ -245,6 +245,15 @@ class Scenario:
         lines.append(text + ")")
         lines.append(f"planner: margin {self.planner.margin_m:g} m, seed {self.planner.seed}")
         return "\n".join(lines)
+
+
+def _tool_pose(robot: Robot, pose: Pose | None, config: np.ndarray | None) -> Pose:
+    """``pose``, or the forward kinematics of ``config`` when no pose is given (one of the two is)."""
+    if pose is not None:
+        return pose
+    if config is None:
+        raise ValueError("a start or goal needs a pose or a configuration")
+    return robot.forward(config)
 
 
 def _fmt(a: np.ndarray, digits: int = 2) -> str:
@@ -461,10 +470,9 @@ def scenario_from_dict(
     planner = PlannerOptions.from_dict(d.get("planner"), where, "planner")
     start_pose, start_config = _parse_pose(d, "start", robot, where)
     goal_pose, goal_config = _parse_pose(d, "goal", robot, where)
-    if goal_config is not None:
-        goal_pose = robot.forward(goal_config)
+    goal_pose = _tool_pose(robot, goal_pose, goal_config)  # a goal configuration: its forward kinematics
     obstacles = _parse_obstacles(d, where)
-    start_tool = start_pose if start_pose is not None else robot.forward(start_config)
+    start_tool = _tool_pose(robot, start_pose, start_config)
     points = (("start", start_tool.position), ("goal", goal_pose.position))
     _check_inside(robot, points, obstacles, where)  # explicit spheres: before any random draw
     rand = _parse_random(d, where)

@@ -17,6 +17,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
+from typing import Any
 from collections.abc import Sequence
 
 import numpy as np
@@ -38,7 +39,7 @@ MSG_RANDOM_FULL = (
 MSG_UNREACHABLE = "{where}: {error}"
 
 #: Paper Section VI: ten spheres of diameter 0.254 m (10 in).
-RANDOM_DEFAULTS = {"count": 10, "diameter": 0.254, "seed": 0}
+RANDOM_DEFAULTS: dict[str, Any] = {"count": 10, "diameter": 0.254, "seed": 0}
 #: Inner radius [m] of the random-obstacle shell around the shoulder point.
 RANDOM_INNER_RADIUS = 0.3
 #: Random draws allowed to place all spheres.
@@ -74,6 +75,8 @@ def reference_config(robot: Robot, start_pose: Pose | None, start_config: np.nda
     """
     if start_config is not None:
         return np.asarray(start_config, dtype=float)
+    if start_pose is None:
+        raise ValueError("reference_config: give a start pose or a start configuration")
     try:
         return require_reachable(robot, start_pose, rng, what="start").q
     except FTError as exc:
@@ -126,7 +129,7 @@ def generate_obstacles(
             continue
         if probe.clearance(c, radius) < margin:
             continue
-        sphere = Sphere(tuple(float(x) for x in c), radius)
+        sphere = Sphere((float(c[0]), float(c[1]), float(c[2])), radius)
         placed.append(sphere)
         others.append(sphere)
     if len(placed) < spec.count:

@@ -89,7 +89,7 @@ def random_scenario(seed: int, robot: str | Robot = "pa10", spread: float = RAND
         if np.linalg.norm(ps.position[:dims] - pg.position[:dims]) < RANDOM_MIN_TASK_DISTANCE:
             continue
         name = f"random_{seed}" if rob.name == "pa10" else f"random_{rob.name}_{seed}"
-        d = {
+        d: dict[str, Any] = {
             "name": name,
             "robot": robot_value(rob),
             "joint_limits": rob.joint_limits_mode,

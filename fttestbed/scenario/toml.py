@@ -67,6 +67,8 @@ def pose_dict(robot: Robot, pose: Pose | None, config: np.ndarray | None) -> dic
     """A [start]/[goal] table: ``configuration_deg``, or ``position`` (+ one orientation)."""
     if config is not None:
         return {"configuration_deg": [float(x) for x in np.degrees(config)]}
+    if pose is None:
+        raise ValueError("pose_dict: give a pose or a configuration")
     d: dict[str, Any] = {"position": [float(x) for x in pose.position]}
     if robot.task == "pose":
         euler = euler_zxz_deg(pose)

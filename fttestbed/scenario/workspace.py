@@ -48,12 +48,12 @@ def workspace(robot: Robot) -> Workspace:
     d = mujoco.MjData(m)
     rng = np.random.default_rng(12345)
     configs = [robot.qpos0, robot.home] + list(random_configuration(robot, rng, 8))
-    anchors = []
+    frames = []
     for q in configs:
         d.qpos[:] = q
         mujoco.mj_kinematics(m, d)
-        anchors.append(d.xanchor.copy())
-    anchors = np.array(anchors)  # (configs, njnt, 3)
+        frames.append(d.xanchor.copy())
+    anchors = np.array(frames)  # (configs, njnt, 3)
     fixed = np.abs(anchors - anchors[:1]).max(axis=(0, 2)) < 1e-9
     shoulder_joint = -1
     for j in range(m.njnt):

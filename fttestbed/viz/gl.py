@@ -17,6 +17,7 @@ from __future__ import annotations
 import importlib
 import os
 from collections.abc import Callable
+from typing import Protocol, runtime_checkable
 
 import mujoco
 import numpy as np
@@ -37,6 +38,17 @@ MSG_NO_GL = (
 MSG_BAD_BACKEND = "render: MUJOCO_GL={backend!r} is not an off-screen backend; valid: {valid}"
 
 
+@runtime_checkable
+class GLContext(Protocol):
+    """What the renderer needs of a GL context (``mujoco.egl`` / ``osmesa`` / ``glfw``.GLContext)."""
+
+    def make_current(self) -> None:
+        """Make this context current on the calling thread."""
+
+    def free(self) -> None:
+        """Release the context."""
+
+
 class RenderError(FTError):
     """No off-screen OpenGL context (EGL missing), or the video encoder failed."""
 
@@ -46,7 +58,7 @@ def backend_name() -> str:
     return os.environ.get("MUJOCO_GL", "").strip().lower() or DEFAULT_BACKEND
 
 
-def _context_class(backend: str) -> Callable[[int, int], object]:
+def _context_class(backend: str) -> Callable[[int, int], GLContext]:
     if backend not in BACKENDS:
         raise RenderError(MSG_BAD_BACKEND.format(backend=backend, valid=", ".join(BACKENDS)))
     return importlib.import_module(BACKENDS[backend]).GLContext
@@ -72,13 +84,13 @@ class OffscreenRenderer:
         self.scene.flags[mujoco.mjtRndFlag.mjRND_REFLECTION] = bool(shadows)
         self._pert = mujoco.MjvPerturb()
         self._rect = mujoco.MjrRect(0, 0, self.width, self.height)
-        self._gl = None
-        self._con = None
+        self._gl: GLContext | None = None
+        self._con: mujoco.MjrContext | None = None
         backend = backend_name()
         cls = _context_class(backend)
         try:
-            self._gl = cls(self.width, self.height)
-            self._gl.make_current()
+            gl = self._gl = cls(self.width, self.height)
+            gl.make_current()
             self._con = mujoco.MjrContext(model, mujoco.mjtFontScale.mjFONTSCALE_100.value)
             mujoco.mjr_setBuffer(mujoco.mjtFramebuffer.mjFB_OFFSCREEN.value, self._con)
         except Exception as exc:  # ImportError, mujoco.FatalError, GLError, RuntimeError ...
@@ -99,6 +111,8 @@ class OffscreenRenderer:
 
     def render(self, out: np.ndarray | None = None) -> np.ndarray:
         """Draw ``scene`` and read it back as (height, width, 3) uint8, top row first."""
+        if self._gl is None:
+            raise RenderError("render: the renderer is closed")
         self._gl.make_current()
         mujoco.mjr_render(self._rect, self.scene, self._con)
         mujoco.mjr_readPixels(self._flip, None, self._rect, self._con)
@@ -110,7 +124,8 @@ class OffscreenRenderer:
     def close(self) -> None:
         if self._con is not None:
             try:
-                self._gl.make_current()
+                if self._gl is not None:
+                    self._gl.make_current()
                 self._con.free()
             except Exception:
                 pass

@@ -18,6 +18,7 @@ from collections.abc import Sequence
 
 import mujoco
 import numpy as np
+from numpy.typing import ArrayLike
 from PIL import Image, ImageDraw, ImageFont
 
 #: Axis colours of a frame triad (x, y, z), RGBA 0..1.
@@ -39,7 +40,7 @@ def _new_geom(scn: mujoco.MjvScene, gtype: int, size, pos, mat, rgba) -> mujoco.
     return g
 
 
-def add_sphere(scn: mujoco.MjvScene, pos: Sequence[float], radius: float, rgba: Sequence[float]) -> None:
+def add_sphere(scn: mujoco.MjvScene, pos: ArrayLike, radius: float, rgba: Sequence[float]) -> None:
     """A sphere of ``radius`` [m] at ``pos`` (3,) [m]."""
     if _free(scn):
         _new_geom(scn, mujoco.mjtGeom.mjGEOM_SPHERE, (radius, 0, 0), pos, np.eye(3), rgba)
@@ -52,7 +53,7 @@ def _connector(scn: mujoco.MjvScene, a: np.ndarray, b: np.ndarray, radius: float
     mujoco.mjv_connector(g, gtype, radius, a, b)
 
 
-def add_triad(scn: mujoco.MjvScene, pos: Sequence[float], rot: np.ndarray, length: float = 0.12,
+def add_triad(scn: mujoco.MjvScene, pos: ArrayLike, rot: np.ndarray, length: float = 0.12,
               radius: float = 0.008, alpha: float = 1.0) -> None:
     """The frame (``pos`` (3,) [m], rotation ``rot`` (3, 3), columns = axes) as x/y/z rods."""
     p = np.asarray(pos, dtype=float)

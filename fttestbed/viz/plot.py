@@ -291,7 +291,7 @@ class _Surface:
 
     def hit_points(self) -> list[tuple[int, np.ndarray]]:
         """(joint (1-based), point on gamma_g) where H_i(theta_s) crosses gamma_g."""
-        out = []
+        out: list[tuple[int, np.ndarray]] = []
         if len(self.gamma) < 2:
             return out
         u = self.gamma_u
@@ -381,9 +381,8 @@ def _title(s: _Surface) -> str:
     return text
 
 
-def _trial_parts(s: _Surface):
+def _trial_parts(s: _Surface, tr: ExecutedPath):
     """(nominal part, escape part or None, lock point or None, end point, joint) relative to theta_s."""
-    tr = s.trajectory
     q = s.rel(tr.qpos)
     k = tr.lock_index
     if k is None:
@@ -391,8 +390,8 @@ def _trial_parts(s: _Surface):
     return q[: k + 1], q[k:], q[k], q[-1], int(tr.fail_joint)
 
 
-def _draw_trial2(ax, s: _Surface, i: int, j: int, breaks: bool) -> None:
-    before, after, lock, end, joint = _trial_parts(s)
+def _draw_trial2(ax, s: _Surface, tr: ExecutedPath, i: int, j: int, breaks: bool) -> None:
+    before, after, lock, end, joint = _trial_parts(s, tr)
     _line2(ax, before, i, j, breaks, label="executed: nominal part", zorder=7, **_STYLE["executed"])
     if after is not None:
         _line2(ax, after, i, j, breaks, label=f"escape, $\\theta_{{{joint}}}$ locked", zorder=7, **_STYLE["escape"])
@@ -435,7 +434,7 @@ def _panels(s: _Surface, pairs: list[tuple[int, int]], out_path) -> str:
             ax.plot([x], [y], "x", color="0.15", ms=5, mew=1.2, zorder=5)
             ax.annotate(f"H{joint}", (x, y), xytext=(-4, -11), textcoords="offset points", fontsize=7, color="0.15")
         if s.trajectory is not None:
-            _draw_trial2(ax, s, i, j, w)
+            _draw_trial2(ax, s, s.trajectory, i, j, w)
         ax.plot([0], [0], "o", color="black", ms=6, zorder=6, label="$\\theta_s$")
         ax.annotate("$\\theta_s$", (0, 0), xytext=(6, -12), textcoords="offset points", fontsize=11, zorder=6)
         ax.axhline(0, color="0.7", lw=0.6, zorder=1)
@@ -523,7 +522,7 @@ def _space3(s: _Surface, out_path) -> str:
         ax.scatter(*q, color="0.15", marker="x", s=20)
         ax.text(*q, f" H{joint}", color="0.15", fontsize=7)
     if s.trajectory is not None:
-        before, after, lock, end, joint = _trial_parts(s)
+        before, after, lock, end, joint = _trial_parts(s, s.trajectory)
         _line3(ax, before, w, label="executed: nominal part", **_STYLE["executed"])
         if after is not None:
             _line3(ax, after, w, label=f"escape, $\\theta_{{{joint}}}$ locked", **_STYLE["escape"])

@@ -27,7 +27,7 @@ import time as _time
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
-from collections.abc import Mapping, Sequence
+from collections.abc import Iterable, Mapping, Sequence
 
 import mujoco
 import imageio.v2 as imageio
@@ -218,8 +218,10 @@ def parse_size(value: object) -> tuple[int, int]:
     try:
         if isinstance(value, str):
             w, h = (int(p) for p in value.lower().split("x"))
+        elif isinstance(value, Iterable):
+            w, h = (int(p) for p in value)
         else:
-            w, h = (int(p) for p in value)  # type: ignore[union-attr]
+            raise TypeError(type(value).__name__)
     except (TypeError, ValueError):
         raise InputError(MSG_SIZE.format(value=value)) from None
     if not (16 <= w <= 8192 and 16 <= h <= 8192) or w % 2 or h % 2:
@@ -468,7 +470,8 @@ class _Frames:
         if text:
             blit_text(img, text, size, pad, pad, rgb)
         last = k == len(self.frame_t) - 1 or tk > p.t_end - 1.0 / self.fps + 1e-9
-        if failed and p.fail_time <= tk < p.fail_time + FLASH_S and not (p.verdict is not None and last):
+        if (failed and p.fail_idx is not None and p.fail_time <= tk < p.fail_time + FLASH_S
+                and not (p.verdict is not None and last)):
             age = (tk - p.fail_time) / FLASH_S
             opacity = 1.0 if age < 2.0 / 3.0 else 3.0 * (1.0 - age)
             banner(img, f"joint {p.fail_idx + 1} locked", int(round(H / 13)), (255, 90, 80), int(0.13 * H), opacity)
@@ -685,7 +688,7 @@ def render_tracks(scene: Scene, tracks: Sequence[Track], out_path: str | os.Path
             snapshot_path=str(snap) if snap is not None else None,
             wall_time=_time.perf_counter() - t_start,
             gif_path=str(gif_path) if gif_path is not None else None,
-            width=img.shape[1],
+            width=img.shape[1] if img is not None else width,
             height=height,
             fps=fps,
             frame_time=frames.render_time / max(nframes * len(frames.panels), 1),
@@ -855,17 +858,17 @@ def pixel_coords(scene: Scene, cam: mujoco.MjvCamera, points: np.ndarray, width:
 def frame_time(scene: Scene, q: Sequence[float] | None = None, width: int = 640, height: int = 480,
                shadows: bool = False, repeats: int = 10) -> float:
     """Mean time to pose and render one frame of ``scene`` at ``q`` (default: home) [s]."""
-    q = scene.robot.home if q is None else scene.robot.check_q(q)
+    qv = scene.robot.home if q is None else scene.robot.check_q(q)
     model = drawn_model(scene)
     model.vis.global_.offwidth = max(int(model.vis.global_.offwidth), width)
     model.vis.global_.offheight = max(int(model.vis.global_.offheight), height)
     data = mujoco.MjData(model)
-    cam = scene_camera(scene, np.asarray([q]), width, height)
+    cam = scene_camera(scene, np.asarray([qv]), width, height)
     opt = mujoco.MjvOption()
     opt.geomgroup[:] = VISIBLE_GROUPS
     with OffscreenRenderer(model, width, height, shadows=shadows) as renderer:
         out = np.empty((height, width, 3), dtype=np.uint8)
-        data.qpos[:] = q
+        data.qpos[:] = qv
         mujoco.mj_kinematics(model, data)
         mujoco.mj_camlight(model, data)
         renderer.update_scene(data, cam, opt)
