@@ -388,3 +388,27 @@ def test_binding_ignores_the_time_budget_but_not_the_tool_site(tmp_path):
         'robot = "pa10"', '[robot]\nname = "pa10"\ntool_site = "tool"', 1))
     assert binding.field_digests(load_scenario(other)) == binding.field_digests(s)
     assert binding.scenario_inputs(s)["robot"]["tool_site"] == "tool"
+
+
+def test_plan_json_has_no_legacy_robot_fields_and_old_plans_still_load(plans, tmp_path):
+    """plan.json records the robot once (``robot_spec``); a plan written before it was recorded
+    (``robot``, ``robot_path``, ``joint_limits`` instead) still loads, as the same robot."""
+    from fttestbed.planning.live_plan import Plan
+    from fttestbed.planning.plan_record import PlanRecord
+
+    d = json.loads(plans["a"].read_text())
+    assert not {"robot", "robot_path", "joint_limits"} & set(d)
+    assert d["robot_spec"] == {"ref": "pa10", "tool_site": "tool", "task": None, "joint_limits": False}
+    new = PlanRecord.from_dict(d)
+    old = {k: v for k, v in d.items() if k != "robot_spec"}
+    old.update(robot="pa10", robot_path="/elsewhere/pa10.xml", joint_limits=False)
+    rec = PlanRecord.from_dict(old)
+    assert rec.robot_spec == new.robot_spec and rec.robot_name == "pa10"
+    live = Plan.from_record(rec)
+    assert live.robot.name == "pa10" and live.robot.dof == 7 and not live.robot.joint_limits
+    assert np.array_equal(live.theta_s, new.theta_s)
+    # an MJCF robot of an old plan is loaded from its robot_path
+    old.update(robot="arm", robot_path="/models/arm.xml", joint_limits=True)
+    spec = PlanRecord.from_dict(old).robot_spec
+    assert (spec.ref, spec.tool_site, spec.task, spec.joint_limits) == ("/models/arm.xml", "tool", None, True)
+    assert PlanRecord.from_dict(old).robot_name == "arm"
