@@ -2,7 +2,13 @@
 
 Every error's message is one line naming the offending field and value (the CLI prints it
 as ``fttestbed: error: <message>``); :func:`first_line` is the one way to quote another
-exception inside such a line.
+exception inside such a line (its first line, or its type name when the message is empty).
+
+The subclasses say what went wrong, not where: :class:`InputError` (a bad argument value or
+shape), :class:`ScenarioError` (a scenario file; :class:`DrawError` when a random draw, not the
+file, failed), :class:`RobotError` (a model the testbed cannot use), :class:`UnreachableError`,
+:class:`PlanningError` (no tolerant plan; the message names the failed condition) and
+:class:`SimulationError`. Why one base: the CLI turns any :class:`FTError` into exit code 2.
 """
 
 from __future__ import annotations

@@ -1,27 +1,21 @@
 """A plan bound to its inputs: digests, and the checks a plan passes before it is executed.
 
 A plan depends on a scenario's robot (name, tool site, task, joint limits and the MJCF file's
-*content*), start, goal, obstacles, margin, self-collision and floor flags, planner options
-and the fttestbed version. :func:`scenario_inputs` gives each of these as canonical JSON data,
-:func:`field_digests` one sha256 per field (in :data:`INPUT_FIELDS` order) and
-:func:`inputs_digest` one over them all; plan.json records both (``inputs_digest``,
-``inputs``) plus ``content_digest``, a sha256 over the plan's own JSON (everything but the
-digest itself). The planner seed is recorded (``planner_seed``) but not part of the binding:
-any seed plans the same problem.
+*content*), start, goal, obstacles, margin, flags, planner options and the fttestbed version.
+:func:`scenario_inputs` gives each as canonical JSON data, :func:`field_digests` one sha256 per
+field (``plan_record.INPUT_FIELDS`` order); plan.json records them (``inputs``, with
+``inputs_digest`` over them and ``content_digest`` over the plan itself, both computed by the
+codec in :mod:`.plan_record`). The planner seed is recorded but not bound: any seed plans the
+same problem.
 
-:func:`verify_plan` is what ``simulate``/``render`` (and ``audit``) run on a ``--plan``:
-
-1. binding: the plan's recorded field digests equal the scenario's (else InputError naming
-   the first field that differs), and its ``content_digest`` matches its content;
-2. the record itself against the scenario (so a plan re-hashed after an edit is still caught):
-   robot, obstacles, margin, flags, start and goal;
-3. cheap consistency (:func:`check_consistency`): θ_s on the start, every surface path from
-   θ_s to a point of γ_g on the goal pose, γ_g on the goal pose, each tolerant joint with a
-   goal excursion >= CRITICAL_EXCURSION and its hyperplane H_i(θ_s) crossing γ_g (eq. 6), and
-   the nominal path clear of the scenario's obstacles.
-
-``force=True`` turns the binding refusals (1, 2) into warnings (returned); 3 always raises:
-a corrupted plan is an error, never a "REACHED".
+:func:`verify_plan` is what ``simulate``/``render``/``audit`` run on a ``--plan``: (1) the
+recorded field digests equal the scenario's (else InputError naming the first differing field)
+and the content digest matches; (2) the record itself against the scenario (robot, obstacles,
+margin, flags, goal: catches a plan re-hashed after an edit); (3) :func:`check_consistency`:
+θ_s on the start, every surface path from θ_s to the goal pose, γ_g on it, each tolerant joint
+with a goal excursion >= CRITICAL_EXCURSION and H_i(θ_s) crossing γ_g (eq. 6), and the nominal
+path clear of the obstacles. ``force=True`` turns (1) and (2) into returned warnings; (3) always
+raises: a corrupted plan is an error, never a "REACHED".
 """
 
 from __future__ import annotations

@@ -6,6 +6,10 @@ rebuilt from the record (obstacles, margin, flags), and the runtime escape on th
 (``escape_path(joint, q_now)``, :mod:`.escape`). It sits above both the record/codec and
 :mod:`.binding` (it records a scenario's input digests with :meth:`Plan.bound` and trusts
 a plan.json whose content digest matches), so neither of those imports it.
+
+``Plan.from_record`` loads the record's robot (``robot_spec``) and rebuilds its scene; the
+simulator runs a plan loaded with ``--plan`` in the scenario's own robot and scene instead
+(``cli.sim.load_or_plan``), never in a world the file describes.
 """
 
 from __future__ import annotations

@@ -6,7 +6,8 @@ returns the validated :class:`~.format.Scenario` of the two tool poses. The robo
 again by the scenario exactly as given (a :class:`Robot` keeps its tool site, task and
 joint-limit mode). Draws are retried only when they, not the inputs, were at fault: an
 unreachable start or obstacles that do not fit (:class:`~fttestbed.errors.DrawError`); any
-other error is raised at once (it would repeat on every draw).
+other error is raised at once (it would repeat on every draw). The CLI's ``scenario random``
+writes the result as TOML; the same seed and robot always give the same scenario.
 """
 
 from __future__ import annotations
