@@ -27,7 +27,7 @@ from collections.abc import Sequence
 from .trials import Payload, Trial, run_chunk
 
 #: Modules the local pool's forkserver imports once, before forking the workers.
-POOL_PRELOAD = ("fttestbed.experiments.trials", "fttestbed.sim", "fttestbed.planning.planner")
+POOL_PRELOAD = ("fttestbed.experiments.executors", "fttestbed.sim", "fttestbed.planning.planner")
 
 _POOL_PAYLOAD: list[Payload] = []
 

@@ -14,7 +14,6 @@ lets each import them without importing the other.
 
 from __future__ import annotations
 
-import signal
 import threading
 from dataclasses import dataclass
 from typing import Any
@@ -66,7 +65,6 @@ class Payload:
 
 
 _LOCAL = threading.local()  # per worker thread: {token: ([Plan, ...], [Simulator, ...])} (MjData is not thread-safe)
-_POOL_PAYLOAD: list[Payload] = []
 
 
 def _plans(payload: Payload) -> tuple[list, list]:
@@ -154,16 +152,6 @@ def _run_chunk(payload: Payload, trials: Sequence[Trial]) -> list[dict]:
         except Exception as exc:  # noqa: BLE001 - a trial that raises is a result, not a crash
             out.append(failed_record(t, path, f"{type(exc).__name__}: {exc}"))
     return out
-
-
-def _init_pool(payload: Payload) -> None:
-    signal.signal(signal.SIGINT, signal.SIG_IGN)  # Ctrl-C is the parent's to handle
-    _POOL_PAYLOAD[:] = [payload]
-
-
-def _pool_chunk(trials: Sequence[Trial]) -> list[dict]:
-    return run_chunk(_POOL_PAYLOAD[0], trials)
-
 
 
 __all__ = ["Trial", "Payload", "run_chunk", "failed_record", "OUTCOME_FIELDS"]
