@@ -1,4 +1,15 @@
-"""Exceptions of fttestbed: one base class, so callers (and the CLI) catch one type."""
+"""Exceptions of fttestbed: one base class, so callers (and the CLI) catch one type.
+
+Every error's message is one line naming the offending field and value (the CLI prints it
+as ``fttestbed: error: <message>``); :func:`first_line` is the one way to quote another
+exception inside such a line (its first line, or its type name when the message is empty).
+
+The subclasses say what went wrong, not where: :class:`InputError` (a bad argument value or
+shape), :class:`ScenarioError` (a scenario file; :class:`DrawError` when a random draw, not the
+file, failed), :class:`RobotError` (a model the testbed cannot use), :class:`UnreachableError`,
+:class:`PlanningError` (no tolerant plan; the message names the failed condition) and
+:class:`SimulationError`. Why one base: the CLI turns any :class:`FTError` into exit code 2.
+"""
 
 from __future__ import annotations
 
@@ -22,6 +33,11 @@ class ScenarioError(FTError):
     """Malformed or inconsistent scenario file."""
 
 
+class DrawError(ScenarioError):
+    """A random draw (IK seeds, obstacle placement) found no valid value; unlike the other
+    scenario errors it depends on the random numbers, so another draw may succeed."""
+
+
 class UnreachableError(FTError):
     """A task pose that inverse kinematics cannot reach."""
 
@@ -34,11 +50,20 @@ class SimulationError(FTError):
     """The simulator could not execute a request (bad failure spec, missing plan, ...)."""
 
 
+def first_line(exc: BaseException) -> str:
+    """The first line of ``exc``'s message, or its type name when the message is empty
+    (``str(exc).splitlines()[0]`` raises IndexError on an empty message)."""
+    lines = str(exc).strip().splitlines()
+    return lines[0] if lines else type(exc).__name__
+
+
 __all__ = [
+    "first_line",
     "FTError",
     "RobotError",
     "InputError",
     "ScenarioError",
+    "DrawError",
     "UnreachableError",
     "PlanningError",
     "SimulationError",

@@ -9,7 +9,9 @@ from pathlib import Path
 
 import pytest
 
+import fttestbed.cli.scenario as cli_scenario
 import fttestbed.scenario.format as S
+from fttestbed.scenario.random import random_scenario
 from fttestbed import cli
 from fttestbed.io import atomic_write
 
@@ -136,7 +138,7 @@ def test_scenario_random_deterministic(tmp_path, capsys):
     assert a.read_bytes() == b.read_bytes()
     assert a.read_bytes() != c.read_bytes()
     s = S.load_scenario(a)
-    assert s.isclose(S.random_scenario(5))
+    assert s.isclose(random_scenario(5))
     code, out, _ = run(["scenario", "random", "--seed", "5"], capsys)  # stdout
     assert code == 0 and out == a.read_text()
     assert sorted(os.listdir(tmp_path)) == ["a.toml", "b.toml", "c.toml"]  # no temporary files
@@ -178,14 +180,14 @@ def test_interrupt_and_value_error(monkeypatch, capsys):
     def interrupted(*_a, **_k):
         raise KeyboardInterrupt
 
-    monkeypatch.setattr(S, "random_scenario", interrupted)
+    monkeypatch.setattr(cli_scenario, "random_scenario", interrupted)
     code, _, err = run(["scenario", "random", "--seed", "1"], capsys)
     assert code == 130 and err == "fttestbed: interrupted\n"
 
     def bad_value(*_a, **_k):
         raise ValueError("could not convert string to float: 'x'\nsecond line")
 
-    monkeypatch.setattr(S, "random_scenario", bad_value)
+    monkeypatch.setattr(cli_scenario, "random_scenario", bad_value)
     code, _, err = run(["scenario", "random", "--seed", "1"], capsys)
     assert code == 2
     assert one_error_line(err) == "could not convert string to float: 'x'; second line"

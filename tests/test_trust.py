@@ -20,9 +20,10 @@ from fttestbed import cli
 from fttestbed.cli.common import EXIT_ERROR, EXIT_FAILED, EXIT_OK, trial_exit
 from fttestbed.io import staged_outputs
 from fttestbed.planning import binding
-from fttestbed.planning.binding import content_digest
+from fttestbed.planning.plan_record import INPUT_FIELDS, content_digest
 from fttestbed.resources import SCENARIOS_DIR
-from fttestbed.scenario import format as fmt
+from fttestbed.errors import ScenarioError
+from fttestbed.scenario import validate
 from fttestbed.scenario.format import load_scenario
 
 REPO = Path(__file__).resolve().parents[1]
@@ -73,10 +74,11 @@ SIM = ["--fail-joint", "2", "--fail-time", "0.5", "--mode", "kinematic"]
 # ------------------------------------------------------------- 1. plans bound to inputs
 def test_plan_records_digests(plans):
     d = json.loads(plans["a"].read_text())
-    assert d["inputs_digest"].startswith("sha256:") and list(d["inputs"]) == list(binding.INPUT_FIELDS)
+    assert d["inputs_digest"].startswith("sha256:") and list(d["inputs"]) == list(INPUT_FIELDS)
     assert d["content_digest"] == content_digest(d)
     assert d["inputs"] == binding.field_digests(load_scenario(PAPER_A))
-    assert "timing_s" not in d and json.loads(plans["a"].with_name("a.timing.json").read_text())["timing_s"]["total"] > 0
+    assert "timing_s" not in d
+    assert json.loads(plans["a"].with_name("a.timing.json").read_text())["timing_s"]["total"] > 0
 
 
 def test_good_plan_runs_exit_0(plans, capsys):
@@ -166,8 +168,10 @@ def test_joint4_tolerant_refused(plans, tmp_path, capsys):
     (lambda d: d["obstacles"][0].update(radius=-1), "obstacles: radius must be a number > 0"),
     (lambda d: d.pop("goal_pose"), "missing field 'goal_pose'"),
     (lambda d: d.update(theta_s=[d["theta_s"][0] + 0.1] + d["theta_s"][1:]), "theta_s is not on the scenario's start"),
-    (lambda d: d["surface_paths"][1][0].__setitem__(0, d["theta_s"][0] + 0.1), "surface_paths[1] does not start at theta_s"),
-    (lambda d: d["surface_paths"][2][-1].__setitem__(0, d["theta_s"][0] + 0.1), "surface_paths[2] ends off the goal pose"),
+    (lambda d: d["surface_paths"][1][0].__setitem__(0, d["theta_s"][0] + 0.1),
+     "surface_paths[1] does not start at theta_s"),
+    (lambda d: d["surface_paths"][2][-1].__setitem__(0, d["theta_s"][0] + 0.1),
+     "surface_paths[2] ends off the goal pose"),
 ])
 def test_malformed_plan_one_line(plans, tmp_path, capsys, edit, needle):
     p = edited(plans["a"], tmp_path, edit, rehash=True)
@@ -306,10 +310,10 @@ def test_configuration_angle_range(tmp_path):
         "[goal]" + SCEN.split("[goal]")[1]
     p = tmp_path / "cfg.toml"
     p.write_text(t)
-    with pytest.raises(fmt.ScenarioError) as exc:
+    with pytest.raises(ScenarioError) as exc:
         load_scenario(p)
-    assert str(exc.value) == fmt.MSG_ANGLE_RANGE.format(where=str(p), key="start.configuration_deg[3]",
-                                                        max=fmt.MAX_ANGLE_DEG, value=1e300)
+    assert str(exc.value) == validate.MSG_ANGLE_RANGE.format(where=str(p), key="start.configuration_deg[3]",
+                                                        max=validate.MAX_ANGLE_DEG, value=1e300)
 
 
 # --------------------------------------------------------------- 7. reproducible bytes
@@ -360,9 +364,7 @@ def test_every_command_and_option_has_help():
 
 
 def test_interrupted_simulate_exit_130_no_outputs(plans, tmp_path, capsys, monkeypatch):
-    import importlib
-
-    sim_mod = importlib.import_module("fttestbed.sim.trial")  # the trial module
+    import fttestbed.cli.sim as sim_mod  # the command module: patch the simulate it calls
 
     def interrupted(*args, **kwargs):
         raise KeyboardInterrupt
@@ -386,3 +388,27 @@ def test_binding_ignores_the_time_budget_but_not_the_tool_site(tmp_path):
         'robot = "pa10"', '[robot]\nname = "pa10"\ntool_site = "tool"', 1))
     assert binding.field_digests(load_scenario(other)) == binding.field_digests(s)
     assert binding.scenario_inputs(s)["robot"]["tool_site"] == "tool"
+
+
+def test_plan_json_has_no_legacy_robot_fields_and_old_plans_still_load(plans, tmp_path):
+    """plan.json records the robot once (``robot_spec``); a plan written before it was recorded
+    (``robot``, ``robot_path``, ``joint_limits`` instead) still loads, as the same robot."""
+    from fttestbed.planning.live_plan import Plan
+    from fttestbed.planning.plan_record import PlanRecord
+
+    d = json.loads(plans["a"].read_text())
+    assert not {"robot", "robot_path", "joint_limits"} & set(d)
+    assert d["robot_spec"] == {"ref": "pa10", "tool_site": "tool", "task": None, "joint_limits": False}
+    new = PlanRecord.from_dict(d)
+    old = {k: v for k, v in d.items() if k != "robot_spec"}
+    old.update(robot="pa10", robot_path="/elsewhere/pa10.xml", joint_limits=False)
+    rec = PlanRecord.from_dict(old)
+    assert rec.robot_spec == new.robot_spec and rec.robot_name == "pa10"
+    live = Plan.from_record(rec)
+    assert live.robot.name == "pa10" and live.robot.dof == 7 and not live.robot.joint_limits
+    assert np.array_equal(live.theta_s, new.theta_s)
+    # an MJCF robot of an old plan is loaded from its robot_path
+    old.update(robot="arm", robot_path="/models/arm.xml", joint_limits=True)
+    spec = PlanRecord.from_dict(old).robot_spec
+    assert (spec.ref, spec.tool_site, spec.task, spec.joint_limits) == ("/models/arm.xml", "tool", None, True)
+    assert PlanRecord.from_dict(old).robot_name == "arm"

@@ -1,14 +1,32 @@
 """``fttestbed audit``: the exhaustive per-instant failure-tolerance check of a path ([14]).
 
-Writes audit.json (format ``fttestbed.audit/1``), optionally the map picture, and prints the
-map as a text table. Exit 0 when the audit ran (whatever the statuses), 2 on bad input.
+Reads a scenario and a path (a plan's nominal path with ``--plan``, or a path file), and
+for each sampled instant and each joint asks whether a collision-free motion to the goal
+exists with that joint locked there (:func:`fttestbed.experiments.audit.audit`: OMPL search
+with certified edges, ``--planner`` and ``--time-limit`` per cell). Writes audit.json
+(format ``fttestbed.audit/1``), optionally the map picture, and prints the map as a text
+table.
+
+Why a command: the audit is the independent baseline the planner's guarantee is compared
+with; running it from the CLI on the same scenario and plan files keeps the two comparable.
+Exit 0 when the audit ran (whatever the statuses), 2 on bad input.
 """
 
 from __future__ import annotations
 
 import argparse
+import json
+
+import numpy as np
 
 from .common import EXIT_OK, finite_float, nonneg_int, positive_int
+from ..experiments.audit import DEFAULT_PLANNER, DEFAULT_TIME_LIMIT, audit
+from ..experiments.audit_ompl import PLANNERS
+from ..experiments.audit_paths import PATH_POSE_TOL
+from ..io import atomic_write, staged_outputs
+from ..planning.plan_record import PlanRecord
+from ..scenario.format import load_scenario
+from ..viz.audit_plot import plot_audit
 
 
 def _joint_list(text: str) -> list[int]:
@@ -19,10 +37,6 @@ def _joint_list(text: str) -> list[int]:
 
 
 def _setup_audit(sub: argparse._SubParsersAction) -> None:
-    from ..experiments.audit import DEFAULT_PLANNER, DEFAULT_TIME_LIMIT
-    from ..experiments.audit_ompl import PLANNERS
-    from ..experiments.audit_paths import PATH_POSE_TOL
-
     p = sub.add_parser(
         "audit", help="exhaustive per-instant check of a path: where would a locked joint strand the arm?",
         description="For each selected joint and each of N instants along a path (evenly in the path "
@@ -55,16 +69,6 @@ def _setup_audit(sub: argparse._SubParsersAction) -> None:
 
 
 def _cmd_audit(args: argparse.Namespace) -> int:
-    import json
-
-    import numpy as np
-
-    from ..experiments.audit import audit
-    from ..io import atomic_write, staged_outputs
-    from ..planning.plan import PlanRecord
-    from ..scenario.format import load_scenario
-    from ..viz.audit_plot import plot_audit
-
     with staged_outputs() as stage:  # an unwritable -o / --plot fails before the audit
         out_json = stage(args.output)
         out_plot = stage(args.plot) if args.plot else None

@@ -1,8 +1,13 @@
 """``fttestbed campaign``: a randomized failure-injection campaign (JSON lines, resumable).
 
-Runs on a local process pool (default), a Dask ``LocalCluster`` (``--scheduler local``) or an
-existing Dask cluster (``--scheduler tcp://HOST:PORT``). Exit 0 if every trial of an
-expected-tolerant joint reached the goal without obstacle contact, 1 if any did not (they
+Runs ``--trials`` locked-joint trials per scenario (:func:`fttestbed.experiments.campaign.run_campaign`)
+on a local process pool (default), a Dask ``LocalCluster`` (``--scheduler local``) or an
+existing Dask cluster (``--scheduler tcp://HOST:PORT``), writing one JSON line per trial to
+``-o`` in trial order (the same inputs give the same bytes on any executor); ``--resume``
+continues a file, ``--plot`` draws the campaign picture (:mod:`fttestbed.viz.campaign_plot`).
+
+Why: the campaign is the statistical check of the guarantee -- every expected-tolerant trial
+must reach the goal without contact. Exit 0 if every such trial did, 1 if any did not (they
 are listed with their replay commands), 2 on bad input, 130 on Ctrl-C (finished trials are
 in the file; ``--resume`` continues).
 """
@@ -11,6 +16,10 @@ from __future__ import annotations
 
 
 from .common import EXIT_FAILED, EXIT_OK, positive_int, seed_int
+from ..experiments.campaign import run_campaign
+from ..io import staged_outputs
+from ..viz.campaign_plot import plot_campaign
+from ..viz.plot import check_output_path
 
 #: Failed expected-tolerant trials listed with their replay command (the count is always printed).
 MAX_LISTED = 20
@@ -55,10 +64,6 @@ def _setup_campaign(sub) -> None:
 
 
 def _cmd_campaign(args) -> int:
-    from ..io import staged_outputs
-    from ..viz.campaign_plot import plot_campaign
-    from ..viz.plot import check_output_path
-
     if args.plot:
         check_output_path(args.plot)
     with staged_outputs() as stage:  # the picture appears only if the campaign ran to its end
@@ -71,8 +76,6 @@ def _cmd_campaign(args) -> int:
 
 
 def _run(args) -> int:
-    from ..experiments.campaign import run_campaign
-
     res = run_campaign(args.scenarios, args.trials, args.seed, args.output, joints=args.joints, mode=args.mode,
                        workers=args.workers, resume=args.resume, progress=args.progress, scheduler=args.scheduler,
                        batch=args.batch, limit=args.limit, timing=args.timing)

@@ -1,10 +1,23 @@
 """What every command module shares: the parser class, argument types, exit codes, the one-line
-error format and the output helper."""
+error format and the output helpers.
+
+* :class:`Parser`: an ``ArgumentParser`` whose usage errors raise :class:`UsageError`, so they
+  are reported like any other error (one line, exit 2) instead of argparse's usage block;
+* argument types that reject bad values with a one-line message (``nonneg_int``,
+  ``positive_int``, ``finite_float``, ``joint_pair``, ``seed_int``);
+* the exit codes (``EXIT_OK``, ``EXIT_FAILED``, ``EXIT_ERROR``, ``EXIT_INTERRUPT``) and
+  :func:`trial_exit`, the code of a simulated trial's outcome;
+* :func:`error_message` / :func:`print_error` / :func:`print_warning`: ``fttestbed: error:
+  <one line>`` on stderr; :func:`write_or_print`: a text output to a file or stdout.
+
+Why one module: every command reports errors and exits the same way (README "Exit codes").
+"""
 
 from __future__ import annotations
 
 import argparse
 import sys
+from typing import NoReturn
 
 import numpy as np
 
@@ -26,7 +39,7 @@ class UsageError(Exception):
 class Parser(argparse.ArgumentParser):
     """An ArgumentParser whose usage errors raise :class:`UsageError` (one line, exit 2)."""
 
-    def error(self, message: str) -> None:  # argparse would print the usage block and exit
+    def error(self, message: str) -> NoReturn:  # argparse would print the usage block and exit
         raise UsageError(f"{message} (see '{self.prog} -h')")
 
 
@@ -111,6 +124,6 @@ def print_error(exc: BaseException) -> None:
     print(f"{PROG}: error: {error_message(exc)}", file=sys.stderr)
 
 
-__all__ = ["error_message", "EXIT_ERROR", "EXIT_FAILED", "EXIT_INTERRUPT", "EXIT_OK", "finite_float", "joint_pair", "positive_int",
-           "nonneg_int", "Parser", "print_error", "print_warning", "PROG", "seed_int", "trial_exit", "UsageError",
-           "write_or_print"]
+__all__ = ["error_message", "EXIT_ERROR", "EXIT_FAILED", "EXIT_INTERRUPT", "EXIT_OK", "finite_float", "joint_pair",
+           "positive_int", "nonneg_int", "Parser", "print_error", "print_warning", "PROG", "seed_int", "trial_exit",
+           "UsageError", "write_or_print"]

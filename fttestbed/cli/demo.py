@@ -1,4 +1,17 @@
-"""``fttestbed demo``: the main job -- plan a paper scenario, simulate a random failure, render."""
+"""``fttestbed demo``: the main job -- plan a paper scenario, simulate a random failure, render.
+
+Plans ``--scenario`` (default: the bundled paper_a), prints the Table-I-style summary, locks
+a random tolerant joint at a random time drawn from ``--seed`` (``LockedJointFailure.random``,
+the library's draw), simulates it in MuJoCo dynamics and writes to ``--out``: the bound plan
+JSON (+ ``.timing.json``), the Fig.-4 failure-surface plot, the trajectory (npz), an mp4 and
+a snapshot strip. Every output is staged (``io.staged_outputs``): a failed or interrupted
+demo leaves no new file.
+
+Why its own module: it is the one command that chains every stage (plan, plot, simulate,
+render) with the same helpers the single-stage commands use (:mod:`.sim`'s outcome lines
+and render call), so its output matches theirs. Exit 0 only when the goal was reached with
+zero obstacle contact (``common.trial_exit``).
+"""
 
 from __future__ import annotations
 
@@ -9,6 +22,13 @@ import numpy as np
 from ..resources import DEFAULT_SCENARIO
 from .common import EXIT_FAILED, seed_int, trial_exit
 from .sim import outcome_lines, render_outcome
+from ..io import atomic_write, staged_outputs
+from ..planning.plan_record import timing_path
+from ..planning.planner import plan as make_plan
+from ..scenario.format import load_scenario
+from ..sim.failure import LockedJointFailure
+from ..sim.trial import simulate
+from ..viz.plot import plot_failure_surface
 
 #: Exit code of a demo whose simulated arm did not reach the goal cleanly (common.EXIT_FAILED).
 EXIT_NOT_REACHED = EXIT_FAILED
@@ -26,19 +46,12 @@ def _setup_demo(sub) -> None:
                    help=f"scenario TOML file (default: the bundled {Path(DEFAULT_SCENARIO).name})")
     p.add_argument("--seed", type=seed_int, default=0,
                    help="seed (integer >= 0) of the random failure joint and time (default 0)")
-    p.add_argument("--out", default="renders", metavar="DIR", help="output directory, created if missing (default: renders)")
+    p.add_argument("--out", default="renders", metavar="DIR",
+                   help="output directory, created if missing (default: renders)")
     p.set_defaults(func=_cmd_demo)
 
 
 def _cmd_demo(args) -> int:
-    from ..io import atomic_write, staged_outputs
-    from ..planning.plan import timing_path
-    from ..planning.planner import plan as make_plan
-    from ..viz.plot import plot_failure_surface
-    from ..scenario.format import load_scenario
-    from ..sim.failure import LockedJointFailure
-    from ..sim.trial import simulate
-
     out_dir = Path(args.out)
     scenario = load_scenario(args.scenario)  # before creating anything
     name = scenario.name
@@ -57,7 +70,8 @@ def _cmd_demo(args) -> int:
         print(f"   wrote {out_dir / (name + '_plan.json')} and {out_dir / fig.name}")
         rng = np.random.default_rng(args.seed)
         failure = LockedJointFailure.random(plan, rng)
-        print(f"2. simulate in MuJoCo dynamics: joint {failure.joint} locks at t = {failure.time:.2f} s (seed {args.seed})")
+        print(f"2. simulate in MuJoCo dynamics: joint {failure.joint} locks at t = {failure.time:.2f} s "
+              f"(seed {args.seed})")
         out = simulate(plan.scene, plan, failure=failure, mode="dynamic")
         print("   " + "\n   ".join(outcome_lines(out)))
         out.save_trajectory(npz)

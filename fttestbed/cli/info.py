@@ -1,4 +1,15 @@
-"""``fttestbed info``: a robot model's summary and the rendering backend."""
+"""``fttestbed info``: a robot model's summary and the rendering backend.
+
+Prints the robot's joints (names, limits recorded in the model and whether they are
+enforced), its task and redundancy, link lengths, masses, the Lipschitz bound of the tool
+and the reachable workspace (:mod:`fttestbed.scenario.workspace`), plus the ``MUJOCO_GL``
+value the renderer will use. ``--robot`` takes a bundled name or an MJCF path,
+``--tool-site`` the site that is the tool point (Menagerie arms: ``attachment_site``).
+
+Why: the first thing to check when bringing a new arm: that fttestbed reads its joints,
+tool site and limits as intended, before writing a scenario for it. Exit 0, or 2 on a
+model it cannot use (one line naming the problem).
+"""
 
 from __future__ import annotations
 
@@ -10,6 +21,7 @@ import numpy as np
 
 from ..kinematics.robot import ROBOTS, TOOL_SITE, load_robot
 from .common import EXIT_OK
+from ..scenario.workspace import workspace
 
 
 def _setup_info(sub: argparse._SubParsersAction) -> None:
@@ -24,8 +36,6 @@ def _setup_info(sub: argparse._SubParsersAction) -> None:
 
 
 def _cmd_info(args: argparse.Namespace) -> int:
-    from ..scenario.workspace import workspace
-
     robot = load_robot(args.robot, tool_site=args.tool_site)
     m = robot.model
     ws = workspace(robot)

@@ -1,4 +1,17 @@
-"""``fttestbed manifolds`` and ``fttestbed measure``: self-motion manifolds and tolerance measures."""
+"""``fttestbed manifolds`` and ``fttestbed measure``: self-motion manifolds and tolerance measures.
+
+``manifolds`` traces every self-motion manifold of one tool pose (``--position``, plus
+``--euler-zxz`` for a 6-D pose task) from ``--seed``'s IK seeds and prints each manifold's
+samples, closure and per-joint excursion [deg] and the tolerance measures of eqs. 10-13;
+``-o`` writes them as JSON, ``--plot`` draws the joint-pair projections (the image
+extension is checked before any work).
+
+``measure`` estimates a robot's global measures from ``--samples`` random poses
+(``planning.measures.estimate_robot_measures``).
+
+Why: the measures and manifolds are the paper's analysis tools on their own, independent
+of any scenario, obstacle or plan.
+"""
 
 from __future__ import annotations
 
@@ -15,6 +28,9 @@ from ..kinematics.pose import Pose
 from ..kinematics.robot import TOOL_SITE, load_robot
 from ..kinematics.task import TaskKind
 from .common import EXIT_OK, finite_float, nonneg_int
+from ..planning.manifolds import self_motion_manifolds
+from ..planning.measures import estimate_robot_measures, tolerance_measures
+from ..viz.plot import FORMATS, plot_manifolds
 
 
 def _pose_from_args(robot, position: Sequence[float], euler: Sequence[float] | None):
@@ -25,7 +41,7 @@ def _pose_from_args(robot, position: Sequence[float], euler: Sequence[float] | N
             raise InputError(f"--position: robot {robot.name!r} needs X Y Z [m], got {len(pos)} numbers")
         if euler is None:
             raise InputError(f"--euler-zxz: robot {robot.name!r} has a 6-D pose task: give A B C [deg]")
-        return Pose.from_euler(pos, euler, "ZXZ")
+        return Pose.from_euler(position, euler, "ZXZ")
     if euler is not None:
         raise InputError(f"--euler-zxz: robot {robot.name!r} has a position-only task {robot.task!r}; remove it")
     if robot.task == TaskKind.XY:
@@ -68,17 +84,11 @@ def _setup_manifolds(sub: argparse._SubParsersAction) -> None:
 
 
 def _cmd_manifolds(args: argparse.Namespace) -> int:
-    from ..planning.manifolds import self_motion_manifolds
-    from ..planning.measures import tolerance_measures
-
     robot = load_robot(args.robot, tool_site=args.tool_site)
     pose = _pose_from_args(robot, args.position, args.euler_zxz)
     if args.plot is not None:  # bad image extension: fail before the work
-        from ..viz import plot as _plot
-
-        formats = getattr(_plot, "FORMATS", (".png", ".pdf", ".svg"))
-        if os.path.splitext(args.plot)[1].lower() not in formats:
-            raise InputError(f"--plot: {args.plot!r} must end in one of {', '.join(formats)}")
+        if os.path.splitext(args.plot)[1].lower() not in FORMATS:
+            raise InputError(f"--plot: {args.plot!r} must end in one of {', '.join(FORMATS)}")
     ms = self_motion_manifolds(robot, pose, np.random.default_rng(args.seed))
     meas = tolerance_measures(ms)
     out = [f"robot: {robot.name}, pose: position {np.round(pose.position, 4).tolist()} m"
@@ -89,8 +99,6 @@ def _cmd_manifolds(args: argparse.Namespace) -> int:
         out.append(f"  M{k + 1}: {len(m.configs)} samples, closed={m.closed}, excursion [deg]: {ex}")
     out += _measure_lines(meas)
     if args.plot is not None:
-        from ..viz.plot import plot_manifolds
-
         plot_manifolds([m.loop() for m in ms], args.plot)
         out.append(f"wrote {args.plot}")
     if args.output is not None:
@@ -122,8 +130,6 @@ def _setup_measure(sub: argparse._SubParsersAction) -> None:
 
 
 def _cmd_measure(args: argparse.Namespace) -> int:
-    from ..planning.measures import estimate_robot_measures
-
     robot = load_robot(args.robot, tool_site=args.tool_site)
     r = estimate_robot_measures(robot, args.samples, np.random.default_rng(args.seed), progress=True)
     out = [f"robot: {robot.name}, samples: {r.samples}, seed: {args.seed}",

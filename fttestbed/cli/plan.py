@@ -1,4 +1,17 @@
-"""``fttestbed plan`` and ``fttestbed plot``: the failure-tolerant planner and its failure surface."""
+"""``fttestbed plan`` and ``fttestbed plot``: the failure-tolerant planner and its failure surface.
+
+``plan SCENARIO -o plan.json`` runs :func:`fttestbed.planning.planner.plan` with
+``--seed`` (and ``--time-budget``), binds the plan to the scenario's inputs
+(``Plan.bound``: per-field digests, see :mod:`fttestbed.planning.binding`) and writes the
+plan JSON plus its wall-clock ``.timing.json`` (kept apart so equal inputs give equal plan
+bytes), then prints the Table-I-style summary.
+
+``plot plan.json -o fig.png`` reads a plan with the one plan codec
+(``PlanRecord.read_json``) and draws its failure surface (paper Fig. 4) for ``--pairs``,
+optionally with an executed ``--trajectory``.
+
+Why together: both are about one plan file, and plot never re-plans.
+"""
 
 from __future__ import annotations
 
@@ -7,6 +20,11 @@ import argparse
 import numpy as np
 
 from .common import EXIT_OK, finite_float, joint_pair, nonneg_int
+from ..io import atomic_write, staged_outputs
+from ..planning.plan_record import PlanRecord, timing_path
+from ..planning.planner import plan
+from ..scenario.format import load_scenario
+from ..viz.plot import plot_failure_surface
 
 
 def _setup_plan(sub: argparse._SubParsersAction) -> None:
@@ -36,11 +54,6 @@ def _positive_seconds(text: str) -> float:
 
 
 def _cmd_plan(args: argparse.Namespace) -> int:
-    from ..io import atomic_write, staged_outputs
-    from ..planning.plan import timing_path
-    from ..planning.planner import plan
-    from ..scenario.format import load_scenario
-
     with staged_outputs() as stage:  # an unwritable -o fails before planning
         out_plan, out_timing = stage(args.output), stage(timing_path(args.output))
         s = load_scenario(args.scenario)
@@ -78,9 +91,6 @@ def _setup_plot(sub: argparse._SubParsersAction) -> None:
 
 
 def _cmd_plot(args: argparse.Namespace) -> int:
-    from ..planning.plan import PlanRecord
-    from ..viz.plot import plot_failure_surface
-
     d = PlanRecord.read_json(args.plan)  # the plan codec's reader: format checked, one-line errors
     written = plot_failure_surface(d, args.output, pairs=args.pairs, trajectory=args.trajectory)
     print(f"wrote {written}")

@@ -1,4 +1,15 @@
-"""``fttestbed scenario random|check``: make or validate scenario files."""
+"""``fttestbed scenario random|check``: make or validate scenario files.
+
+``random --seed S [--robot R] [--spread RAD] [--far]`` writes a paper-like random scenario
+(:func:`fttestbed.scenario.random.random_scenario`: ten 0.254 m spheres that spare the start
+and goal configurations) as TOML to ``-o`` or stdout. ``check FILE...`` loads each file
+(format, obstacles, IK reachability of the start and goal poses) and prints its summary;
+a file that fails prints its one-line error and the command exits 2 after checking the rest.
+
+Why: a scenario is the input of every other command; these two make a valid one and tell
+why an invalid one is refused, before any planning time is spent. The format is documented
+in docs/scenario_format.md.
+"""
 
 from __future__ import annotations
 
@@ -6,6 +17,8 @@ import argparse
 
 from ..errors import FTError
 from .common import EXIT_ERROR, EXIT_OK, Parser, finite_float, nonneg_int, print_error, write_or_print
+from ..scenario.format import load_scenario
+from ..scenario.random import random_scenario
 
 
 def _setup_scenario(sub: argparse._SubParsersAction) -> None:
@@ -31,13 +44,12 @@ def _setup_scenario(sub: argparse._SubParsersAction) -> None:
                                     "start and goal poses, no start/goal tool point or robot base inside "
                                     "an obstacle, angles within +-1e4 deg, at most 100 random spheres) and "
                                     "print a summary. Exit 2 if any fails.")
-    c.add_argument("files", nargs="+", metavar="FILE", help="scenario TOML files (relative paths: from the working directory)")
+    c.add_argument("files", nargs="+", metavar="FILE",
+                   help="scenario TOML files (relative paths: from the working directory)")
     c.set_defaults(func=_cmd_scenario_check)
 
 
 def _cmd_scenario_random(args: argparse.Namespace) -> int:
-    from ..scenario.format import random_scenario  # looked up at call time (tests patch it there)
-
     s = random_scenario(args.seed, robot=args.robot, spread=args.spread, far=args.far)
     write_or_print(s.to_toml(), args.output)
     if args.output not in (None, "-"):
@@ -46,8 +58,6 @@ def _cmd_scenario_random(args: argparse.Namespace) -> int:
 
 
 def _cmd_scenario_check(args: argparse.Namespace) -> int:
-    from ..scenario.format import load_scenario
-
     failed = 0
     for k, path in enumerate(args.files):
         try:

@@ -1,15 +1,40 @@
 """``fttestbed simulate`` and ``fttestbed render``: execute a plan in MuJoCo with a locked-joint
-failure (and render it); the failure and outcome helpers the demo shares."""
+failure (and render it); the failure and outcome helpers the demo shares.
+
+Both take a scenario and either plan it now or load ``--plan`` (:func:`load_or_plan`: the
+plan is verified against the scenario first, ``planning.binding.verify_plan``, and then runs
+in the *scenario's* robot and scene). The failure comes from ``--fail-joint`` /
+``--fail-time`` (``random`` parts drawn from ``--seed`` with the library's draw,
+:func:`failure_from_args`). ``simulate`` prints the outcome line and optionally writes the
+outcome JSON, the trajectory and a video; ``render`` writes a video (mp4 or gif), snapshots,
+and with ``--compare`` the healthy run side by side (:func:`render_outcome`).
+
+Why together: the two commands run the same trial; ``render`` only adds the pictures.
+Exit 0 when the goal was reached with zero obstacle contact, 1 otherwise (a critical-joint
+lock is reported as an expected miss), 2 on bad input; outputs are staged.
+"""
 
 from __future__ import annotations
 
 import argparse
 import json
+from dataclasses import fields
+from pathlib import Path
 
 import numpy as np
 
 from ..errors import InputError
 from .common import print_warning, seed_int, trial_exit
+from ..io import atomic_write, staged_outputs
+from ..planning.binding import verify_plan
+from ..planning.live_plan import Plan
+from ..planning.plan_record import PlanRecord
+from ..planning.planner import plan
+from ..scenario.format import load_scenario
+from ..sim.failure import DEFAULT_KIND, draw_failure, failure_kind
+from ..sim.trial import simulate
+from ..sim.timing import nominal_duration
+from ..viz.render import Track, parse_size, render_compare, render_trajectory
 
 
 def failure_args(p: argparse.ArgumentParser) -> None:
@@ -54,13 +79,6 @@ def load_or_plan(args):
     A loaded plan is verified against the scenario first (planning.binding.verify_plan: inputs
     digest, content digest, the record against the scenario, cheap consistency re-checks); it
     then runs in the *scenario's* robot and scene, never in a world the plan file describes."""
-    from dataclasses import fields
-
-    from ..planning.binding import verify_plan
-    from ..planning.plan import Plan, PlanRecord
-    from ..planning.planner import plan
-    from ..scenario.format import load_scenario
-
     scenario = load_scenario(args.scenario)
     if not args.plan:
         return scenario, plan(scenario)
@@ -73,7 +91,7 @@ def load_or_plan(args):
     for warning in warnings:
         print_warning(f"{warning.split('; re-plan')[0]} (--force: running it anyway)")
     data = {f.name: getattr(record, f.name) for f in fields(PlanRecord)}
-    data["robot_spec"] = None
+    data["robot_spec"] = scenario.robot.robot_spec
     # bound to this scenario and intact: its surface was certified in this scene
     return scenario, Plan(**data, robot=scenario.robot, scene=scenario.scene(), surface_certified=not warnings)
 
@@ -83,9 +101,6 @@ def failure_from_args(args: argparse.Namespace, plan):
     ``--fail-time`` (None for ``none``); random parts come from
     :func:`~fttestbed.sim.failure.draw_failure` with ``--seed`` (joint first, then time: the
     same seed gives the same failure as the library and campaigns)."""
-    from ..sim.failure import DEFAULT_KIND, draw_failure, failure_kind
-    from ..sim.timing import nominal_duration
-
     rng = np.random.default_rng(args.seed)
     fj, ft_ = str(args.fail_joint), str(args.fail_time)
     if fj == "none":
@@ -146,8 +161,6 @@ def render_outcome(scenario, plan, out, path: str, gif: bool = False, snapshots:
                    camera: str = "auto", size: tuple[int, int] = (640, 480), compare=None):
     """Render a simulated Outcome to ``path``: goal marker, traced path, locked link, outcome
     caption; with ``compare`` (a second Outcome) both trials side by side."""
-    from ..viz.render import Track, render_compare, render_trajectory
-
     w, h = size
     if compare is not None:
         return render_compare(plan.scene, Track.of(out), Track.of(compare), path, width=w, height=h,
@@ -178,9 +191,6 @@ def _setup_simulate(sub) -> None:
 
 
 def _cmd_simulate(args) -> int:
-    from ..io import atomic_write, staged_outputs
-    from ..sim.trial import simulate
-
     check_failure_args(args)
     with staged_outputs() as stage:  # unwritable destinations fail here, before any work
         dest = {k: stage(v) for k, v in (("json", args.json), ("trajectory", args.trajectory),
@@ -212,19 +222,14 @@ def _setup_render(sub) -> None:
     p.add_argument("--snapshots", type=int, default=0, metavar="N", help="also write an N-frame snapshot strip PNG")
     p.add_argument("--camera", default="auto", choices=("auto", "front", "side", "top"),
                    help="camera direction (default auto: frames the arm, its path, the goal, near obstacles)")
-    p.add_argument("--size", default="640x480", metavar="WxH", help="frame (panel) size in pixels, even (default 640x480)")
+    p.add_argument("--size", default="640x480", metavar="WxH",
+                   help="frame (panel) size in pixels, even (default 640x480)")
     p.add_argument("--compare", action="store_true",
                    help="two panels in sync: this trial and the same plan without failure")
     p.set_defaults(func=_cmd_render)
 
 
 def _cmd_render(args) -> int:
-    from pathlib import Path
-
-    from ..io import staged_outputs
-    from ..sim.trial import simulate
-    from ..viz.render import parse_size
-
     size = parse_size(args.size)
     check_failure_args(args)
     with staged_outputs() as stage:  # an unwritable -o fails here: one line, exit 2, no ffmpeg

@@ -1,4 +1,17 @@
-"""Experiments: failure-injection campaigns and the exhaustive per-instant audit of a path."""
+"""Experiments: failure-injection campaigns and the exhaustive per-instant audit of a path.
+
+Campaigns are four modules, lowest first: :mod:`.campaign_file` (the JSONL file: header,
+resume checks, torn lines), :mod:`.trials` (what a trial is and how a worker runs a chunk),
+:mod:`.executors` (the ``Executor`` protocol, in-process and local-pool executors) and
+:mod:`.dask_backend` (a Dask cluster), with :mod:`.campaign` on top (``CampaignSpec``,
+``run_spec`` / ``run_campaign``: the lazy trial stream written in trial order).
+
+The audit (:mod:`.audit`, :mod:`.audit_ompl`) checks a path instant by instant with OMPL,
+the baseline the planner's guarantee is compared with.
+
+Why here: both are built on the library (plans, simulation) and produce result files; nothing
+below this package imports it.
+"""
 
 from __future__ import annotations
 
@@ -20,27 +33,32 @@ from .campaign_file import (
     Scan,
     scan,
 )
+from .trials import (
+    failed_record,
+    OUTCOME_FIELDS,
+    Payload,
+    run_chunk,
+    Trial,
+)
+from .executors import (
+    Executor,
+    InlineExecutor,
+    POOL_PRELOAD,
+    PoolExecutor,
+)
 from .campaign import (
     CampaignResult,
-    done_keys,
-    Executor,
-    failed_record,
-    InlineExecutor,
+    CampaignSpec,
     JOINT_POOLS,
     KINEMATIC_BATCH,
     MAX_FAILURES_KEPT,
     MODES,
     MSG_NO_TOLERANT,
     MSG_POOL_DIED,
-    OUTCOME_FIELDS,
-    Payload,
     POOL_BATCH,
-    POOL_PRELOAD,
-    PoolExecutor,
     run_campaign,
-    run_chunk,
+    run_spec,
     summarize,
-    Trial,
     trial_failure,
     WINDOW_PER_SLOT,
 )
@@ -94,7 +112,8 @@ __all__ = [
     "Scan",
     "scan",
     "CampaignResult",
-    "done_keys",
+    "CampaignSpec",
+    "run_spec",
     "Executor",
     "failed_record",
     "InlineExecutor",

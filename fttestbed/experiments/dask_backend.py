@@ -1,9 +1,9 @@
 """Campaign trials on a Dask cluster (``dask.distributed``).
 
 What is sent where: the client plans every scenario once and scatters one
-:class:`~fttestbed.experiments.campaign.Payload` (the plans as JSON data and the scenario
+:class:`~fttestbed.experiments.trials.Payload` (the plans as JSON data and the scenario
 paths) to all workers with ``broadcast=True``; every task then carries only a chunk of
-:class:`~fttestbed.experiments.campaign.Trial` values (scenario index, trial index, joint,
+:class:`~fttestbed.experiments.trials.Trial` values (scenario index, trial index, joint,
 time) and returns their JSON records. Each worker thread builds the plans' MuJoCo models
 once and keeps them for the whole campaign. The client alone writes the campaign file.
 
@@ -24,8 +24,9 @@ import sys
 import threading
 from typing import Any
 
-from ..errors import InputError, SimulationError
-from .campaign import Executor, Payload, Trial, failed_record, run_chunk
+from ..errors import InputError, SimulationError, first_line
+from .executors import Executor
+from .trials import Payload, Trial, failed_record, run_chunk
 
 MSG_CONNECT = "scheduler: cannot connect to {address!r}: {error}"
 MSG_LOST = "campaign: lost the Dask scheduler ({error}); the finished trials are in the file; rerun with --resume"
@@ -40,7 +41,7 @@ def dashboard_available() -> bool:
 
 def start_local_cluster(workers: int) -> tuple[Any, Any]:
     """A ``LocalCluster`` of ``workers`` single-threaded worker processes and its Client."""
-    from distributed import Client, LocalCluster
+    from distributed import Client, LocalCluster  # dask: optional and heavy, only for --scheduler/client=
 
     # the worker processes inherit an ignored SIGINT: Ctrl-C is the client's to handle
     # (it stops submitting and writes what finished), not a traceback in every worker
@@ -63,13 +64,12 @@ def start_local_cluster(workers: int) -> tuple[Any, Any]:
 
 def connect(address: str) -> Any:
     """A Client of the scheduler at ``address``; InputError naming it if it does not answer."""
-    from distributed import Client
+    from distributed import Client  # dask: optional and heavy
 
     try:
         client = Client(address, timeout=CONNECT_TIMEOUT_S)
     except (OSError, TimeoutError, ValueError) as exc:
-        raise InputError(MSG_CONNECT.format(address=address, error=str(exc).splitlines()[0] if str(exc) else
-                                            type(exc).__name__)) from None
+        raise InputError(MSG_CONNECT.format(address=address, error=first_line(exc))) from None
     info = client.scheduler_info()
     board = (f"{client.dashboard_link} (served if bokeh is installed on the scheduler)"
              if "dashboard" in info.get("services", {}) else "none")
@@ -82,7 +82,7 @@ class DaskExecutor(Executor):
     """Runs trial chunks as Dask tasks; the payload is scattered to every worker once."""
 
     def __init__(self, payload: Payload, client: Any = None, scheduler: str | None = None, workers: int = 2) -> None:
-        from distributed import as_completed
+        from distributed import as_completed  # dask: optional and heavy
 
         self._own_client = client is None
         self._cluster = None
@@ -116,7 +116,7 @@ class DaskExecutor(Executor):
         return next(self._ac)
 
     def result(self, fut: Any, chunk: list[Trial]) -> list[dict]:
-        from distributed.client import FutureCancelledError
+        from distributed.client import FutureCancelledError  # dask: optional and heavy
 
         try:
             return fut.result()

@@ -6,8 +6,9 @@ lockstep), ``measures`` (global tolerance measures, critical joints), ``necessar
 crossings, windows, exact hits, the exact θ_s search), ``monotonic`` (the path shapes of
 eqs. 7-9), ``builder`` and ``surface`` (the certified triangulated surface), ``escape`` (level
 sets of a locked joint), ``planner`` (steps 1-4 within a time budget), ``options`` (planner
-options and the deadline), ``plan`` and ``binding`` (the plan record, its file and its
-binding to the inputs).
+options and the deadline), ``plan_record`` (the plan data and its plan.json codec), ``binding``
+(a plan checked against a scenario's inputs) and ``live_plan`` (the record with its robot,
+scene and escapes).
 
 Why: the planner answers the testbed's question before anything moves; everything here
 depends only on kinematics and collision (and its certification bound), so that the
@@ -92,26 +93,27 @@ from .builder import (
     shape_quadratic,
     SurfaceBuilder,
 )
-from .plan import (
-    Plan,
+from ..digest import (
+    canonical_json,
+    file_sha256,
+    sha256_of,
+)
+from .plan_record import (
+    content_digest,
+    INPUT_FIELDS,
+    inputs_digest,
     PLAN_FORMAT,
     PlanRecord,
     timing_path,
     TIMING_SUFFIX,
 )
 from .binding import (
-    canonical_json,
     check_consistency,
     CONFIG_TOL,
-    content_digest,
     field_digests,
-    file_sha256,
-    INPUT_FIELDS,
-    inputs_digest,
     POSE_TOL,
     scenario_digest,
     scenario_inputs,
-    sha256_of,
     verify_plan,
 )
 from .escape import (
@@ -121,9 +123,8 @@ from .escape import (
     START_CANDIDATES,
     SURFACE_SLACK_M,
 )
-from .planner import (
-    plan,
-)
+from .live_plan import Plan
+from .planner import plan
 
 __all__ = [
     "COINCIDENT_TOL",

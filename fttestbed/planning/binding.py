@@ -1,27 +1,21 @@
 """A plan bound to its inputs: digests, and the checks a plan passes before it is executed.
 
 A plan depends on a scenario's robot (name, tool site, task, joint limits and the MJCF file's
-*content*), start, goal, obstacles, margin, self-collision and floor flags, planner options
-and the fttestbed version. :func:`scenario_inputs` gives each of these as canonical JSON data,
-:func:`field_digests` one sha256 per field (in :data:`INPUT_FIELDS` order) and
-:func:`inputs_digest` one over them all; plan.json records both (``inputs_digest``,
-``inputs``) plus ``content_digest``, a sha256 over the plan's own JSON (everything but the
-digest itself). The planner seed is recorded (``planner_seed``) but not part of the binding:
-any seed plans the same problem.
+*content*), start, goal, obstacles, margin, flags, planner options and the fttestbed version.
+:func:`scenario_inputs` gives each as canonical JSON data, :func:`field_digests` one sha256 per
+field (``plan_record.INPUT_FIELDS`` order); plan.json records them (``inputs``, with
+``inputs_digest`` over them and ``content_digest`` over the plan itself, both computed by the
+codec in :mod:`.plan_record`). The planner seed is recorded but not bound: any seed plans the
+same problem.
 
-:func:`verify_plan` is what ``simulate``/``render`` (and ``audit``) run on a ``--plan``:
-
-1. binding: the plan's recorded field digests equal the scenario's (else InputError naming
-   the first field that differs), and its ``content_digest`` matches its content;
-2. the record itself against the scenario (so a plan re-hashed after an edit is still caught):
-   robot, obstacles, margin, flags, start and goal;
-3. cheap consistency (:func:`check_consistency`): θ_s on the start, every surface path from
-   θ_s to a point of γ_g on the goal pose, γ_g on the goal pose, each tolerant joint with a
-   goal excursion >= CRITICAL_EXCURSION and its hyperplane H_i(θ_s) crossing γ_g (eq. 6), and
-   the nominal path clear of the scenario's obstacles.
-
-``force=True`` turns the binding refusals (1, 2) into warnings (returned); 3 always raises:
-a corrupted plan is an error, never a "REACHED".
+:func:`verify_plan` is what ``simulate``/``render``/``audit`` run on a ``--plan``: (1) the
+recorded field digests equal the scenario's (else InputError naming the first differing field)
+and the content digest matches; (2) the record itself against the scenario (robot, obstacles,
+margin, flags, goal: catches a plan re-hashed after an edit); (3) :func:`check_consistency`:
+θ_s on the start, every surface path from θ_s to the goal pose, γ_g on it, each tolerant joint
+with a goal excursion >= CRITICAL_EXCURSION and H_i(θ_s) crossing γ_g (eq. 6), and the nominal
+path clear of the obstacles. ``force=True`` turns (1) and (2) into returned warnings; (3) always
+raises: a corrupted plan is an error, never a "REACHED".
 """
 
 from __future__ import annotations
@@ -32,31 +26,31 @@ from collections.abc import Mapping
 
 import numpy as np
 
-from ..digest import canonical_json, file_sha256, sha256_of
+from ..digest import file_sha256, sha256_of
 from ..errors import InputError
 from ..version import __version__
 from .measures import CRITICAL_EXCURSION
+from .plan_record import INPUT_FIELDS, PlanRecord, content_digest, inputs_digest
 
 if TYPE_CHECKING:
     from ..scenario.format import Scenario
-    from .plan import PlanRecord
 
-#: The fields a plan is bound to, in the order a mismatch is reported.
-INPUT_FIELDS = ("robot", "model", "start", "goal", "obstacles", "margin", "self_collision", "floor",
-                "planner", "version")
 #: Largest position error [m] and orientation error [rad] of θ_s, γ_g and path end points.
 POSE_TOL = 1e-6
 #: Largest |θ_s - pinned start configuration| [rad].
 CONFIG_TOL = 1e-9
 
 MSG_UNBOUND = "{where}: the plan records no inputs digest (made by an older fttestbed?); re-plan it or pass --force"
-MSG_INPUTS_DIFFER = "{where}: the plan was made for other inputs than scenario {scenario!r}: first differing field {field!r}"
+MSG_INPUTS_DIFFER = ("{where}: the plan was made for other inputs than scenario {scenario!r}: "
+                     "first differing field {field!r}")
 MSG_CONTENT = "{where}: the plan's content was altered (content_digest does not match); re-plan it or pass --force"
 MSG_RECORD_DIFFERS = "{where}: the plan's {field} differ from scenario {scenario!r}"
 MSG_THETA_S = "{where}: theta_s is not on the scenario's start ({what})"
-MSG_PATH_START = "{where}: surface_paths[{k}] does not start at theta_s (off by {err:.3g} rad)"
-MSG_PATH_GOAL = "{where}: surface_paths[{k}] ends off the goal pose (position error {pos:.3g} m, orientation error {rot:.3g} rad)"
-MSG_GAMMA_GOAL = "{where}: gamma_g[{k}] is off the goal pose (position error {pos:.3g} m, orientation error {rot:.3g} rad)"
+MSG_SURFACE_PATH_START = "{where}: surface_paths[{k}] does not start at theta_s (off by {err:.3g} rad)"
+MSG_SURFACE_PATH_GOAL = ("{where}: surface_paths[{k}] ends off the goal pose (position error {pos:.3g} m, "
+                         "orientation error {rot:.3g} rad)")
+MSG_GAMMA_GOAL = ("{where}: gamma_g[{k}] is off the goal pose (position error {pos:.3g} m, "
+                  "orientation error {rot:.3g} rad)")
 MSG_TOLERANT_EXCURSION = (
     "{where}: tolerant_joints lists joint {joint}, but its goal excursion {ex:.3g} rad is < {crit:g} rad "
     "(a critical joint)"
@@ -104,27 +98,20 @@ def field_digests(scenario: Scenario) -> dict[str, str]:
     return {name: sha256_of(data[name]) for name in INPUT_FIELDS}
 
 
-def inputs_digest(digests: Mapping[str, str]) -> str:
-    """The one digest over the per-field digests."""
-    return sha256_of({k: digests[k] for k in INPUT_FIELDS})
-
-
 def scenario_digest(scenario: Scenario) -> str:
     """The one digest of a scenario's inputs (:func:`inputs_digest` of its :func:`field_digests`):
     what campaign headers and audit files record."""
     return inputs_digest(field_digests(scenario))
 
 
-def content_digest(plan_dict: Mapping[str, Any]) -> str:
-    """sha256 over a plan.json dict without its ``content_digest`` key."""
-    return sha256_of({k: v for k, v in plan_dict.items() if k != "content_digest"})
-
-
 # ------------------------------------------------------------------ checks
 def _first_record_difference(record: PlanRecord, scenario: Scenario) -> str | None:
     """The first field of the record itself that differs from the scenario, or None."""
     r = scenario.robot
-    if record.robot_name != r.name or record.dof != r.dof or record.joint_limits != bool(r.enforced.any()):
+    spec = record.robot_spec
+    # a plan from before robot_spec records the enforced-limits flag, a new one the mode
+    if (record.robot_name != r.name or record.dof != r.dof
+            or spec.joint_limits not in (r.robot_spec.joint_limits, bool(r.enforced.any()))):
         return "robot"
     obs = [o.to_dict() for o in scenario.obstacles]
     if [o.to_dict() for o in record.obstacles] != obs:
@@ -153,18 +140,19 @@ def check_consistency(record: PlanRecord, scenario: Scenario, where: str = "plan
         if err > CONFIG_TOL:
             raise InputError(MSG_THETA_S.format(where=where, what=f"off the pinned configuration by {err:.3g} rad"))
     else:
-        pos, rot = robot.pose_errors(ts, scenario.start_pose)
+        pos, rot = robot.pose_errors(ts, scenario.start_tool_pose())  # the start pose (no pinned start)
         if pos > POSE_TOL or rot > POSE_TOL:
-            raise InputError(MSG_THETA_S.format(where=where, what=f"position error {pos:.3g} m, orientation error {rot:.3g} rad"))
+            what = f"position error {pos:.3g} m, orientation error {rot:.3g} rad"
+            raise InputError(MSG_THETA_S.format(where=where, what=what))
     goal = scenario.goal_pose
     starts = np.abs(record.surface_paths[:, 0, :] - ts).max(axis=1)
     for k, err in enumerate(starts):
         if err > CONFIG_TOL:
-            raise InputError(MSG_PATH_START.format(where=where, k=k, err=err))
+            raise InputError(MSG_SURFACE_PATH_START.format(where=where, k=k, err=err))
     for k, q in enumerate(record.surface_paths[:, -1, :]):
         pos, rot = robot.pose_errors(q, goal)
         if pos > POSE_TOL or rot > POSE_TOL:
-            raise InputError(MSG_PATH_GOAL.format(where=where, k=k, pos=pos, rot=rot))
+            raise InputError(MSG_SURFACE_PATH_GOAL.format(where=where, k=k, pos=pos, rot=rot))
     for k in (0, len(record.gamma_g) - 1):
         pos, rot = robot.pose_errors(record.gamma_g[k], goal)
         if pos > POSE_TOL or rot > POSE_TOL:
@@ -222,5 +210,5 @@ def verify_plan(record: PlanRecord, plan_dict: Mapping[str, Any], scenario: Scen
     return warnings
 
 
-__all__ = ["canonical_json", "check_consistency", "content_digest", "field_digests", "file_sha256", "INPUT_FIELDS",
-           "inputs_digest", "scenario_digest", "scenario_inputs", "sha256_of", "verify_plan", "POSE_TOL", "CONFIG_TOL"]
+__all__ = ["check_consistency", "field_digests", "scenario_digest", "scenario_inputs", "verify_plan", "POSE_TOL",
+           "CONFIG_TOL"]

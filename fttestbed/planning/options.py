@@ -5,6 +5,12 @@ error is a one-line :class:`~fttestbed.errors.ScenarioError` naming the file, th
 the value, e.g. ``scenarios/x.toml: planner.margin_m: must be >= 0 [m], got -1``.
 Direct construction (``PlannerOptions(margin_m=-1)``) raises :class:`InputError` with the
 same text, prefixed ``PlannerOptions``.
+
+Where PlannerOptions lives (issue 19): here, in planning, because its fields and defaults are
+the planner's; this module imports only :mod:`fttestbed.errors`. A scenario *holds* an
+instance (its ``[planner]`` table), so :mod:`fttestbed.scenario` (the layer above planning)
+imports it from here, and planning never imports scenario at run time (``Scenario`` appears
+in planning only in type hints). tests/test_imports.py keeps it so.
 """
 
 from __future__ import annotations
@@ -124,7 +130,7 @@ class PlannerOptions:
     def tolerated(self, dof: int) -> tuple[int, ...]:
         """0-based joints requested by ``tolerate`` on a ``dof``-joint arm; InputError
         (naming ``planner.tolerate``) for a joint outside 1..dof."""
-        if self.tolerate == "all":
+        if isinstance(self.tolerate, str):  # "all" (validated)
             return tuple(range(dof))
         bad = [j for j in self.tolerate if j > dof]
         if bad:
@@ -154,7 +160,7 @@ class PlannerOptions:
                 raise ScenarioError(
                     MSG_OPT_UNKNOWN.format(where=where, label=f"{section}.{key}", valid=", ".join(by_name))
                 )
-        values = {}
+        values: dict[str, Any] = {}
         for name, f in by_name.items():
             if name not in d:
                 continue

@@ -52,8 +52,8 @@ from .necessary import (
     windows,
     WINDOWS_PER_ARC,
 )
+from .live_plan import Plan
 from .options import EXACT_TOL, Deadline, PlannerOptions
-from .plan import Plan
 
 if TYPE_CHECKING:
     from ..scenario.format import Scenario
@@ -399,9 +399,7 @@ def _search(ctx: SearchContext, progress: SearchProgress) -> Plan:
         robot=robot,
         scene=scene,
         surface_certified=True,
-        robot_name=robot.name,
-        robot_path=robot.path,
-        joint_limits=bool(robot.enforced.any()),
+        robot_spec=robot.robot_spec,
         obstacles=scene.obstacles,
         self_collision=scene.self_collision,
         floor=scene.floor,

@@ -6,24 +6,28 @@ shell around the shoulder point between :data:`RANDOM_INNER_RADIUS` and the arm'
 ``xy`` arm an annulus in the plane of motion. A draw is rejected if the sphere is closer than
 the planner margin to the robot at the start configuration, overlaps an earlier sphere, or is
 closer than the margin to the goal tool position. All randomness comes from the Generator
-passed in.
+passed in; a draw that places too few spheres, or a start pose IK cannot reach, raises
+:class:`~fttestbed.errors.DrawError` (another draw may succeed, see :mod:`.random`).
+
+Why a module: ``[obstacles_random]`` in files and :func:`~.random.random_scenario` place
+spheres by the same rules.
 """
 
 from __future__ import annotations
 
 import math
 from dataclasses import dataclass
+from typing import Any
 from collections.abc import Sequence
 
 import numpy as np
 
 from ..collision.probe import SphereProbe
 from ..collision.scene import Sphere
-from ..errors import FTError, ScenarioError
+from ..errors import DrawError, FTError
 from ..kinematics.ik import require_reachable
 from ..kinematics.pose import Pose
 from ..kinematics.robot import Robot
-from .validate import fail
 from .workspace import workspace
 
 #: The random spheres do not fit.
@@ -35,7 +39,7 @@ MSG_RANDOM_FULL = (
 MSG_UNREACHABLE = "{where}: {error}"
 
 #: Paper Section VI: ten spheres of diameter 0.254 m (10 in).
-RANDOM_DEFAULTS = {"count": 10, "diameter": 0.254, "seed": 0}
+RANDOM_DEFAULTS: dict[str, Any] = {"count": 10, "diameter": 0.254, "seed": 0}
 #: Inner radius [m] of the random-obstacle shell around the shoulder point.
 RANDOM_INNER_RADIUS = 0.3
 #: Random draws allowed to place all spheres.
@@ -71,10 +75,12 @@ def reference_config(robot: Robot, start_pose: Pose | None, start_config: np.nda
     """
     if start_config is not None:
         return np.asarray(start_config, dtype=float)
+    if start_pose is None:
+        raise ValueError("reference_config: give a start pose or a start configuration")
     try:
         return require_reachable(robot, start_pose, rng, what="start").q
     except FTError as exc:
-        raise ScenarioError(MSG_UNREACHABLE.format(where=where, error=exc)) from None
+        raise DrawError(MSG_UNREACHABLE.format(where=where, error=exc)) from None
 
 
 def generate_obstacles(
@@ -89,7 +95,7 @@ def generate_obstacles(
 ) -> tuple[Sphere, ...]:
     """``spec.count`` random spheres (see the module doc for the rules), drawn from ``rng``.
 
-    Raises ScenarioError if RANDOM_MAX_DRAWS draws do not place them all.
+    Raises DrawError (a ScenarioError) if RANDOM_MAX_DRAWS draws do not place them all.
     """
     radius = 0.5 * spec.diameter
     ws = workspace(robot)
@@ -123,12 +129,12 @@ def generate_obstacles(
             continue
         if probe.clearance(c, radius) < margin:
             continue
-        sphere = Sphere(tuple(float(x) for x in c), radius)
+        sphere = Sphere((float(c[0]), float(c[1]), float(c[2])), radius)
         placed.append(sphere)
         others.append(sphere)
     if len(placed) < spec.count:
-        raise fail(MSG_RANDOM_FULL, where=where, placed=len(placed), count=spec.count,
-                    diameter=spec.diameter, draws=draws)
+        raise DrawError(MSG_RANDOM_FULL.format(where=where, placed=len(placed), count=spec.count,
+                                               diameter=spec.diameter, draws=draws))
     return tuple(placed)
 
 

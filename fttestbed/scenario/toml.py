@@ -1,4 +1,17 @@
-"""The scenario TOML writer: ``Scenario.to_toml`` and the values it writes."""
+"""The scenario TOML writer: ``Scenario.to_toml`` and the values it writes.
+
+:func:`scenario_toml` writes ``Scenario.to_dict()`` as TOML that :func:`~.format.load_scenario`
+reads back to an equal scenario: top-level keys, ``[start]``/``[goal]`` tables (Euler angles
+unless gimbal-locked, then a quaternion; see :data:`GIMBAL_EPS`), every obstacle as an
+explicit ``[[obstacles]]`` (generated ones noted by a comment naming their random spec), and
+the ``[planner]`` table. :func:`robot_value` is the ``robot`` value that loads the same
+robot again (name or absolute MJCF path, a table when the tool site or task is not the
+default); :func:`toml_value` writes one value (floats as their shortest round-tripping form).
+
+Why a module: the writer is the inverse of the parser and is used by ``scenario random``,
+:func:`~.random.random_scenario` and the tests' round trips; keeping it apart keeps
+format.py the reader only.
+"""
 
 from __future__ import annotations
 
@@ -12,9 +25,9 @@ from typing import TYPE_CHECKING, Any
 import numpy as np
 
 from ..kinematics.pose import Pose
-from ..kinematics.robot import ROBOTS, Robot
-from ..resources import MODELS_DIR
+from ..kinematics.robot import ROBOTS, TOOL_SITE, Robot
 from ..kinematics.task import TaskKind
+from ..resources import MODELS_DIR
 
 if TYPE_CHECKING:
     from .format import Scenario
@@ -31,6 +44,20 @@ def robot_ref(robot: Robot) -> str:
     return str(Path(robot.path).resolve())
 
 
+def robot_value(robot: Robot) -> str | dict:
+    """A scenario's ``robot`` value that loads ``robot`` again: :func:`robot_ref`, or a table
+    ``{name or path, tool_site, task}`` when the tool site or task is not the default (the
+    joint-limit mode is the top-level ``joint_limits``)."""
+    ref = robot_ref(robot)
+    spec = robot.robot_spec
+    if spec.tool_site == TOOL_SITE and spec.task is None:
+        return ref
+    table: dict = {"name" if robot.bundled else "path": ref, "tool_site": spec.tool_site}
+    if spec.task is not None:
+        table["task"] = spec.task
+    return table
+
+
 def euler_zxz_deg(pose: Pose) -> np.ndarray:
     """System I (intrinsic ZXZ) angles [deg], without scipy's gimbal-lock warning."""
     with warnings.catch_warnings():
@@ -42,6 +69,8 @@ def pose_dict(robot: Robot, pose: Pose | None, config: np.ndarray | None) -> dic
     """A [start]/[goal] table: ``configuration_deg``, or ``position`` (+ one orientation)."""
     if config is not None:
         return {"configuration_deg": [float(x) for x in np.degrees(config)]}
+    if pose is None:
+        raise ValueError("pose_dict: give a pose or a configuration")
     d: dict[str, Any] = {"position": [float(x) for x in pose.position]}
     if robot.task == TaskKind.POSE:
         euler = euler_zxz_deg(pose)
@@ -101,4 +130,4 @@ def toml_value(v: Any) -> str:
     raise TypeError(f"cannot write {type(v).__name__} to TOML")
 
 
-__all__ = ["euler_zxz_deg", "GIMBAL_EPS", "pose_dict", "robot_ref", "scenario_toml", "toml_value"]
+__all__ = ["euler_zxz_deg", "GIMBAL_EPS", "pose_dict", "robot_ref", "robot_value", "scenario_toml", "toml_value"]

@@ -37,7 +37,7 @@ from ..collision.scene import Scene
 from ..errors import InputError, SimulationError
 from ..kinematics.pose import Pose
 from ..kinematics.robot import Robot
-from ..planning.plan import Plan
+from ..planning.live_plan import Plan
 from .controller import NATURAL_FREQUENCY, PhaseTracking, RecoveryTracking, make_controller
 from .failure import Failure, resolve_failure
 from .outcome import MODES, FailureRecord, Mode, Outcome, Recovery
@@ -170,7 +170,7 @@ class _CheckedPlan(NamedTuple):
 
 
 def _frozen(plan: Any) -> bool:
-    """``plan`` cannot change between trials: exactly a :class:`~fttestbed.planning.plan.Plan`
+    """``plan`` cannot change between trials: exactly a :class:`~fttestbed.planning.live_plan.Plan`
     (a frozen dataclass: ``nominal_path`` is a row of ``surface_paths``) whose arrays are read-only."""
     return type(plan) is Plan and not (plan.surface_paths.flags.writeable or plan.theta_s.flags.writeable)
 

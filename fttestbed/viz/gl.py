@@ -7,17 +7,22 @@ which needs a display. ``OffscreenRenderer`` instead creates the context class t
 ``mujoco.egl`` / ``mujoco.osmesa`` / ``mujoco.glfw`` modules, so no mujoco internals are
 touched. It exposes the ``MjvScene`` between ``update_scene`` and ``render``, so callers can
 append their own geoms (markers, paths, ghosts: see :mod:`fttestbed.viz.overlay`).
+
+Why: renders must work head-less in tests and CI (EGL on CPU) whatever imported mujoco first;
+without a usable backend the error names ``MUJOCO_GL`` and the valid values.
 """
 
 from __future__ import annotations
 
+import importlib
 import os
 from collections.abc import Callable
+from typing import Protocol, runtime_checkable
 
 import mujoco
 import numpy as np
 
-from ..errors import FTError
+from ..errors import FTError, first_line
 
 #: MUJOCO_GL values -> the public mujoco module holding that backend's GLContext.
 BACKENDS = {"egl": "mujoco.egl", "osmesa": "mujoco.osmesa", "glfw": "mujoco.glfw"}
@@ -33,6 +38,17 @@ MSG_NO_GL = (
 MSG_BAD_BACKEND = "render: MUJOCO_GL={backend!r} is not an off-screen backend; valid: {valid}"
 
 
+@runtime_checkable
+class GLContext(Protocol):
+    """What the renderer needs of a GL context (``mujoco.egl`` / ``osmesa`` / ``glfw``.GLContext)."""
+
+    def make_current(self) -> None:
+        """Make this context current on the calling thread."""
+
+    def free(self) -> None:
+        """Release the context."""
+
+
 class RenderError(FTError):
     """No off-screen OpenGL context (EGL missing), or the video encoder failed."""
 
@@ -42,16 +58,10 @@ def backend_name() -> str:
     return os.environ.get("MUJOCO_GL", "").strip().lower() or DEFAULT_BACKEND
 
 
-def _context_class(backend: str) -> Callable[[int, int], object]:
-    import importlib
-
+def _context_class(backend: str) -> Callable[[int, int], GLContext]:
     if backend not in BACKENDS:
         raise RenderError(MSG_BAD_BACKEND.format(backend=backend, valid=", ".join(BACKENDS)))
     return importlib.import_module(BACKENDS[backend]).GLContext
-
-
-def _first_line(exc: BaseException) -> str:
-    return (str(exc).strip().splitlines() or [type(exc).__name__])[0]
 
 
 class OffscreenRenderer:
@@ -74,23 +84,24 @@ class OffscreenRenderer:
         self.scene.flags[mujoco.mjtRndFlag.mjRND_REFLECTION] = bool(shadows)
         self._pert = mujoco.MjvPerturb()
         self._rect = mujoco.MjrRect(0, 0, self.width, self.height)
-        self._gl = None
-        self._con = None
+        self._gl: GLContext | None = None
+        self._con: mujoco.MjrContext | None = None
         backend = backend_name()
         cls = _context_class(backend)
         try:
-            self._gl = cls(self.width, self.height)
-            self._gl.make_current()
+            gl = self._gl = cls(self.width, self.height)
+            gl.make_current()
             self._con = mujoco.MjrContext(model, mujoco.mjtFontScale.mjFONTSCALE_100.value)
             mujoco.mjr_setBuffer(mujoco.mjtFramebuffer.mjFB_OFFSCREEN.value, self._con)
         except Exception as exc:  # ImportError, mujoco.FatalError, GLError, RuntimeError ...
             self.close()
-            raise RenderError(MSG_NO_GL.format(backend=backend, detail=_first_line(exc))) from None
+            raise RenderError(MSG_NO_GL.format(backend=backend, detail=first_line(exc))) from None
         self._flip = np.empty((self.height, self.width, 3), dtype=np.uint8)
 
     def update_scene(self, data: mujoco.MjData, camera: mujoco.MjvCamera, option: mujoco.MjvOption) -> None:
         """Rebuild ``scene`` from ``data`` seen by ``camera`` (drops geoms added before)."""
-        mujoco.mjv_updateScene(self.model, data, option, self._pert, camera, mujoco.mjtCatBit.mjCAT_ALL.value, self.scene)
+        mujoco.mjv_updateScene(self.model, data, option, self._pert, camera, mujoco.mjtCatBit.mjCAT_ALL.value,
+                               self.scene)
 
     def add_geoms(self, data: mujoco.MjData, option: mujoco.MjvOption) -> int:
         """Append the geoms of another pose ``data`` (e.g. a ghost); return the first new index."""
@@ -100,6 +111,8 @@ class OffscreenRenderer:
 
     def render(self, out: np.ndarray | None = None) -> np.ndarray:
         """Draw ``scene`` and read it back as (height, width, 3) uint8, top row first."""
+        if self._gl is None:
+            raise RenderError("render: the renderer is closed")
         self._gl.make_current()
         mujoco.mjr_render(self._rect, self.scene, self._con)
         mujoco.mjr_readPixels(self._flip, None, self._rect, self._con)
@@ -111,7 +124,8 @@ class OffscreenRenderer:
     def close(self) -> None:
         if self._con is not None:
             try:
-                self._gl.make_current()
+                if self._gl is not None:
+                    self._gl.make_current()
                 self._con.free()
             except Exception:
                 pass

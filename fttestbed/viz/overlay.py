@@ -6,6 +6,9 @@ the tool's traced path), ``add_sphere`` and ``tint`` (re-colour geoms already in
 e.g. the translucent ghost of the arm added with ``mjv_addGeoms``).
 2-D (alpha-blended into the RGB image): ``blit_text`` (Pillow text on a dark box) and
 ``banner`` (large centred text, e.g. the "joint 3 locked" flash and the outcome caption).
+
+Why a module: what the pictures *show* (goal, path, locked link, verdict) is kept apart from
+how frames are made (:mod:`.render`) and framed (:mod:`.camera`).
 """
 
 from __future__ import annotations
@@ -15,6 +18,8 @@ from collections.abc import Sequence
 
 import mujoco
 import numpy as np
+from numpy.typing import ArrayLike
+from PIL import Image, ImageDraw, ImageFont
 
 #: Axis colours of a frame triad (x, y, z), RGBA 0..1.
 TRIAD_RGBA = ((0.95, 0.1, 0.1, 1.0), (0.1, 0.85, 0.1, 1.0), (0.15, 0.35, 1.0, 1.0))
@@ -35,7 +40,7 @@ def _new_geom(scn: mujoco.MjvScene, gtype: int, size, pos, mat, rgba) -> mujoco.
     return g
 
 
-def add_sphere(scn: mujoco.MjvScene, pos: Sequence[float], radius: float, rgba: Sequence[float]) -> None:
+def add_sphere(scn: mujoco.MjvScene, pos: ArrayLike, radius: float, rgba: Sequence[float]) -> None:
     """A sphere of ``radius`` [m] at ``pos`` (3,) [m]."""
     if _free(scn):
         _new_geom(scn, mujoco.mjtGeom.mjGEOM_SPHERE, (radius, 0, 0), pos, np.eye(3), rgba)
@@ -48,7 +53,7 @@ def _connector(scn: mujoco.MjvScene, a: np.ndarray, b: np.ndarray, radius: float
     mujoco.mjv_connector(g, gtype, radius, a, b)
 
 
-def add_triad(scn: mujoco.MjvScene, pos: Sequence[float], rot: np.ndarray, length: float = 0.12,
+def add_triad(scn: mujoco.MjvScene, pos: ArrayLike, rot: np.ndarray, length: float = 0.12,
               radius: float = 0.008, alpha: float = 1.0) -> None:
     """The frame (``pos`` (3,) [m], rotation ``rot`` (3, 3), columns = axes) as x/y/z rods."""
     p = np.asarray(pos, dtype=float)
@@ -86,10 +91,8 @@ def tint(scn: mujoco.MjvScene, first: int, rgba: Sequence[float]) -> None:
 # ----------------------------------------------------------------------------- text
 @lru_cache(maxsize=4)
 def _font(size: int):
-    from PIL import ImageFont
-
     try:
-        from matplotlib import font_manager
+        from matplotlib import font_manager  # matplotlib: heavy, loaded only when a caption is drawn
 
         return ImageFont.truetype(font_manager.findfont("DejaVu Sans"), size)
     except Exception:  # no matplotlib font: Pillow's built-in one
@@ -99,14 +102,12 @@ def _font(size: int):
 @lru_cache(maxsize=256)
 def _text_bitmap(text: str, size: int, rgb: tuple[int, int, int], box_alpha: int) -> tuple[np.ndarray, np.ndarray]:
     """(rgb (h, w, 3) float, alpha (h, w, 1) float) of ``text`` on a translucent dark box."""
-    from PIL import Image, ImageDraw
-
     font = _font(size)
-    l, t, r, b = font.getbbox(text)
+    left, top, right, bottom = font.getbbox(text)
     pad = max(2, size // 4)
-    w, h = r - l + 2 * pad, b - t + 2 * pad
+    w, h = right - left + 2 * pad, bottom - top + 2 * pad
     img = Image.new("RGBA", (w, h), (0, 0, 0, box_alpha))
-    ImageDraw.Draw(img).text((pad - l, pad - t), text, font=font, fill=(*rgb, 255))
+    ImageDraw.Draw(img).text((pad - left, pad - top), text, font=font, fill=(*rgb, 255))
     a = np.asarray(img, dtype=np.float32) / 255.0
     return a[..., :3] * 255.0, a[..., 3:4]
 

@@ -24,8 +24,10 @@ from collections.abc import Mapping, Sequence
 
 import numpy as np
 
-from ..errors import InputError
+from ..errors import InputError, RobotError, first_line
 from ..io import atomic_write
+from ..kinematics.robot import RobotSpec
+from ..planning.plan_record import PlanRecord
 
 #: The paper's Fig. 4 projections (1-based joint pairs) for the 7-DOF PA-10.
 PAPER_PAIRS = ((1, 3), (2, 7), (5, 6))
@@ -97,7 +99,7 @@ def load_trajectory(path: str | os.PathLike) -> ExecutedPath:
             q = np.asarray(z["qpos"], dtype=float)
             fj, ftime = int(z["fail_joint"]), float(z["fail_time"])
     except (OSError, ValueError) as exc:
-        raise InputError(f"trajectory: {str(p)!r} is not a .npz file ({str(exc).splitlines()[0]})") from None
+        raise InputError(f"trajectory: {str(p)!r} is not a .npz file ({first_line(exc)})") from None
     if q.ndim != 2 or len(q) != len(t) or len(t) == 0:
         raise InputError(MSG_TRAJ_SHAPE.format(n=len(t), shape=q.shape))
     if not (np.all(np.isfinite(q)) and np.all(np.isfinite(t))):
@@ -114,15 +116,14 @@ def _executed(value: Any) -> ExecutedPath | None:
         return ExecutedPath(np.asarray(value.time, float), np.asarray(value.qpos, float),
                             int(value.fail_joint or 0), float(value.fail_time))
     except (AttributeError, TypeError, ValueError):
-        raise InputError(f"trajectory: expected a .npz path, an Outcome or an ExecutedPath, got {type(value).__name__}") from None
+        raise InputError("trajectory: expected a .npz path, an Outcome or an ExecutedPath, "
+                         f"got {type(value).__name__}") from None
 
 
 # ----------------------------------------------------------------------------- input
 def _record(plan: Any):
     """The plan as a ``PlanRecord`` (a ``Plan`` is one); a plan.json dict goes through the one
     plan codec, ``PlanRecord.from_dict``."""
-    from ..planning.plan import PlanRecord
-
     if isinstance(plan, PlanRecord):
         return plan
     if isinstance(plan, Mapping):
@@ -210,6 +211,17 @@ def _breaks(xy: np.ndarray, jump: float = np.pi) -> np.ndarray:
     return np.insert(xy, cut + 1, np.nan, axis=0)
 
 
+def _limits_enforced(spec: RobotSpec) -> bool:
+    """Whether the plan's robot enforces any joint limit: the spec's flag, or for the "model"
+    mode the loaded model's (False when the model cannot be loaded here: every joint wraps)."""
+    if isinstance(spec.joint_limits, bool):
+        return spec.joint_limits
+    try:
+        return spec.load().joint_limits
+    except (RobotError, OSError):
+        return False
+
+
 class _Surface:
     """The plan's arrays, translated to theta_s (and wrapped), ready to draw."""
 
@@ -224,16 +236,17 @@ class _Surface:
         self.robot = str(getattr(robot, "name", None) or rec.robot_name or f"{dof}-DOF arm")
         self.theta_s = ts
         # joints whose offsets wrap at 2 pi: the robot's unlimited hinges when the plan
-        # carries a Robot, none when its plan.json says joint limits were enforced, else all
+        # carries a Robot, none when its robot enforces joint limits, else all
         wraps = getattr(robot, "wraps", None)
         if wraps is None or np.shape(wraps) != (dof,):
-            wraps = np.full(dof, not bool(rec.joint_limits))
+            wraps = np.full(dof, not _limits_enforced(rec.robot_spec))
         self.wraps = np.asarray(wraps, dtype=bool) & bool(wrap)
         gamma = _curves(rec.gamma_g, dof, "gamma_g")
         self.gamma = gamma[0] if gamma else np.zeros((0, dof))
         self.gamma_u = np.asarray(rec.gamma_u, dtype=float).reshape(-1)
         if len(self.gamma) and len(self.gamma_u) != len(self.gamma):
-            raise InputError(f"gamma_u: expected {len(self.gamma)} values (one per gamma_g point), got {len(self.gamma_u)}")
+            raise InputError(f"gamma_u: expected {len(self.gamma)} values (one per gamma_g point), "
+                             f"got {len(self.gamma_u)}")
         h = [np.nan if v is None else float(v) for v in rec.hyperplane_hits]
         if len(h) != dof:
             raise InputError(f"hyperplane_hits: expected {dof} values (one per joint), got {len(h)}")
@@ -278,7 +291,7 @@ class _Surface:
 
     def hit_points(self) -> list[tuple[int, np.ndarray]]:
         """(joint (1-based), point on gamma_g) where H_i(theta_s) crosses gamma_g."""
-        out = []
+        out: list[tuple[int, np.ndarray]] = []
         if len(self.gamma) < 2:
             return out
         u = self.gamma_u
@@ -305,6 +318,7 @@ class _Surface:
 
 # ----------------------------------------------------------------------------- output
 def new_figure(width: float, height: float):
+    # matplotlib is heavy (~0.3 s): imported only when a figure is drawn, never by ``import fttestbed``
     from matplotlib.backends.backend_agg import FigureCanvasAgg
     from matplotlib.figure import Figure
 
@@ -320,7 +334,7 @@ def save_figure(fig, out_path: str | os.PathLike) -> str:
         raise InputError(f"out_path: {str(path)!r} must end in one of {', '.join(FORMATS)}")
     path.parent.mkdir(parents=True, exist_ok=True)
     buf = _io.BytesIO()
-    from matplotlib import rc_context
+    from matplotlib import rc_context  # matplotlib: heavy, see new_figure
 
     with rc_context({"svg.hashsalt": "fttestbed"}):  # stable SVG ids: same bytes for the same figure
         fig.savefig(buf, format=fmt[1:], dpi=DPI, metadata=_METADATA[fmt])
@@ -367,9 +381,8 @@ def _title(s: _Surface) -> str:
     return text
 
 
-def _trial_parts(s: _Surface):
+def _trial_parts(s: _Surface, tr: ExecutedPath):
     """(nominal part, escape part or None, lock point or None, end point, joint) relative to theta_s."""
-    tr = s.trajectory
     q = s.rel(tr.qpos)
     k = tr.lock_index
     if k is None:
@@ -377,12 +390,13 @@ def _trial_parts(s: _Surface):
     return q[: k + 1], q[k:], q[k], q[-1], int(tr.fail_joint)
 
 
-def _draw_trial2(ax, s: _Surface, i: int, j: int, breaks: bool) -> None:
-    before, after, lock, end, joint = _trial_parts(s)
+def _draw_trial2(ax, s: _Surface, tr: ExecutedPath, i: int, j: int, breaks: bool) -> None:
+    before, after, lock, end, joint = _trial_parts(s, tr)
     _line2(ax, before, i, j, breaks, label="executed: nominal part", zorder=7, **_STYLE["executed"])
     if after is not None:
         _line2(ax, after, i, j, breaks, label=f"escape, $\\theta_{{{joint}}}$ locked", zorder=7, **_STYLE["escape"])
-        ax.plot([lock[i - 1]], [lock[j - 1]], "s", color="red", mec="black", ms=8, zorder=8, label=f"lock: joint {joint}")
+        ax.plot([lock[i - 1]], [lock[j - 1]], "s", color="red", mec="black", ms=8, zorder=8,
+                label=f"lock: joint {joint}")
     ax.plot([end[i - 1]], [end[j - 1]], "*", color="gold", mec="black", ms=13, zorder=8, label="end of the trial")
 
 
@@ -420,7 +434,7 @@ def _panels(s: _Surface, pairs: list[tuple[int, int]], out_path) -> str:
             ax.plot([x], [y], "x", color="0.15", ms=5, mew=1.2, zorder=5)
             ax.annotate(f"H{joint}", (x, y), xytext=(-4, -11), textcoords="offset points", fontsize=7, color="0.15")
         if s.trajectory is not None:
-            _draw_trial2(ax, s, i, j, w)
+            _draw_trial2(ax, s, s.trajectory, i, j, w)
         ax.plot([0], [0], "o", color="black", ms=6, zorder=6, label="$\\theta_s$")
         ax.annotate("$\\theta_s$", (0, 0), xytext=(6, -12), textcoords="offset points", fontsize=11, zorder=6)
         ax.axhline(0, color="0.7", lw=0.6, zorder=1)
@@ -457,7 +471,7 @@ def _cube(ax, lo: np.ndarray, hi: np.ndarray) -> None:
 
 
 def _space3(s: _Surface, out_path) -> str:
-    from mpl_toolkits.mplot3d.art3d import Poly3DCollection
+    from mpl_toolkits.mplot3d.art3d import Poly3DCollection  # matplotlib: heavy, see new_figure
 
     fig = new_figure(7.0, 6.4)
     ax = fig.add_subplot(projection="3d")
@@ -508,11 +522,12 @@ def _space3(s: _Surface, out_path) -> str:
         ax.scatter(*q, color="0.15", marker="x", s=20)
         ax.text(*q, f" H{joint}", color="0.15", fontsize=7)
     if s.trajectory is not None:
-        before, after, lock, end, joint = _trial_parts(s)
+        before, after, lock, end, joint = _trial_parts(s, s.trajectory)
         _line3(ax, before, w, label="executed: nominal part", **_STYLE["executed"])
         if after is not None:
             _line3(ax, after, w, label=f"escape, $\\theta_{{{joint}}}$ locked", **_STYLE["escape"])
-            ax.scatter(*lock, color="red", marker="s", s=50, edgecolor="black", depthshade=False, label=f"lock: joint {joint}")
+            ax.scatter(*lock, color="red", marker="s", s=50, edgecolor="black", depthshade=False,
+                       label=f"lock: joint {joint}")
         ax.scatter(*end, color="gold", marker="*", s=120, edgecolor="black", depthshade=False, label="end of the trial")
     ax.scatter([0], [0], [0], color="black", s=30, depthshade=False, label="$\\theta_s$")
     ax.text(0, 0, 0, "  $\\theta_s$", fontsize=11)

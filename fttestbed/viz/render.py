@@ -1,32 +1,20 @@
 """Off-screen videos, GIFs and snapshot strips of a trial: the arm moving among its obstacles.
 
-``render_trajectory`` resamples a joint trajectory at the video frame rate, poses a copy of
-``scene.model`` frame by frame and renders it off-screen (:mod:`fttestbed.viz.gl`, EGL by
-default: Mesa's software EGL works on a CPU-only machine). Each frame shows, besides the arm
-and its sphere obstacles:
+:func:`render_tracks` (and its keyword forms :func:`render_trajectory`, one trial, and
+:func:`render_compare`, two in sync side by side) resamples each :class:`Track` at the frame
+rate, poses a copy of ``scene.model`` frame by frame and renders it off-screen
+(:mod:`.gl`, EGL by default: works on a CPU-only machine), as a frozen
+:class:`RenderOptions` says (size, fps, camera, caption, gif, snapshots, hold, ...). Each
+frame shows the goal triad and a ghost of the arm at the final configuration, the tool's
+traced path (cyan before the lock, yellow along the escape), the links carried by a locked
+joint in red with a "joint i locked" flash, obstacles closer than the margin tinted violet,
+and on the last frame the outcome ("goal reached: 0.0 mm, 0 contacts" or "goal missed by
+141 mm"). One fixed camera (:mod:`.camera`) frames the arm, path, goal and nearby obstacles.
 
-* the goal: the goal tool frame as an RGB triad and a translucent ghost of the arm at the
-  final configuration;
-* the tool's traced path up to now (cyan before the lock, yellow along the escape);
-* from the failure time on, the links carried by the locked joint in red, with a short
-  "joint i locked" flash;
-* obstacles closer than the scene's margin to the arm at that frame tinted violet;
-* on the last frame (and ``hold`` seconds after it) the outcome, e.g. "goal reached: 0.0 mm,
-  0 contacts" in green or "goal missed by 141 mm" in red.
-
-The camera (:mod:`fttestbed.viz.camera`) is fixed over the video and frames the arm, the
-tool path, the goal and the obstacles near the motion; ``camera`` picks the direction.
-``render_compare`` writes two trials side by side in sync (e.g. the failure trial and the
-same plan without failure), with one camera for both.
-
-Shadows and floor reflections are off by default: with Mesa's llvmpipe (CPU) EGL a
-640x480 PA-10 frame takes ~125-260 ms with shadows, ~22-28 ms without shadows and
-~16-18 ms without either (2 cores; ranges over runs under load). ``shadows=True`` turns
-both back on.
-
-Every output file is written atomically (a temporary file in the same folder, then
-``os.replace``), so an interrupted run leaves no half-written video or image. The same
-inputs give identical frames and byte-identical PNG snapshot strips.
+Why these defaults: shadows and reflections are off (Mesa's llvmpipe: ~125-260 ms per
+640x480 PA-10 frame with shadows, ~16-28 ms without; ``shadows=True`` turns them on). Every
+output is written atomically, and the same inputs give identical frames and byte-identical
+PNG strips, so renders can be compared in tests.
 """
 
 from __future__ import annotations
@@ -39,13 +27,15 @@ import time as _time
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
-from collections.abc import Mapping, Sequence
+from collections.abc import Iterable, Mapping, Sequence
 
 import mujoco
+import imageio.v2 as imageio
+import imageio.v3 as iio
 import numpy as np
 
 from ..collision.scene import Scene
-from ..errors import InputError
+from ..errors import InputError, first_line
 from ..io import atomic_write
 from ..kinematics.task import TaskKind
 from .camera import (
@@ -188,13 +178,51 @@ class Track:
         return cls(outcome.time, outcome.qpos, f, None if f is None else float(outcome.fail_time), outcome, label)
 
 
+@dataclass(frozen=True)
+class RenderOptions:
+    """How to draw a video (everything but the scene, the trials and the output path).
+
+    Checked when rendering (one-line InputErrors naming the field); the keyword arguments of
+    :func:`render_trajectory` and :func:`render_compare` are these fields.
+    """
+
+    fps: float = 30
+    """Video frame rate [Hz], in (0, 240]; frames at time[0] + k / fps."""
+    width: int = 640
+    """Frame (panel) width [px], even, 16..8192."""
+    height: int = 480
+    """Frame (panel) height [px], even, 16..8192."""
+    caption: str | None = None
+    """The scene's name, shown at the top of every frame before the failure status."""
+    gif: bool = False
+    """Also write a GIF (half resolution, <= GIF_MAX_FPS) next to an .mp4 (same stem)."""
+    snapshots: int = 0
+    """N > 0 writes N frames side by side as one PNG (paper Fig. 5 with a failure)."""
+    snapshot_path: str | os.PathLike | None = None
+    """That PNG; None = ``<out stem>_snapshots.png`` next to the video."""
+    shadows: bool = False
+    """Render shadows (about 6x slower with Mesa's software EGL)."""
+    goal: Any = None
+    """The goal tool pose (a ``Pose``), drawn as an RGB triad; None draws none."""
+    camera: str = "auto"
+    """One of ``CAMERAS`` (:mod:`fttestbed.viz.camera`)."""
+    hold: float = 0.0
+    """The last frame is repeated for this long in the video [s], in [0, 60]."""
+    ghost: bool = True
+    """Draw the translucent arm at the final configuration."""
+    trace: bool = True
+    """Draw the tool's traced path."""
+
+
 def parse_size(value: object) -> tuple[int, int]:
     """``"640x480"`` (or a (w, h) pair) -> (width, height) [px]; even, 16..8192."""
     try:
         if isinstance(value, str):
             w, h = (int(p) for p in value.lower().split("x"))
+        elif isinstance(value, Iterable):
+            w, h = (int(p) for p in value)
         else:
-            w, h = (int(p) for p in value)  # type: ignore[union-attr]
+            raise TypeError(type(value).__name__)
     except (TypeError, ValueError):
         raise InputError(MSG_SIZE.format(value=value)) from None
     if not (16 <= w <= 8192 and 16 <= h <= 8192) or w % 2 or h % 2:
@@ -291,7 +319,8 @@ class _Panel:
         self.fail_time = float("nan")
         if track.fail_joint is not None:
             self.fail_idx = robot.check_joint(track.fail_joint)
-            self.fail_time = float(t[0]) if track.fail_time is None else _finite_float(track.fail_time, "fail_time", "s")
+            self.fail_time = (float(t[0]) if track.fail_time is None
+                              else _finite_float(track.fail_time, "fail_time", "s"))
         elif track.fail_time is not None:
             raise InputError(f"fail_time: given ({track.fail_time!r}) without a fail_joint")
         if track.label is not None and not isinstance(track.label, str):
@@ -349,7 +378,9 @@ class _Frames:
     """Draws the panels of one video frame by frame with one renderer and one camera."""
 
     def __init__(self, scene: Scene, tracks: Sequence[Track], fps: float, width: int, height: int,
-                 camera: str, goal: Any, caption: str | None, shadows: bool, ghost: bool, trace: bool):
+                 options: RenderOptions):
+        camera, goal, caption, shadows = options.camera, options.goal, options.caption, options.shadows
+        ghost, trace = options.ghost, options.trace
         self.scene = scene
         self.width, self.height = width, height
         self.caption = caption
@@ -418,7 +449,8 @@ class _Frames:
         if failed:  # the locked joint itself, so even a small last link reads as "locked"
             add_sphere(scn, d.xanchor[p.fail_idx], 0.03 * self.reach + 0.02, LOCK_MARK_RGBA)
         if self.goal is not None:
-            add_triad(scn, self.goal[0], self.goal[1], length=0.09 * self.reach + 0.04, radius=0.005 * self.reach + 0.004)
+            add_triad(scn, self.goal[0], self.goal[1], length=0.09 * self.reach + 0.04,
+                      radius=0.005 * self.reach + 0.004)
         if self.trace and k > 0:
             rad = 0.003 * self.reach + 0.003
             lock = p.lock_frame if p.lock_frame is not None and p.lock_frame <= k else None
@@ -439,7 +471,8 @@ class _Frames:
         if text:
             blit_text(img, text, size, pad, pad, rgb)
         last = k == len(self.frame_t) - 1 or tk > p.t_end - 1.0 / self.fps + 1e-9
-        if failed and p.fail_time <= tk < p.fail_time + FLASH_S and not (p.verdict is not None and last):
+        if (failed and p.fail_idx is not None and p.fail_time <= tk < p.fail_time + FLASH_S
+                and not (p.verdict is not None and last)):
             age = (tk - p.fail_time) / FLASH_S
             opacity = 1.0 if age < 2.0 / 3.0 else 3.0 * (1.0 - age)
             banner(img, f"joint {p.fail_idx + 1} locked", int(round(H / 13)), (255, 90, 80), int(0.13 * H), opacity)
@@ -481,8 +514,6 @@ class _Mp4Writer:
     """Streams frames to ffmpeg (libx264, yuv420p) into a temporary file; ``commit`` renames."""
 
     def __init__(self, path: Path, fps: float):
-        import imageio.v2 as imageio
-
         self.path = path
         self.tmp = _tmp_path(path)
         try:
@@ -499,7 +530,7 @@ class _Mp4Writer:
             )
         except Exception as exc:
             self._cleanup()
-            raise RenderError(f"render: cannot start the mp4 encoder (imageio-ffmpeg): {str(exc).splitlines()[0]}") from None
+            raise RenderError(f"render: cannot start the mp4 encoder (imageio-ffmpeg): {first_line(exc)}") from None
 
     def append(self, frame: np.ndarray) -> None:
         self._w.append_data(frame)
@@ -509,7 +540,7 @@ class _Mp4Writer:
             self._w.close()
         except Exception as exc:
             self._cleanup()
-            raise RenderError(f"render: mp4 encoding failed: {str(exc).splitlines()[0]}") from None
+            raise RenderError(f"render: mp4 encoding failed: {first_line(exc)}") from None
         try:
             fd = os.open(self.tmp, os.O_RDONLY)
             try:
@@ -544,8 +575,6 @@ def _half(frame: np.ndarray) -> np.ndarray:
 
 
 def _gif_bytes(frames: list[np.ndarray], fps: float) -> bytes:
-    import imageio.v3 as iio
-
     return iio.imwrite("<bytes>", np.stack(frames), extension=".gif", duration=1000.0 / fps, loop=0)
 
 
@@ -569,8 +598,9 @@ def _strip(frames: list[np.ndarray], gap: int = SNAPSHOT_GAP) -> np.ndarray:
 
 
 # ----------------------------------------------------------------------------- main
-def _check_common(fps: object, width: object, height: object, snapshots: object, hold: object,
-                  out_path: Any, snapshot_path: Any, gif: bool, caption: object, camera: object):
+def _check_common(opts: RenderOptions, out_path: Any):
+    fps, width, height, snapshots, hold = opts.fps, opts.width, opts.height, opts.snapshots, opts.hold
+    snapshot_path, gif, caption, camera = opts.snapshot_path, opts.gif, opts.caption, opts.camera
     fps = _finite_float(fps, "fps", "Hz")
     if not 0 < fps <= 240:
         raise InputError(f"fps: must be in (0, 240] [Hz], got {fps!r}")
@@ -600,15 +630,16 @@ def _check_common(fps: object, width: object, height: object, snapshots: object,
     return fps, width, height, snapshots, hold, out, gif_only, gif_path, snap
 
 
-def _render(scene: Scene, tracks: Sequence[Track], out_path, fps, width, height, caption, gif, snapshots,
-            snapshot_path, camera, goal, shadows, hold, ghost, trace) -> RenderResult:
+def render_tracks(scene: Scene, tracks: Sequence[Track], out_path: str | os.PathLike,
+                  options: RenderOptions = RenderOptions()) -> RenderResult:
+    """Render one track (:func:`render_trajectory`) or two side by side (:func:`render_compare`)
+    of ``scene`` to ``out_path`` (.mp4 or .gif) as ``options`` say."""
     t_start = _time.perf_counter()
     if not isinstance(scene, Scene):
         raise InputError(f"scene: expected fttestbed.Scene, got {type(scene).__name__}")
-    fps, width, height, snapshots, hold, out, gif_only, gif_path, snap = _check_common(
-        fps, width, height, snapshots, hold, out_path, snapshot_path, gif, caption, camera)
+    fps, width, height, snapshots, hold, out, gif_only, gif_path, snap = _check_common(options, out_path)
     # validates every track before any GL or file work; the renderer is made last
-    frames = _Frames(scene, tracks, fps, width, height, camera, goal, caption, shadows, ghost, trace)
+    frames = _Frames(scene, tracks, fps, width, height, options)
     try:
         nframes = len(frames.frame_t)
         if snapshots > nframes:
@@ -658,7 +689,7 @@ def _render(scene: Scene, tracks: Sequence[Track], out_path, fps, width, height,
             snapshot_path=str(snap) if snap is not None else None,
             wall_time=_time.perf_counter() - t_start,
             gif_path=str(gif_path) if gif_path is not None else None,
-            width=img.shape[1],
+            width=img.shape[1] if img is not None else width,
             height=height,
             fps=fps,
             frame_time=frames.render_time / max(nframes * len(frames.panels), 1),
@@ -727,8 +758,10 @@ def render_trajectory(
       RenderResult. Raises InputError on bad arguments, RenderError without EGL.
     """
     track = Track(time, qpos, fail_joint, fail_time, outcome)
-    return _render(scene, [track], out_path, fps, width, height, caption, gif, snapshots, snapshot_path,
-                   camera, goal, shadows, hold, ghost, trace)
+    options = RenderOptions(fps=fps, width=width, height=height, caption=caption, gif=gif, snapshots=snapshots,
+                            snapshot_path=snapshot_path, shadows=shadows, goal=goal, camera=camera, hold=hold,
+                            ghost=ghost, trace=trace)
+    return render_tracks(scene, [track], out_path, options)
 
 
 def render_compare(
@@ -763,8 +796,10 @@ def render_compare(
     for name, tr in (("left", left), ("right", right)):
         if not isinstance(tr, Track):
             raise InputError(f"{name}: expected a fttestbed.viz.render.Track, got {type(tr).__name__}")
-    return _render(scene, [left, right], out_path, fps, width, height, caption, gif, snapshots, snapshot_path,
-                   camera, goal, shadows, hold, ghost, trace)
+    options = RenderOptions(fps=fps, width=width, height=height, caption=caption, gif=gif, snapshots=snapshots,
+                            snapshot_path=snapshot_path, shadows=shadows, goal=goal, camera=camera, hold=hold,
+                            ghost=ghost, trace=trace)
+    return render_tracks(scene, [left, right], out_path, options)
 
 
 def scene_camera(scene: Scene, qpos: np.ndarray, width: int = 640, height: int = 480,
@@ -776,7 +811,8 @@ def scene_camera(scene: Scene, qpos: np.ndarray, width: int = 640, height: int =
     g = _check_goal(goal)
     model = drawn_model(scene)
     site = int(mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_SITE, scene.robot.tool_site))
-    framing = framing_spheres(_DrawnScene(scene, model), np.atleast_2d(np.asarray(qpos, dtype=float)), None if g is None else g[0], site)
+    framing = framing_spheres(_DrawnScene(scene, model), np.atleast_2d(np.asarray(qpos, dtype=float)),
+                              None if g is None else g[0], site)
     fovy = float(model.vis.global_.fovy)
     if view is None:
         view = view_of(camera, framing, scene.robot.task == TaskKind.XY, fovy, width / height)
@@ -815,24 +851,25 @@ def pixel_coords(scene: Scene, cam: mujoco.MjvCamera, points: np.ndarray, width:
     data = mujoco.MjData(model)
     mujoco.mj_kinematics(model, data)
     scn = mujoco.MjvScene(model, maxgeom=model.ngeom + 10)
-    mujoco.mjv_updateScene(model, data, mujoco.MjvOption(), mujoco.MjvPerturb(), cam, mujoco.mjtCatBit.mjCAT_ALL.value, scn)
+    mujoco.mjv_updateScene(model, data, mujoco.MjvOption(), mujoco.MjvPerturb(), cam,
+                           mujoco.mjtCatBit.mjCAT_ALL.value, scn)
     return project(mujoco.mjv_averageCamera(scn.camera[0], scn.camera[1]), points, width, height)
 
 
 def frame_time(scene: Scene, q: Sequence[float] | None = None, width: int = 640, height: int = 480,
                shadows: bool = False, repeats: int = 10) -> float:
     """Mean time to pose and render one frame of ``scene`` at ``q`` (default: home) [s]."""
-    q = scene.robot.home if q is None else scene.robot.check_q(q)
+    qv = scene.robot.home if q is None else scene.robot.check_q(q)
     model = drawn_model(scene)
     model.vis.global_.offwidth = max(int(model.vis.global_.offwidth), width)
     model.vis.global_.offheight = max(int(model.vis.global_.offheight), height)
     data = mujoco.MjData(model)
-    cam = scene_camera(scene, np.asarray([q]), width, height)
+    cam = scene_camera(scene, np.asarray([qv]), width, height)
     opt = mujoco.MjvOption()
     opt.geomgroup[:] = VISIBLE_GROUPS
     with OffscreenRenderer(model, width, height, shadows=shadows) as renderer:
         out = np.empty((height, width, 3), dtype=np.uint8)
-        data.qpos[:] = q
+        data.qpos[:] = qv
         mujoco.mj_kinematics(model, data)
         mujoco.mj_camlight(model, data)
         renderer.update_scene(data, cam, opt)
@@ -846,6 +883,7 @@ def frame_time(scene: Scene, q: Sequence[float] | None = None, width: int = 640,
 
 
 __all__ = [
-    "render_trajectory", "render_compare", "Track", "Verdict", "RenderResult", "RenderError", "frame_time",
+    "render_trajectory", "render_compare", "render_tracks", "RenderOptions", "Track", "Verdict", "RenderResult",
+    "RenderError", "frame_time",
     "scene_camera", "pixel_coords", "parse_size", "CAMERAS", "drawn_model",
 ]
