@@ -16,7 +16,7 @@ import numpy as np
 import pytest
 
 import fttestbed as ft
-from fttestbed.experiments import campaign
+from fttestbed.experiments import campaign, trials
 from fttestbed.resources import SCENARIOS_DIR
 from fttestbed.sim import failure as fmod
 from fttestbed.sim.failure import (
@@ -56,10 +56,10 @@ def test_records_without_kind_read_as_locks():
     assert failure_from_dict({k: old_line[k] for k in ("joint", "time_s")}) == LockedJointFailure(5, 1.25)
     assert failure_from_dict({"joint": 1, "time": 0.0}) == LockedJointFailure(1, 0.0)
     # the campaign writes the Failure's JSON form into its lines and reads lines without kind
-    t = campaign.Trial("paper_a", 0, 3, 0, "dynamic", 5, 1.25)
-    rec = campaign._base_record(t, "p.toml")
+    t = trials.Trial("paper_a", 0, 3, 0, "dynamic", 5, 1.25)
+    rec = trials._base_record(t, "p.toml")
     assert (rec["kind"], rec["joint"], rec["time_s"]) == ("lock", 5, 1.25)
-    assert campaign._failure(t) == LockedJointFailure(5, 1.25)
+    assert trials._failure(t) == LockedJointFailure(5, 1.25)
 
 
 @pytest.mark.parametrize("d, message", [
