@@ -473,7 +473,7 @@ def test_random_scenario_of_a_robot_keeps_its_tool_site_task_and_limit_mode(tmp_
     robot = ft.load_robot("panda", tool_site="attachment_site", task="position", joint_limits=False)
     s = R.random_scenario(3, robot=robot)
     assert s.robot.robot_spec == robot.robot_spec
-    assert s.robot.tool_site == "attachment_site" and s.robot.task == "position" and not s.robot.joint_limits
+    assert s.robot.tool_site == "attachment_site" and s.robot.task == "position" and not s.robot.enforced.any()
     assert _roundtrip(tmp_path, s).robot.robot_spec == robot.robot_spec
     # the model's own limits on one joint of three: the "model" mode, not "all limits enforced"
     xml = (MODELS_DIR / "planar3r.xml").read_text().replace(

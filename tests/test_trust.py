@@ -405,7 +405,7 @@ def test_plan_json_has_no_legacy_robot_fields_and_old_plans_still_load(plans, tm
     rec = PlanRecord.from_dict(old)
     assert rec.robot_spec == new.robot_spec and rec.robot_name == "pa10"
     live = Plan.from_record(rec)
-    assert live.robot.name == "pa10" and live.robot.dof == 7 and not live.robot.joint_limits
+    assert live.robot.name == "pa10" and live.robot.dof == 7 and not live.robot.enforced.any()
     assert np.array_equal(live.theta_s, new.theta_s)
     # an MJCF robot of an old plan is loaded from its robot_path
     old.update(robot="arm", robot_path="/models/arm.xml", joint_limits=True)
