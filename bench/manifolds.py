@@ -85,7 +85,8 @@ def main(argv=None) -> int:
     ap.add_argument("--robot", default="pa10")
     ap.add_argument("--poses", type=int, default=5)
     ap.add_argument("--seed", type=int, default=0)
-    ap.add_argument("--rev", default="b0ad8fa", help="git revision to compare with (b0ad8fa: the v0.1.0 tracer in today's layout), or 'none'")
+    ap.add_argument("--rev", default="b0ad8fa",
+                    help="git revision to compare with (b0ad8fa: the v0.1.0 tracer in today's layout), or 'none'")
     args = ap.parse_args(argv)
     robot = ft.load_robot(args.robot)
     old = None if args.rev == "none" else load_rev(args.rev)

@@ -54,7 +54,8 @@ def main() -> int:
                     steps += simulate(sim, p, failure=f, mode=mode).steps
                 per = (time.perf_counter() - t0) / n
                 phys = steps / n * raw
-                print(f"{name:<10} {mode:<10} {per * 1e3:>9.2f} {steps // n:>6} {raw * 1e6:>17.1f} {per / phys:>13.2f}x")
+                print(f"{name:<10} {mode:<10} {per * 1e3:>9.2f} {steps // n:>6} {raw * 1e6:>17.1f} "
+                      f"{per / phys:>13.2f}x")
     return 0
 
 

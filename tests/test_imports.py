@@ -36,10 +36,7 @@ LAYERS: tuple[tuple[str, ...], ...] = (
 #: Function-level fttestbed imports still to be hoisted in modules other engineers own (the
 #: lead empties this set); every other module imports fttestbed modules at module level only.
 FUNCTION_IMPORTS_TODO = {
-    "fttestbed.planning.manifolds",
-    "fttestbed.sim.failure",
     "fttestbed.env.environment",
-    "fttestbed.experiments.audit",
 }
 
 

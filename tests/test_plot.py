@@ -285,3 +285,14 @@ def test_real_planar3r_plan_and_its_json(tmp_path):
     d = json.loads(json.dumps(p.to_dict()))
     png_size(plot.plot_failure_surface(d, tmp_path / "plan_json.png"))
     png_size(plot.plot_manifolds(d["manifold_start"] + d["manifold_goal"], tmp_path / "manifolds.png"))
+
+
+def test_limits_enforced_of_a_model_mode_spec_loads_the_model():
+    """A plan whose robot spec says joint_limits = "model" is drawn with the model's limits
+    (panda: all enforced; pa10: none), not a removed Robot attribute (found by mypy)."""
+    from fttestbed.kinematics.robot import RobotSpec
+    from fttestbed.viz.plot import _limits_enforced
+
+    assert _limits_enforced(RobotSpec("panda", joint_limits="model")) is True
+    assert _limits_enforced(RobotSpec("pa10", joint_limits="model")) is False
+    assert _limits_enforced(RobotSpec("pa10", joint_limits=True)) is True

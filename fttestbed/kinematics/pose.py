@@ -14,7 +14,7 @@ angle [rad]); the task error the planner and simulator converge on is kinematics
 from __future__ import annotations
 
 from dataclasses import dataclass, field
-from collections.abc import Sequence
+from numpy.typing import ArrayLike
 
 import numpy as np
 from scipy.spatial.transform import Rotation
@@ -61,7 +61,7 @@ class Pose:
 
     @classmethod
     def from_euler(
-        cls, position: Sequence[float], angles_deg: Sequence[float], convention: str = "ZXZ"
+        cls, position: ArrayLike, angles_deg: ArrayLike, convention: str = "ZXZ"
     ) -> Pose:
         """Pose from Euler angles [deg]; the default "ZXZ" is the paper's System I."""
         if convention not in EULER_CONVENTIONS:
@@ -73,7 +73,7 @@ class Pose:
         return cls(as_vector(position, 3, "position"), rot)
 
     @classmethod
-    def from_quaternion(cls, position: Sequence[float], quaternion_wxyz: Sequence[float]) -> Pose:
+    def from_quaternion(cls, position: ArrayLike, quaternion_wxyz: ArrayLike) -> Pose:
         """Pose from a (w, x, y, z) unit quaternion (normalised here)."""
         q = as_vector(quaternion_wxyz, 4, "quaternion_wxyz")
         norm = np.linalg.norm(q)

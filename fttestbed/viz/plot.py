@@ -217,7 +217,7 @@ def _limits_enforced(spec: RobotSpec) -> bool:
     if isinstance(spec.joint_limits, bool):
         return spec.joint_limits
     try:
-        return spec.load().joint_limits
+        return bool(spec.load().enforced.any())
     except (RobotError, OSError):
         return False
 
