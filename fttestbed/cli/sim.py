@@ -51,13 +51,12 @@ def check_failure_args(args: argparse.Namespace) -> None:
 def load_or_plan(args):
     """(scenario, plan): the scenario of ``args.scenario`` and ``--plan`` loaded or planned now.
 
-    A loaded plan is verified against the scenario first (planning.binding.verify_plan: inputs
-    digest, content digest, the record against the scenario, cheap consistency re-checks); it
-    then runs in the *scenario's* robot and scene, never in a world the plan file describes."""
-    from dataclasses import fields
-
-    from ..planning.binding import verify_plan
-    from ..planning.plan import Plan, PlanRecord
+    A loaded plan is bound to the scenario first (planning.binding.bind_plan, the binding the API
+    runs too: inputs digest, content digest, the record against the scenario, cheap consistency
+    re-checks); it then runs in the *scenario's* robot and scene, never in a world the plan file
+    describes."""
+    from ..planning.binding import bind_plan
+    from ..planning.plan import PlanRecord
     from ..planning.planner import plan
     from ..scenario.format import load_scenario
 
@@ -66,16 +65,11 @@ def load_or_plan(args):
         return scenario, plan(scenario)
     d = PlanRecord.read_json(args.plan)
     record = PlanRecord.from_dict(d, str(args.plan))
-    if record.robot_name != scenario.robot.name or record.dof != scenario.robot.dof:
-        raise InputError(f"{args.plan}: the plan is for robot {record.robot_name!r} ({record.dof} joints), "
-                         f"scenario {scenario.name!r} for {scenario.robot.name!r} ({scenario.robot.dof} joints)")
-    warnings = verify_plan(record, d, scenario, str(args.plan), force=getattr(args, "force", False))
+    bound, warnings = bind_plan(record, scenario, str(args.plan), force=getattr(args, "force", False), plan_dict=d)
     for warning in warnings:
         print_warning(f"{warning.split('; re-plan')[0]} (--force: running it anyway)")
-    data = {f.name: getattr(record, f.name) for f in fields(PlanRecord)}
-    data["robot_spec"] = None
     # bound to this scenario and intact: its surface was certified in this scene
-    return scenario, Plan(**data, robot=scenario.robot, scene=scenario.scene(), surface_certified=not warnings)
+    return scenario, bound
 
 
 def failure_from_args(args: argparse.Namespace, plan):
@@ -151,12 +145,12 @@ def render_outcome(scenario, plan, out, path: str, gif: bool = False, snapshots:
     w, h = size
     if compare is not None:
         return render_compare(plan.scene, Track.of(out), Track.of(compare), path, width=w, height=h,
-                              caption=scenario.name, gif=gif, snapshots=snapshots, goal=plan.goal_pose,
+                              caption=scenario.name, gif=gif, snapshots=snapshots, goal=scenario.goal_pose,
                               camera=camera, hold=1.0)
     f = out.fail_joint or None
     return render_trajectory(
         plan.scene, out.time, out.qpos, path, fail_joint=f, fail_time=None if f is None else out.fail_time,
-        width=w, height=h, caption=scenario.name, gif=gif, snapshots=snapshots, goal=plan.goal_pose,
+        width=w, height=h, caption=scenario.name, gif=gif, snapshots=snapshots, goal=scenario.goal_pose,
         outcome=out, camera=camera, hold=1.0,
     )
 
@@ -186,7 +180,8 @@ def _cmd_simulate(args) -> int:
         dest = {k: stage(v) for k, v in (("json", args.json), ("trajectory", args.trajectory),
                                           ("video", args.video)) if v}
         scenario, plan = load_or_plan(args)
-        out = simulate(plan.scene, plan, failure=failure_from_args(args, plan), mode=args.mode)
+        out = simulate(scenario, plan, failure=failure_from_args(args, plan), mode=args.mode,
+                       force=getattr(args, "force", False))
         print("\n".join(outcome_lines(out)))
         if "json" in dest:
             atomic_write(dest["json"], json.dumps(out.to_dict(), indent=1))
@@ -230,9 +225,11 @@ def _cmd_render(args) -> int:
     with staged_outputs() as stage:  # an unwritable -o fails here: one line, exit 2, no ffmpeg
         video = stage(args.output)
         scenario, plan = load_or_plan(args)
-        out = simulate(plan.scene, plan, failure=failure_from_args(args, plan), mode=args.mode)
+        out = simulate(scenario, plan, failure=failure_from_args(args, plan), mode=args.mode,
+                       force=getattr(args, "force", False))
         print("\n".join(outcome_lines(out)))
-        healthy = simulate(plan.scene, plan, failure=None, mode=args.mode) if args.compare else None
+        healthy = (simulate(scenario, plan, failure=None, mode=args.mode, force=getattr(args, "force", False))
+                   if args.compare else None)
         r = render_outcome(scenario, plan, out, str(video), gif=args.gif, snapshots=args.snapshots,
                            camera=args.camera, size=size, compare=healthy)
     snap = getattr(r, "snapshot_path", None)

@@ -24,6 +24,8 @@ from dm_control.mujoco import wrapper
 from dm_control.rl import control
 
 from ..errors import InputError
+from ..planning.binding import bind_plan
+from ..planning.plan import PlanRecord
 from ..sim.failure import JOINT_POOLS, Failure, draw_failure, joint_pool
 from ..sim.trial import SETTLE_TIME_S
 from ..sim.simulator import Simulator
@@ -44,7 +46,7 @@ ERR_CONTROL_TIMESTEP = ("control_timestep: {value!r} s is not a positive multipl
 ERR_TIME_LIMIT = "time_limit: expected None or a finite number of seconds > 0, got {value!r}"
 ERR_SEED = "seed: expected None, an int or a numpy.random.Generator, got {value!r}"
 ERR_SCENARIO = "scenario: expected a scenario file path or a fttestbed.Scenario, got {type}"
-ERR_PLAN_ROBOT = "plan: robot {plan_robot!r} does not match the scenario's robot {robot!r}"
+ERR_PLAN_TYPE = "plan: expected a fttestbed.Plan of the scenario (ft.plan or Plan.load), got {type}"
 
 
 def _positive(value: Any) -> bool:
@@ -62,6 +64,7 @@ def load(
     time_limit: float | None = None,
     seed: int | np.random.Generator | None = None,
     plan: Any = None,
+    force: bool = False,
 ) -> control.Environment:
     """A ``dm_env.Environment`` of ``scenario`` where each episode is one failure trial.
 
@@ -76,7 +79,11 @@ def load(
       control_timestep: agent step [s], a multiple of the model's timestep (2 ms for the PA-10).
       time_limit: episode length [s]; default TIME_LIMIT_FACTOR x (nominal duration + 0.5 s).
       seed: seed or Generator of the failure draws (no global seeding).
-      plan: a plan of ``scenario`` (default: ``ft.plan(scenario)``, planned once here).
+      plan: a plan of ``scenario`` (default: ``ft.plan(scenario)``, planned once here), bound
+        to it by :func:`~fttestbed.planning.binding.bind_plan` (the CLI's ``--plan`` binding): a
+        plan made for other inputs is refused with its one-line InputError unless ``force``.
+      force: run a plan made for other inputs (the CLI's ``--force``); the episode is still
+        judged against the scenario's goal and among its obstacles.
 
     Returns:
       a ``dm_control.rl.control.Environment``; ``env.task`` is the FailureTask (its ``plan``,
@@ -107,8 +114,10 @@ def load(
         from ..planning import plan as make_plan
 
         plan = make_plan(scenario)
-    elif getattr(plan.robot, "name", None) != robot.name or int(plan.dof) != robot.dof:
-        raise InputError(ERR_PLAN_ROBOT.format(plan_robot=getattr(plan.robot, "name", "?"), robot=robot.name))
+    elif not isinstance(plan, PlanRecord):
+        raise InputError(ERR_PLAN_TYPE.format(type=type(plan).__name__))
+    else:
+        plan = bind_plan(plan, scenario, "plan", force=bool(force))[0]
     # ft.simulate's Simulator, with the scene's geomdist sensors kept: they feed the clearance
     # observation and change nothing in the dynamics (tests/test_env.py: identical trials)
     sim = Simulator(plan.scene, sensors=True)
@@ -121,7 +130,8 @@ def load(
         time_limit = TIME_LIMIT_FACTOR * (duration + SETTLE_TIME_S)
     rng = np.random.default_rng(seed)
     failures = _failure_source(failure, joints, plan, robot.dof, duration, rng)
-    task = FailureTask(plan, sim, failures, action, float(control_timestep), float(time_limit))
+    task = FailureTask(plan, sim, failures, action, float(control_timestep), float(time_limit),
+                       goal=scenario.goal_pose)
     physics = FailurePhysics(wrapper.MjData(sim.data))
     physics._hooks = task
     return control.Environment(physics, task, time_limit=float(time_limit),

@@ -34,6 +34,7 @@ from dm_env import specs
 from ..collision.scene import CLEARANCE_CAP
 from ..errors import InputError, SimulationError
 from ..kinematics.angles import wrap_delta
+from ..kinematics.pose import Pose
 from ..sim.timing import steps_for
 from ..sim.controller import NATURAL_FREQUENCY, make_controller
 from ..sim.failure import Failure
@@ -124,7 +125,8 @@ class FailureTask(control.Task):
     """
 
     def __init__(self, plan: Any, sim: Simulator, failures: Callable[[], Failure | None], action: str,
-                 control_timestep: float, time_limit: float, natural_frequency: float = NATURAL_FREQUENCY):
+                 control_timestep: float, time_limit: float, natural_frequency: float = NATURAL_FREQUENCY,
+                 goal: Pose | None = None):
         self.plan = plan
         self.robot = plan.robot
         self.sim = sim
@@ -136,7 +138,8 @@ class FailureTask(control.Task):
         self.dof = dof = self.robot.dof
         self.dt = float(m.opt.timestep)
         self.theta_s = np.array(plan.theta_s, dtype=float)
-        self.goal = plan.goal_pose
+        self.goal: Pose = plan.goal_pose if goal is None else goal
+        """The pose the episode is judged against: the scenario's (``env.load``), else the plan's."""
         self.site_id = mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_SITE, self.robot.tool_site)
         """The robot's tool site (``[robot] tool_site``) in the simulation model."""
         if self.site_id < 0:

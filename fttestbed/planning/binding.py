@@ -21,7 +21,9 @@ any seed plans the same problem.
    the nominal path clear of the scenario's obstacles.
 
 ``force=True`` turns the binding refusals (1, 2) into warnings (returned); 3 always raises:
-a corrupted plan is an error, never a "REACHED".
+a corrupted plan is an error, never a "REACHED". :func:`bind_plan` is the one binding the CLI's
+``--plan``, ``ft.simulate`` with a Scenario and ``fttestbed.env.load`` run: it calls
+:func:`verify_plan` and returns the plan in the scenario's robot and scene.
 """
 
 from __future__ import annotations
@@ -39,7 +41,7 @@ from .measures import CRITICAL_EXCURSION
 
 if TYPE_CHECKING:
     from ..scenario.format import Scenario
-    from .plan import PlanRecord
+    from .plan import Plan, PlanRecord
 
 #: The fields a plan is bound to, in the order a mismatch is reported.
 INPUT_FIELDS = ("robot", "model", "start", "goal", "obstacles", "margin", "self_collision", "floor",
@@ -49,6 +51,8 @@ POSE_TOL = 1e-6
 #: Largest |θ_s - pinned start configuration| [rad].
 CONFIG_TOL = 1e-9
 
+MSG_ROBOT = ("{where}: the plan is for robot {plan_robot!r} ({plan_dof} joints), scenario {scenario!r} for "
+             "{robot!r} ({dof} joints)")
 MSG_UNBOUND = "{where}: the plan records no inputs digest (made by an older fttestbed?); re-plan it or pass --force"
 MSG_INPUTS_DIFFER = "{where}: the plan was made for other inputs than scenario {scenario!r}: first differing field {field!r}"
 MSG_CONTENT = "{where}: the plan's content was altered (content_digest does not match); re-plan it or pass --force"
@@ -222,5 +226,48 @@ def verify_plan(record: PlanRecord, plan_dict: Mapping[str, Any], scenario: Scen
     return warnings
 
 
-__all__ = ["canonical_json", "check_consistency", "content_digest", "field_digests", "file_sha256", "INPUT_FIELDS",
-           "inputs_digest", "scenario_digest", "scenario_inputs", "sha256_of", "verify_plan", "POSE_TOL", "CONFIG_TOL"]
+def bind_plan(plan: PlanRecord, scenario: Scenario, where: str = "plan", force: bool = False,
+              plan_dict: Mapping[str, Any] | None = None) -> tuple[Plan, list[str]]:
+    """``plan`` bound to ``scenario``: (the plan in the scenario's robot and scene, warnings).
+
+    The one plan-to-scenario binding (module docstring): a plan whose ``plan_dict`` (its
+    plan.json; default :meth:`~.plan.PlanRecord.to_dict` when it records input digests) is
+    checked by :func:`verify_plan`; a plan made in this process by ``ft.plan`` records no
+    digests and is checked by its record and :func:`check_consistency`. Raises the one-line
+    InputError of the CLI (robot mismatch always; other inputs unless ``force``, then returned
+    as warnings and the plan's surface counts as not certified).
+    """
+    from dataclasses import fields
+
+    from .plan import Plan, PlanRecord
+
+    robot = scenario.robot
+    if plan.robot_name != robot.name or plan.dof != robot.dof:
+        raise InputError(MSG_ROBOT.format(where=where, plan_robot=plan.robot_name, plan_dof=plan.dof,
+                                          scenario=scenario.name, robot=robot.name, dof=robot.dof))
+    live = plan if isinstance(plan, Plan) else None
+    record = live.record if live is not None else plan
+    if plan_dict is None and record.inputs is None:  # made by ft.plan in this process: no digests
+        warnings: list[str] = []
+        field = _first_record_difference(record, scenario)
+        if field is not None:
+            msg = MSG_RECORD_DIFFERS.format(where=where, field=field, scenario=scenario.name)
+            if not force:
+                raise InputError(msg)
+            warnings.append(msg)
+        check_consistency(record, scenario, where)
+        certified = live is not None and live.surface_certified and not warnings
+    else:
+        warnings = verify_plan(record, record.to_dict() if plan_dict is None else plan_dict, scenario, where,
+                               force=force)
+        certified = not warnings if plan_dict is not None else (live is not None and live.surface_certified
+                                                                and not warnings)
+    if live is not None and live.robot is robot and not warnings:
+        return live, warnings  # already in the scenario's robot (and an equal scene): keep its caches
+    data = {f.name: getattr(record, f.name) for f in fields(PlanRecord)}
+    data["robot_spec"] = None
+    return Plan(**data, robot=robot, scene=scenario.scene(), surface_certified=certified), warnings
+
+
+__all__ = ["bind_plan", "canonical_json", "check_consistency", "content_digest", "field_digests", "file_sha256",
+           "INPUT_FIELDS", "inputs_digest", "scenario_digest", "scenario_inputs", "sha256_of", "verify_plan", "POSE_TOL", "CONFIG_TOL"]

@@ -25,6 +25,7 @@ from __future__ import annotations
 import math
 import numbers
 import time as _time
+import weakref
 from dataclasses import dataclass
 from enum import StrEnum
 from typing import Any, NamedTuple
@@ -37,7 +38,9 @@ from ..collision.scene import Scene
 from ..errors import InputError, SimulationError
 from ..kinematics.pose import Pose
 from ..kinematics.robot import Robot
-from ..planning.plan import Plan
+from ..planning.binding import bind_plan
+from ..planning.plan import Plan, PlanRecord
+from ..scenario.format import Scenario
 from .controller import NATURAL_FREQUENCY, PhaseTracking, RecoveryTracking, make_controller
 from .failure import Failure, resolve_failure
 from .outcome import MODES, FailureRecord, Mode, Outcome, Recovery
@@ -67,6 +70,11 @@ MAX_DRIFT_RAD = 1e-3
 NOTE_UNDETECTED = "the failure went undetected for {steps} steps; the plan's certificate assumes none"
 #: ``execution_note`` when a nominal-phase reference row (row clearance minus half the largest
 #: row step, ``clearance`` [m]) does not keep the tracking margin ``margin`` [m].
+#: ``execution_note`` of a plan run with ``force`` on a scenario it was not made for.
+NOTE_FORCED = "the plan was made for other inputs ({why}); its certificate does not cover this scenario"
+#: ``execution_note`` when the measured tracking error left the controller's bound.
+NOTE_BOUND_EXCEEDED = ("the tracking error of joint {joint} reached {measured:.3g} rad at t = {time:.3f} s, "
+                       "above its bound {bound:.3g} rad")
 NOTE_NOMINAL_CLEARANCE = ("the nominal reference comes within {clearance:.4g} m of an obstacle, "
                           "less than the tracking margin {margin:.4g} m")
 
@@ -98,16 +106,26 @@ def simulate(
     natural_frequency: float = NATURAL_FREQUENCY,
     record_hz: float = RECORD_HZ,
     escape_start: str = "velocity",
+    force: bool = False,
 ) -> Outcome:
     """Run one trial of ``plan`` in ``scenario_or_scene``; see the module docstring.
 
+    What the trial is judged against (goal pose, obstacles): with a :class:`~fttestbed.Scenario`,
+    the *scenario's* goal and scene, after ``plan`` is bound to it by
+    :func:`~fttestbed.planning.binding.bind_plan` (the CLI's ``--plan`` binding: a plan made for
+    other inputs is refused with its one-line InputError unless ``force``; forced, the verdict is
+    still against the scenario's goal and the execution is not certified). A Scene or Simulator
+    has no goal: the trial is judged against ``plan.goal_pose`` among the scene's obstacles.
+
     Args:
-      scenario_or_scene: a :class:`~fttestbed.sim.simulator.Simulator` (reused: pass the same
-        one for repeated trials), a :class:`~fttestbed.Scene` (a Simulator is built for this
-        trial and closed after it), or an object with ``.scene()`` (or a ``.scene`` attribute).
-      plan: duck-typed plan: ``robot``, ``dof``, ``theta_s`` (dof,), ``goal_pose``,
-        ``nominal_path`` (T, dof), ``tolerant_joints`` (1-based), ``escape_path(joint, q_now)``
-        -> (N, dof) polyline from q_now with that joint fixed, ending on the goal pose.
+      scenario_or_scene: a :class:`~fttestbed.Scenario` (bound, see above), a
+        :class:`~fttestbed.sim.simulator.Simulator` (reused: pass the same one for repeated
+        trials), a :class:`~fttestbed.Scene` (a Simulator is built for this trial and closed
+        after it), or another object with ``.scene()`` (or a ``.scene`` attribute).
+      plan: a :class:`~fttestbed.Plan`; with a Scene or Simulator also a duck-typed plan:
+        ``robot``, ``dof``, ``theta_s`` (dof,), ``goal_pose``, ``nominal_path`` (T, dof),
+        ``tolerant_joints`` (1-based), ``escape_path(joint, q_now)`` -> (N, dof) polyline from
+        q_now with that joint fixed, ending on the goal pose.
       failure: None (no failure), a :class:`~.failure.Failure` (e.g. a
         :class:`~.failure.LockedJointFailure`), its JSON form ``{"kind": "lock", "joint": j, "time": t}``,
         or ``"random"`` (a lock of a tolerant joint at a time drawn with ``rng``, see
@@ -120,6 +138,7 @@ def simulate(
       record_hz: rate of the recorded trajectory [Hz].
       escape_start: ``"velocity"`` (escape timing starts from the current velocity projected
         onto the escape tangent) or ``"rest"`` (the escape is commanded from rest).
+      force: run a plan made for other inputs than the Scenario (the CLI's ``--force``).
     """
     wall0 = _time.perf_counter()
     if mode not in MODES:
@@ -131,6 +150,11 @@ def simulate(
                 or (v == 0 and name != "settle_time"):
             bound = ">= 0" if name == "settle_time" else "> 0"
             raise InputError(f"{name}: expected a finite number {bound}, got {v!r}")
+    goal_of = None
+    binding_note = None
+    if isinstance(scenario_or_scene, Scenario):
+        plan, binding_note = _bound(plan, scenario_or_scene, bool(force))
+        goal_of = scenario_or_scene.goal_pose
     given = scenario_or_scene if isinstance(scenario_or_scene, Simulator) else None
     scene = given.scene if given is not None else _as_scene(scenario_or_scene)
     robot = scene.robot
@@ -148,7 +172,8 @@ def simulate(
     fail = resolve_failure(failure, plan, rng, nom.duration)
     if fail is not None:
         _check_failure(fail, tolerant, robot, nom.duration, Mode(mode), float(scene.model.opt.timestep))
-    trial = _Trial(scene, plan, nom, tolerant, fail, vmax, amax, settle_time, EscapeStart(escape_start))
+    trial = _Trial(scene, plan, nom, tolerant, fail, vmax, amax, settle_time, EscapeStart(escape_start),
+                   goal if goal_of is None else goal_of, binding_note)
     if mode == Mode.KINEMATIC:  # no dynamics: the compiled simulation model is not needed
         res = trial.run_kinematic(given)
     elif given is not None:
@@ -157,6 +182,28 @@ def simulate(
         with Simulator(scene, sensors=False) as sim:
             res = trial.run_dynamic(sim, float(natural_frequency))
     return trial.outcome(res, Mode(mode), float(record_hz), wall0)
+
+
+#: Bindings of plans to scenarios already checked: plan -> {(id(scenario), force): (scenario
+#: reference, bound plan, note)}; plans and scenarios are frozen, so a binding holds while both live.
+_BINDINGS: weakref.WeakKeyDictionary = weakref.WeakKeyDictionary()
+
+
+def _bound(plan: Any, scenario: Scenario, force: bool) -> tuple[Plan, str | None]:
+    """(``plan`` bound to ``scenario`` by :func:`~fttestbed.planning.binding.bind_plan`, the
+    execution note of a forced binding or None), remembered per plan and scenario object."""
+    if not isinstance(plan, PlanRecord):
+        raise InputError(f"plan: a Scenario binds a fttestbed.Plan (ft.plan or Plan.load), got {type(plan).__name__}; "
+                         "valid: a Plan, or pass scenario.scene() to judge a duck-typed plan against its own goal")
+    memo = _BINDINGS.setdefault(plan, {})
+    key = (id(scenario), force)
+    hit = memo.get(key)
+    if hit is not None and hit[0]() is scenario:
+        return hit[1], hit[2]
+    bound, warnings = bind_plan(plan, scenario, "plan", force=force)
+    note = NOTE_FORCED.format(why=warnings[0].split("; re-plan")[0]) if warnings else None
+    memo[key] = (weakref.ref(scenario), bound, note)
+    return bound, note
 
 
 class _CheckedPlan(NamedTuple):
@@ -297,8 +344,11 @@ class _Trial:
 
     def __init__(self, scene: Scene, plan: Any, nom: Trajectory, tolerant: tuple[int, ...],
                  fail: Failure | None, vmax: object, amax: object, settle_time: float,
-                 escape_start: EscapeStart):
+                 escape_start: EscapeStart, goal: Pose, binding_note: str | None = None):
         self.scene, self.robot, self.plan = scene, scene.robot, plan
+        self.goal = goal
+        """The pose the trial is judged against (the scenario's, else the plan's)."""
+        self.binding_note = binding_note
         self.nom, self.fail = nom, fail
         self.vmax, self.amax = vmax, amax
         self.dt = float(scene.model.opt.timestep)
@@ -496,6 +546,8 @@ class _Trial:
     def _certificate(self, res: _Result, record: FailureRecord | None, margin: float, cert_margin: float) -> str | None:
         """None if the plan's certificate covers this execution, else why not
         (docs/nominal_certificate.md)."""
+        if self.binding_note is not None:
+            return self.binding_note
         if record is not None and record.recovery != Recovery.ESCAPE_PATH:
             return "the recovery is best effort, not the plan's escape"
         if res.undetected:
@@ -525,7 +577,7 @@ class _Trial:
 
     def outcome(self, res: _Result, mode: Mode, record_hz: float, wall0: float) -> Outcome:
         robot, plan = self.robot, self.plan
-        pos_err, ori_err = robot.pose_errors(res.final, plan.goal_pose)
+        pos_err, ori_err = robot.pose_errors(res.final, self.goal)
         reached = pos_err <= POSITION_TOL_M and ori_err <= ORIENTATION_TOL_RAD
         n = sum(len(r) for r in res.rows) + res.held
         dt = self.dt
@@ -609,6 +661,8 @@ __all__ = [
     "SETTLE_TIME_S",
     "RECORD_HZ",
     "MAX_DRIFT_RAD",
+    "NOTE_BOUND_EXCEEDED",
+    "NOTE_FORCED",
     "NOTE_NOMINAL_CLEARANCE",
     "NOTE_UNDETECTED",
 ]
