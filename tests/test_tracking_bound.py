@@ -78,14 +78,29 @@ def test_measured_tracking_error_within_bound(plans, name):
     assert all(o.execution_certified for o in outs), [o.execution_note for o in outs]
 
 
-def test_bound_without_failure_and_kinematic(plans):
+def test_bound_without_failure_and_kinematic(plans, monkeypatch):
     path, plan = plans["paper_a"]
     out = simulate(plan.scene, plan, failure=None)
     disc = discretization_error_bound(2.0, out.timestep_s, 50.0)
-    assert out.tracking_error_bound_rad == pytest.approx(float(disc))
+    # the PA-10's damping (2 N m s, implicitfast) adds the implicit step's term (docs/controller_bound.md)
+    assert float(disc) < out.tracking_error_bound_rad < 1.5 * float(disc)
     assert 0.0 < out.max_tracking_error_rad <= out.tracking_error_bound_rad
-    assert out.tracking_margin_m == pytest.approx(float(disc) * plan.robot.lipschitz.sum())
+    assert out.tracking_margin_m <= out.tracking_error_bound_rad * plan.robot.lipschitz.sum()
     assert out.execution_certified
+    # without that term the bound is the discretization term alone
+    from fttestbed.sim import controller
+
+    init = controller.ArmModel.__init__
+
+    def explicit_damping(self, model, *, plant_equal):
+        init(self, model, plant_equal=plant_equal)
+        self.implicit_damping = np.zeros_like(self.implicit_damping)
+
+    monkeypatch.setattr(controller.ArmModel, "__init__", explicit_damping)
+    out = simulate(plan.scene, plan, failure=None)
+    assert out.tracking_error_bound_rad == pytest.approx(float(disc))
+    assert out.tracking_margin_m == pytest.approx(float(disc) * plan.robot.lipschitz.sum())
+    monkeypatch.undo()
     k = simulate(plan.scene, plan, failure=LockedJointFailure(3, 0.5), mode="kinematic")
     assert k.max_tracking_error_rad == k.tracking_error_bound_rad == k.tracking_margin_m == 0.0
     assert k.execution_certified

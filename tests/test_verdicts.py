@@ -10,6 +10,7 @@ and torque limits.
 from __future__ import annotations
 
 import math
+import re
 import subprocess
 import sys
 from pathlib import Path
@@ -133,3 +134,147 @@ def test_duck_plan_with_a_scenario_is_refused(ab):
     with pytest.raises(InputError, match="binds a fttestbed.Plan"):
         ft.simulate(a, Duck(), failure=None)
     assert math.isfinite(ft.simulate(a.scene(), Duck(), failure=None, mode="kinematic").position_error_m)
+
+
+# ------------------------------------------------------------------ item 3: a checked certificate
+FR3 = ROOT / "tests" / "data" / "menagerie" / "fr3.xml"
+#: A close goal on the Menagerie FR3 (frictionloss, damping, armature, implicitfast), no obstacles.
+FR3_TOML = f"""name = "fr3_close"
+[robot]
+path = "{FR3}"
+tool_site = "attachment_site"
+joint_limits = "model"
+[start]
+configuration_deg = [0.0, 0.0, 0.0, -90.0, 0.0, 90.0, -45.0]
+[goal]
+configuration_deg = [20.0, 15.0, -10.0, -105.0, 10.0, 100.0, -30.0]
+"""
+
+
+def _trials(scenario, plan, n, seed):
+    """``n`` dynamic trials: no failure, then random tolerant-joint locks (Generator ``seed``)."""
+    from fttestbed.sim.simulator import Simulator
+
+    rng = np.random.default_rng(seed)
+    with Simulator(plan.scene, sensors=False) as sim:
+        return [ft.simulate(sim, plan, failure=None if k == 0 else ft.LockedJointFailure.random(plan, rng))
+                for k in range(n)]
+
+
+@pytest.fixture(scope="module")
+def fr3(tmp_path_factory):
+    d = tmp_path_factory.mktemp("fr3")
+    out = {}
+    for margin in (0.01, 0.02):
+        (d / f"fr3_{margin}.toml").write_text(FR3_TOML + f"[planner]\nmargin_m = {margin}\n")
+        s = ft.load_scenario(d / f"fr3_{margin}.toml")
+        out[margin] = (s, ft.plan(s))
+    return out
+
+
+def _unaware(monkeypatch):
+    """The controller's model without its friction (the bound of main before issue 20)."""
+    from fttestbed.sim import controller
+
+    init = controller.ArmModel.__init__
+
+    def no_friction(self, model, *, plant_equal):
+        init(self, model, plant_equal=plant_equal)
+        self.friction = np.zeros_like(self.friction)
+
+    monkeypatch.setattr(controller.ArmModel, "__init__", no_friction)
+
+
+def test_fr3_friction_unaware_bound_is_caught(fr3, monkeypatch):
+    """The reproduction: without the friction term the measured error is >10x the bound; the
+    per-step check now refuses the certificate and says which joint, when, measured vs bound."""
+    _unaware(monkeypatch)
+    s, p = fr3[0.02]
+    for o in _trials(s, p, 4, 7):
+        assert o.max_tracking_error_rad > 10 * o.tracking_error_bound_rad
+        assert not o.execution_certified
+        m = re.fullmatch(r"the tracking error of joint (\d) reached (\S+) rad at t = (\S+) s, "
+                         r"above its bound (\S+) rad", o.execution_note)
+        assert m, o.execution_note
+        joint, measured, t, bound = int(m[1]), float(m[2]), float(m[3]), float(m[4])
+        assert 1 <= joint <= 7 and measured > bound and 0.0 <= t <= o.sim_time_s
+        assert measured <= o.max_tracking_error_rad * (1 + 1e-3)
+
+
+def test_fr3_certified_trials_are_within_the_bound(fr3):
+    """With the friction and damping terms: every trial's measured error is within its bound;
+    at the 10 mm planning margin the bound's margin does not fit (not certified, and says so);
+    at 20 mm it does, and the trials are certified."""
+    for margin, (s, p) in fr3.items():
+        outs = _trials(s, p, 6, 3)
+        for o in outs:
+            assert o.reached and o.max_tracking_error_rad <= o.tracking_error_bound_rad
+            if o.execution_certified:
+                assert o.execution_note is None and o.tracking_margin_m <= margin
+            else:
+                assert o.execution_note.startswith("tracking margin") and o.tracking_margin_m > margin
+        assert all(o.execution_certified for o in outs) == (margin == 0.02)
+        assert not any(o.execution_certified for o in outs) == (margin == 0.01)
+
+
+def test_fr3_bound_names_its_disturbances(fr3):
+    from fttestbed.sim import controller as c
+    from fttestbed.sim.simulator import Simulator
+
+    s, p = fr3[0.02]
+    with Simulator(p.scene, sensors=False) as sim:
+        ctl = c.make_controller(sim.model)
+        assert ctl.disturbed("nominal") and ctl.disturbed("recovery")
+        assert np.allclose(ctl.arm.friction, [1.137] * 4 + [0.763, 0.44, 0.248])
+        minv = ctl.arm.inverse_mass_envelope(p.nominal_path)
+        b0 = ctl.tracking_bound(np.full(7, 2.0), sim.dt, c.PhaseTracking(None, p.theta_s), None)
+        b1 = ctl.tracking_bound(np.full(7, 2.0), sim.dt, c.PhaseTracking(None, p.theta_s, minv), None)
+    for a in (c.ASSUMPTION_FRICTION, c.ASSUMPTION_DAMPING, c.ASSUMPTION_ARMATURE):
+        assert a in b0.assumptions and a in b1.assumptions
+    assert c.ASSUMPTION_INERTIA in b1.assumptions and c.ASSUMPTION_INERTIA not in b0.assumptions
+    # the friction term: DISTURBANCE_SAFETY |M^-1| frictionloss / wn^2 on top of the discretization term
+    extra = b1.per_joint - b0.per_joint
+    assert np.all(extra >= c.DISTURBANCE_SAFETY * (minv @ ctl.arm.friction) / c.NATURAL_FREQUENCY ** 2)
+    assert np.all(extra > 5 * b0.per_joint)  # friction dominates the FR3 bound
+
+
+@pytest.fixture(scope="module")
+def planar_friction(tmp_path_factory):
+    """planar3r_a on the bundled planar 3R given frictionloss 0.3 N m per joint via MjSpec."""
+    import mujoco
+
+    d = tmp_path_factory.mktemp("planar_friction")
+    spec = mujoco.MjSpec.from_file(str(ROOT / "models" / "planar3r.xml"))
+    for j in spec.joints:
+        j.frictionloss = 0.3
+    xml = d / "planar3r_friction.xml"
+    xml.write_text(spec.to_xml())
+    toml = A_TOML.replace('name = "planar3r_a"', 'name = "planar3r_friction"').replace(
+        'robot = "planar3r"\n', f'[robot]\npath = "{xml}"\ntask = "xy"\n')
+    (d / "a.toml").write_text(toml)
+    s = ft.load_scenario(d / "a.toml")
+    return s, ft.plan(s)
+
+
+def test_bundled_arm_with_friction(planar_friction, monkeypatch):
+    s, p = planar_friction
+    outs = _trials(s, p, 6, 5)
+    for o in outs:  # a tracking margin of ~7 mm: within the 10 mm planning margin
+        assert o.reached and o.max_tracking_error_rad <= o.tracking_error_bound_rad
+        assert o.execution_certified and o.execution_note is None
+    _unaware(monkeypatch)
+    for o in _trials(s, p, 3, 5):
+        assert not o.execution_certified and "above its bound" in o.execution_note
+
+
+def test_bound_exceeded_names_the_first_step():
+    from fttestbed.sim.trial import NOTE_BOUND_EXCEEDED, _bound_exceeded
+
+    E = np.zeros((5, 3))
+    bound = np.array([1e-3, 2e-3, 1e-3])
+    assert _bound_exceeded(E, bound, 0.002) is None
+    E[3, 1] = 2.5e-3  # joint 2 at step 3
+    E[4, 0] = 5e-3  # joint 1 later
+    E[2, 2] = 1e-3  # on the bound: within
+    assert _bound_exceeded(E, bound, 0.002) == NOTE_BOUND_EXCEEDED.format(joint=2, measured=2.5e-3, time=0.006,
+                                                                          bound=2e-3)

@@ -270,4 +270,5 @@ def bind_plan(plan: PlanRecord, scenario: Scenario, where: str = "plan", force: 
 
 
 __all__ = ["bind_plan", "canonical_json", "check_consistency", "content_digest", "field_digests", "file_sha256",
-           "INPUT_FIELDS", "inputs_digest", "scenario_digest", "scenario_inputs", "sha256_of", "verify_plan", "POSE_TOL", "CONFIG_TOL"]
+           "INPUT_FIELDS", "inputs_digest", "scenario_digest", "scenario_inputs", "sha256_of", "verify_plan", "POSE_TOL",
+           "CONFIG_TOL"]

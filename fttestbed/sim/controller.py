@@ -12,7 +12,8 @@ build the ArmModel from another spec.
 
 :class:`ComputedTorqueController`: ``tau = M (qdd_d + Kp e + Kd e') + bias - passive``,
 ``Kp = wn^2``, ``Kd = 2 wn`` (critically damped, :data:`NATURAL_FREQUENCY` = 50 rad/s); its
-bound (discretization, the lock's drift through the mass coupling, torque saturation) and the
+bound (discretization, the lock's drift through the mass coupling, torque saturation, and the
+disturbances the model declares: joint friction, the implicit damping step) and the
 escape-start blend are derived in ``docs/controller_bound.md``.
 """
 
@@ -40,12 +41,27 @@ BRAKE_SAFETY = 2.0
 SATURATION_SAFETY = 2.0
 #: Allowance [rad] for rounding in the discrete reference (differences of samples divided by dt).
 REFERENCE_ROUNDING_RAD = 1e-9
+#: Safety factor on the disturbance term (|M^-1| taken at sampled configurations of each phase).
+DISTURBANCE_SAFETY = 1.25
+#: Largest number of configurations of the recovery reference at which |M_rr^-1| is sampled.
+DISTURBANCE_SAMPLES = 64
 #: ``int |h| + max|h|`` of the brake's drift response (docs/controller_bound.md): 2 + 2 e^-2.
 BRAKE_GAIN = 2.0 + 2.0 * math.exp(-2.0)
 
 
 #: What every :class:`TrackingBound` of :class:`ComputedTorqueController` assumes.
 ASSUMPTION_MODEL = "the controller's model of the arm equals the simulated plant"
+#: ... on a model with joint armature (compensated: it is in the model's mass matrix).
+ASSUMPTION_ARMATURE = "joint armature is in the model's mass matrix (compensated)"
+#: ... on a model with joint damping (compensated; the implicit integrator's step as a disturbance).
+ASSUMPTION_DAMPING = ("joint damping is compensated (qfrc_passive); before the failure the implicit "
+                      "integrator's dt D qacc term is a disturbance torque, qacc bounded by the measured peak "
+                      "commanded acceleration and the friction's")
+#: ... on a model with joint frictionloss (a bounded disturbance: it cannot be cancelled exactly).
+ASSUMPTION_FRICTION = "joint friction is a disturbance torque of at most the model's frictionloss_i on joint i"
+#: ... whenever a disturbance term is part of the bound.
+ASSUMPTION_INERTIA = ("|M^-1| along each phase is within DISTURBANCE_SAFETY of its largest value at the sampled "
+                      "reference configurations")
 ASSUMPTION_AMAX = "reference accelerations within the time scaling's amax; the recovery reference fed discretely"
 #: ... when a torque saturated (the clipped torque as a disturbance).
 ASSUMPTION_SATURATION = "saturated torques act as a disturbance of the measured clipped size"
@@ -72,6 +88,14 @@ class ArmModel:
                        [-np.inf, np.inf])
         self.torque_limit = np.minimum(-lim[:, 0], lim[:, 1])
         """(nu,) symmetric torque bound of each motor [N m] (the smaller side of its ctrlrange)."""
+        self.friction = np.array(model.dof_frictionloss, dtype=float)
+        """(dof,) joint frictionloss [N m]: the largest friction torque of each joint."""
+        implicit = model.opt.integrator in (mujoco.mjtIntegrator.mjINT_EULER, mujoco.mjtIntegrator.mjINT_IMPLICIT,
+                                            mujoco.mjtIntegrator.mjINT_IMPLICITFAST)
+        self.implicit_damping = (float(model.opt.timestep) * np.array(model.dof_damping, dtype=float) if implicit
+                                 else np.zeros(model.nv))
+        """(dof,) ``dt D`` [kg m^2/s per step] of the integrators that treat joint damping
+        implicitly (Euler, implicit, implicitfast; zeros for RK4)."""
 
     @classmethod
     def copy_of(cls, plant_model: mujoco.MjModel) -> ArmModel:
@@ -88,6 +112,19 @@ class ArmModel:
         M = np.empty((m.nv, m.nv))
         mujoco.mj_fullM(m, d, M)
         return M
+
+    def inverse_mass_envelope(self, Q: np.ndarray, fixed0: int | None = None) -> np.ndarray:
+        """(dof, dof) elementwise largest ``|M(q)^-1|`` [1/(kg m^2)] over the rows ``q`` of ``Q``
+        (n, dof) [rad]; with ``fixed0`` (0-based joint) of the reduced ``|M_rr^-1|`` of the other
+        joints (row and column ``fixed0`` zero): the inertia a disturbance torque acts through."""
+        dof = int(self.model.nv)
+        out = np.zeros((dof, dof))
+        r = np.arange(dof) != fixed0 if fixed0 is not None else np.ones(dof, dtype=bool)
+        idx = np.ix_(r, r)
+        for q in np.atleast_2d(Q):
+            M = self.mass_matrix(q)
+            out[idx] = np.maximum(out[idx], np.abs(np.linalg.inv(M[idx])))
+        return out
 
     def evaluate(self, state: mujoco.MjData) -> mujoco.MjData:
         """The data holding ``M``, ``qfrc_bias`` and ``qfrc_passive`` at ``state``'s ``qpos``,
@@ -120,6 +157,13 @@ class PhaseTracking(NamedTuple):
     """(dof,) largest clipped-off torque per motor [N m] if the phase saturated, else None."""
     q0: np.ndarray
     """(dof,) configuration at the phase's start [rad] (the saturation term's mass matrix)."""
+    minv: np.ndarray | None = None
+    """(dof, dof) :meth:`ArmModel.inverse_mass_envelope` of the phase's reference (the
+    disturbance term), or None when the model declares no disturbance
+    (:meth:`ComputedTorqueController.disturbed`)."""
+    accel: np.ndarray | None = None
+    """(dof,) largest commanded ``|qacc|`` [rad/s^2] of the phase (:attr:`Controller.accel_peak`),
+    or None: then ``2 amax`` plus the friction's response is assumed (docs/controller_bound.md)."""
 
 
 class RecoveryTracking(NamedTuple):
@@ -135,6 +179,9 @@ class RecoveryTracking(NamedTuple):
     """(dof, dof) mass matrix at the failure [kg m^2]."""
     clipped: np.ndarray | None
     """(dof,) largest clipped-off torque per motor [N m] if the phase saturated, else None."""
+    minv: np.ndarray | None = None
+    """(dof, dof) reduced :meth:`ArmModel.inverse_mass_envelope` of the recovery reference
+    (fixed joint excluded), or None when the model declares no friction."""
 
 
 class Controller(Protocol):
@@ -143,6 +190,12 @@ class Controller(Protocol):
     @property
     def arm(self) -> ArmModel:
         """The controller's model of the arm (never the plant's object)."""
+        ...
+
+    @property
+    def accel_peak(self) -> np.ndarray | None:
+        """(dof,) largest ``|commanded acceleration|`` [rad/s^2] per joint since the controller
+        was built, kept when the bound needs it (implicit damping), else None."""
         ...
 
     def drive(self, driven: np.ndarray) -> None:
@@ -173,6 +226,11 @@ class Controller(Protocol):
         """The bound of a trial's tracking error and its assumptions."""
         ...
 
+    def disturbed(self, phase: str) -> bool:
+        """The model declares a disturbance the bound of ``phase`` (``"nominal"`` or
+        ``"recovery"``) must cover: then the trial passes the phase's inverse-mass envelope."""
+        ...
+
 
 class ComputedTorqueController:
     """Computed-torque tracking of a desired joint trajectory (module docstring).
@@ -200,6 +258,13 @@ class ComputedTorqueController:
         implicit integrators' damping term, :meth:`start_recovery`), or None."""
         self._acc = np.empty(dof)
         self._tmp = np.empty(dof)
+        self._peak: np.ndarray | None = np.zeros(dof) if np.any(arm.implicit_damping > 0.0) else None
+
+    @property
+    def accel_peak(self) -> np.ndarray | None:
+        """(dof,) largest ``|qdd_d + Kp e + Kd e'|`` [rad/s^2] commanded per joint since built,
+        kept on a model with implicitly integrated damping (the bound's damping term), else None."""
+        return self._peak
 
     def drive(self, driven: np.ndarray) -> None:
         """Zero gains and zero torque on the joints where ``driven`` (dof,) bool is False."""
@@ -235,6 +300,10 @@ class ComputedTorqueController:
         np.multiply(state.qvel, self.kd, out=tmp)
         acc += tmp
         np.subtract(ff, acc, out=acc)  # qdd_d + Kp (q_d - q) + Kd (qd_d - qd)
+        peak = self._peak
+        if peak is not None:
+            np.abs(acc, out=tmp)
+            np.maximum(peak, tmp, out=peak)
         mujoco.mj_mulM(self.arm.model, d, out, acc)
         if self.implicit_damping is not None:
             np.multiply(acc, self.implicit_damping, out=tmp)
@@ -254,19 +323,46 @@ class ComputedTorqueController:
         H = mass + np.diag(self.implicit_damping) if self.implicit_damping is not None else mass
         return blend_accel(H @ a_esc + bias, H @ direction, self.arm.torque_limit, driven)
 
+    def disturbed(self, phase: str) -> bool:
+        """Friction (both phases) or implicitly integrated damping (before the failure: after it
+        the damping term is compensated, :meth:`start_recovery`) declared by the model."""
+        arm = self.arm
+        return bool(np.any(arm.friction > 0.0) or (phase == "nominal" and np.any(arm.implicit_damping > 0.0)))
+
     def tracking_bound(self, amax: np.ndarray, dt: float, nominal: PhaseTracking,
                        recovery: RecoveryTracking | None) -> TrackingBound:
         """Per-joint bound [rad] of a trial (docs/controller_bound.md): phase 1's discretization
-        term for the time scaling's ``amax`` (dof,) [rad/s^2] and the step ``dt`` [s]; after a
-        failure the larger of that and phase 2's brake term per driven joint, and the measured
-        drift on the fixed joint; plus each phase's saturation term when it saturated."""
+        term for the time scaling's ``amax`` (dof,) [rad/s^2] and the step ``dt`` [s] plus its
+        disturbance term (friction, implicit damping); after a failure the larger of that and
+        phase 2's brake and disturbance terms per driven joint, and the measured drift on the
+        fixed joint; plus each phase's saturation term when it saturated."""
         wn = self.natural_frequency
+        arm = self.arm
         disc = discretization_error_bound(amax, dt, wn)
-        bound = np.array(np.broadcast_to(disc, np.shape(disc)), dtype=float)
         assumptions = [ASSUMPTION_MODEL, ASSUMPTION_AMAX]
+        if np.any(arm.model.dof_armature > 0.0):
+            assumptions.append(ASSUMPTION_ARMATURE)
+        disturbed = False
+        if nominal.minv is not None:  # friction and the implicit damping step, through |M^-1|
+            minv, hd = nominal.minv, arm.implicit_damping
+            w_fric = minv @ arm.friction
+            if nominal.accel is not None:
+                a = nominal.accel
+            else:
+                a = 2.0 * np.broadcast_to(np.asarray(amax, dtype=float), w_fric.shape) + (1.0 + 4.0 / math.e) * w_fric
+            # realized |qacc| <= a + w_fric + |M^-1| dt D |qacc|  (docs/controller_bound.md)
+            rho = float((minv @ hd).max())
+            qacc = a + w_fric + (rho / (1.0 - rho) * float((a + w_fric).max()) if rho < 1.0 else math.inf)
+            w = w_fric + minv @ (hd * qacc) if np.any(hd) else w_fric
+            disc = disc + disturbance_error_bound(w, wn)
+            disturbed = True
+        bound = np.array(np.broadcast_to(disc, np.shape(disc)), dtype=float)
         if recovery is not None:
             j = recovery.joint0
             b2 = brake_error_bound(recovery.coupling, recovery.drift) + REFERENCE_ROUNDING_RAD
+            if recovery.minv is not None:
+                b2 = b2 + disturbance_error_bound(recovery.minv @ arm.friction, wn)
+                disturbed = True
             if recovery.clipped is not None:
                 b2 = b2 + SATURATION_SAFETY * saturation_error_bound(np.linalg.inv(recovery.mass),
                                                                       recovery.clipped[None], wn)
@@ -284,6 +380,12 @@ class ComputedTorqueController:
                 bound = disc + sat
         if nominal.clipped is not None or (recovery is not None and recovery.clipped is not None):
             assumptions.append(ASSUMPTION_SATURATION)
+        if np.any(arm.model.dof_damping > 0.0):
+            assumptions.append(ASSUMPTION_DAMPING)
+        if np.any(arm.friction > 0.0):
+            assumptions.append(ASSUMPTION_FRICTION)
+        if disturbed:
+            assumptions.append(ASSUMPTION_INERTIA)
         return TrackingBound(bound, tuple(assumptions))
 
 
@@ -299,6 +401,13 @@ def discretization_error_bound(amax: object, dt: float, natural_frequency: float
     docstring): ``(1 + 3/e) amax dt / wn`` for acceleration limits ``amax``
     [rad/s^2] (scalar or (dof,)), timestep ``dt`` [s] and natural frequency ``wn`` [rad/s]."""
     return (1.0 + 3.0 / math.e) * np.asarray(amax, dtype=float) * float(dt) / float(natural_frequency)
+
+
+def disturbance_error_bound(w: np.ndarray, natural_frequency: float) -> np.ndarray:
+    """(dof,) bound [rad] on the error a disturbance acceleration of at most ``w`` (dof,)
+    [rad/s^2] per joint leaves (docs/controller_bound.md, disturbances):
+    ``DISTURBANCE_SAFETY w / wn^2`` (``int h = 1/wn^2``)."""
+    return DISTURBANCE_SAFETY * np.asarray(w, dtype=float) / float(natural_frequency) ** 2
 
 
 def lock_velocity_jump(M: np.ndarray, joint0: int, qvel: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
@@ -382,9 +491,16 @@ def discrete_reference(Qd: np.ndarray, v0: np.ndarray, dt: float) -> tuple[np.nd
 
 __all__ = [
     "ASSUMPTION_AMAX",
+    "ASSUMPTION_ARMATURE",
+    "ASSUMPTION_DAMPING",
     "ASSUMPTION_DRIFT",
+    "ASSUMPTION_FRICTION",
+    "ASSUMPTION_INERTIA",
     "ASSUMPTION_MODEL",
     "ASSUMPTION_SATURATION",
+    "DISTURBANCE_SAFETY",
+    "DISTURBANCE_SAMPLES",
+    "disturbance_error_bound",
     "ArmModel",
     "Controller",
     "PhaseTracking",

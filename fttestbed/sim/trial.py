@@ -7,8 +7,8 @@ and report the same fields, so their outcomes compare step for step.
 
 * ``dynamic`` (default): ``mj_step1``/``mj_step2`` with gravity, torque motors and damping;
   the controller (:func:`~.controller.make_controller`) tracks the reference and states its
-  tracking-error bound; the outcome says whether the plan's certificate covers the run
-  (``execution_certified``, ``docs/nominal_certificate.md``).
+  tracking-error bound, which the run checks at every step; the outcome says whether the
+  plan's certificate covers the run (``execution_certified``, ``docs/nominal_certificate.md``).
 * ``kinematic``: ``qpos`` set to the reference rows (no dynamics, tracking error 0), the
   clearance of every step known exactly (:func:`~fttestbed.collision.certify.step_clearances`).
   Fast: meant for campaigns.
@@ -41,7 +41,14 @@ from ..kinematics.robot import Robot
 from ..planning.binding import bind_plan
 from ..planning.plan import Plan, PlanRecord
 from ..scenario.format import Scenario
-from .controller import NATURAL_FREQUENCY, PhaseTracking, RecoveryTracking, make_controller
+from .controller import (
+    DISTURBANCE_SAMPLES,
+    NATURAL_FREQUENCY,
+    ComputedTorqueController,
+    PhaseTracking,
+    RecoveryTracking,
+    make_controller,
+)
 from .failure import Failure, resolve_failure
 from .outcome import MODES, FailureRecord, Mode, Outcome, Recovery
 from .reference import ReferenceContext, post_lock_reference
@@ -337,6 +344,7 @@ class _NominalRun(NamedTuple):
     # (n,) lower bound [m] on the smallest clearance of reference rows 0..k: the prefix minimum
     # of each executed row's clearance minus joint_distance(reference row, executed row)
     desired_low: np.ndarray
+    accel: np.ndarray | None = None  # (dof,) peak commanded |qacc| [rad/s^2] of the whole phase, or None
 
 
 class _Trial:
@@ -385,15 +393,18 @@ class _Trial:
             d.qvel[:] = 0.0
             Qd, Vd, Ad = self._nominal_rows(n)
             rec = StepRecord.empty(n, self.robot.dof, sim.state_size())
-            run = sim.track(make_controller(sim.model, wn), Qd, Vd, Ad, record=rec)
+            controller = make_controller(sim.model, wn)
+            run = sim.track(controller, Qd, Vd, Ad, record=rec)
             if sim.unstable() or not np.all(np.isfinite(d.qpos)):
                 return None
+            peak = controller.accel_peak
+            accel = None if peak is None else peak.copy()
             if not n:
-                return _NominalRun(Qd, run.qpos, rec, np.zeros(0), np.zeros(0))
+                return _NominalRun(Qd, run.qpos, rec, np.zeros(0), np.zeros(0), accel)
             clear = self.scene.clearance_many(run.qpos)
             # clearance is 1-Lipschitz in joint_distance (collision.certify)
             ref_lb = clear - self.robot.joint_distance(Qd, run.qpos)
-            return _NominalRun(Qd, run.qpos, rec, np.minimum.accumulate(clear), np.minimum.accumulate(ref_lb))
+            return _NominalRun(Qd, run.qpos, rec, np.minimum.accumulate(clear), np.minimum.accumulate(ref_lb), accel)
 
         return sim.memo(("dynamic", float(wn), self.n_nom + self.settle_steps), build)
 
@@ -419,6 +430,17 @@ class _Trial:
 
         return sim.memo(("kinematic", self.n_nom), build)
 
+    @staticmethod
+    def _phase_accel(controller: ComputedTorqueController, cached: _NominalRun | None) -> np.ndarray | None:
+        """(dof,) peak commanded |qacc| [rad/s^2] of phase 1 so far: the controller's, with the
+        recorded nominal run's (its whole phase: at least the resumed prefix) when resumed."""
+        peak = controller.accel_peak
+        if peak is None:
+            return None
+        if cached is not None and cached.accel is not None:
+            return np.maximum(peak, cached.accel)
+        return peak.copy()
+
     def run_dynamic(self, sim: Simulator, wn: float) -> _Result:
         dt = self.dt
         L = self.lock_step or 0
@@ -443,6 +465,7 @@ class _Trial:
         recovery = None
         escape_rows = None
         undetected = 0
+        accel1 = None
         if self.fail is not None:
             # at the last step (the torque check's estimate)
             bias = cached.record.bias[L - 1].copy() if cached is not None else d.qfrc_bias - d.qfrc_passive
@@ -460,6 +483,7 @@ class _Trial:
             qd_now = d.qvel.copy()
             fixed = self.fail.fixed_joint(q_now)
             j = fixed.joint0
+            accel1 = self._phase_accel(controller, cached)  # before the recovery feeds the controller
             controller.drive(self.fail.driven(self.robot.dof))
             controller.start_recovery()
             ref = post_lock_reference(self.ctx, fixed, q_now, qd_now, controller=controller, bias=bias)
@@ -471,14 +495,25 @@ class _Trial:
             Qpost = np.vstack([runs[-1].qpos, d.qpos[None]])
             drift = float(np.abs(Qpost[:, j] - fixed.value).max())
             finfo["max_drift_rad"] = drift
+            minv2 = None
+            if controller.disturbed("recovery"):  # the reduced inertia the friction acts through
+                rows = ref.q[::max(1, -(-len(ref.q) // DISTURBANCE_SAMPLES))]
+                minv2 = controller.arm.inverse_mass_envelope(np.vstack([rows, ref.q[-1:]]), fixed0=j)
             recovery = RecoveryTracking(j, drift, ref.coupling, ref.mass,
-                                        runs[-1].clipped if runs[-1].saturated_steps else None)
+                                        runs[-1].clipped if runs[-1].saturated_steps else None, minv2)
         bad = sim.unstable()
         if bad or not np.all(np.isfinite(d.qpos)):
             raise SimulationError(f"simulation: unstable ({', '.join(bad) or 'non-finite qpos'}); "
                                   "the trial has no valid outcome")
         final = d.qpos.copy()
-        nominal_phase = PhaseTracking(runs[0].clipped if runs[0].saturated_steps else None, self.nom.path[0])
+        if self.fail is None:
+            accel1 = self._phase_accel(controller, cached)
+        minv1 = None
+        if controller.disturbed("nominal"):  # the inertia a disturbance acts through, once per nominal path
+            arm = controller.arm
+            minv1 = sim.memo(("inverse mass", "nominal"), lambda: arm.inverse_mass_envelope(self.nom.path))
+        nominal_phase = PhaseTracking(runs[0].clipped if runs[0].saturated_steps else None, self.nom.path[0],
+                                      minv1, accel1)
         bound = controller.tracking_bound(self.nom.amax, dt, nominal_phase, recovery).per_joint
         Q = np.vstack([r.qpos for r in runs])
         Qd = np.vstack(desired)
@@ -543,9 +578,10 @@ class _Trial:
         return _Result(moving, held - 1, None, final, contact, c_min, 0, self.lock_step, finfo, None)
 
     # ------------------------------------------------------------- summary
-    def _certificate(self, res: _Result, record: FailureRecord | None, margin: float, cert_margin: float) -> str | None:
+    def _certificate(self, res: _Result, record: FailureRecord | None, margin: float, cert_margin: float,
+                     exceeded: str | None = None) -> str | None:
         """None if the plan's certificate covers this execution, else why not
-        (docs/nominal_certificate.md)."""
+        (docs/nominal_certificate.md); ``exceeded``: :func:`_bound_exceeded`'s note."""
         if self.binding_note is not None:
             return self.binding_note
         if record is not None and record.recovery != Recovery.ESCAPE_PATH:
@@ -554,6 +590,8 @@ class _Trial:
             return NOTE_UNDETECTED.format(steps=res.undetected)
         if res.saturated:
             return f"torque saturated in {res.saturated} steps"
+        if exceeded is not None:
+            return exceeded
         if margin > cert_margin:
             return f"tracking margin {margin:.4g} m exceeds the plan's certified margin {cert_margin:.4g} m"
         nominal = res.nominal
@@ -581,7 +619,13 @@ class _Trial:
         reached = pos_err <= POSITION_TOL_M and ori_err <= ORIENTATION_TOL_RAD
         n = sum(len(r) for r in res.rows) + res.held
         dt = self.dt
-        track = float(np.abs(res.rows[0] - res.Qd).max()) if n and mode == Mode.DYNAMIC else 0.0
+        track = 0.0
+        exceeded = None
+        if n and mode == Mode.DYNAMIC and res.Qd is not None:
+            E = np.abs(res.rows[0] - res.Qd)  # (steps, dof) measured tracking error [rad]
+            track = float(E.max())
+            if res.bound is not None:
+                exceeded = _bound_exceeded(E, res.bound, dt)
         stride = max(1, int(round(1.0 / (record_hz * dt))))
         k = len(range(0, n, stride))  # recorded steps
         times = np.empty(k + 1)
@@ -603,7 +647,7 @@ class _Trial:
             bound = float(res.bound.max()) if len(res.bound) else 0.0
             margin = float(res.bound @ robot.lipschitz)
         cert_margin = float(getattr(plan, "margin_m", self.scene.margin))
-        note = self._certificate(res, record, margin, cert_margin)
+        note = self._certificate(res, record, margin, cert_margin, exceeded)
         certified = note is None
         no_obstacles = len(self.scene.obstacle_geom_ids) == 0 and not self.scene.floor
         min_clear = None if no_obstacles or not math.isfinite(res.min_clear) else float(res.min_clear)
@@ -635,6 +679,18 @@ class _Trial:
             final_qpos=res.final,
             tolerant_joints=self.tolerant,
         )
+
+
+def _bound_exceeded(E: np.ndarray, bound: np.ndarray, dt: float) -> str | None:
+    """None if the measured errors ``E`` (n, dof) [rad] stay within the per-joint ``bound``
+    (dof,) [rad] at every step, else :data:`NOTE_BOUND_EXCEEDED` at the first step (of timestep
+    ``dt`` [s]) that leaves it, naming its joint (1-based) with the largest excess."""
+    over = E > bound
+    if not over.any():
+        return None
+    k = int(np.argmax(over.any(axis=1)))
+    i = int(np.argmax(np.where(over[k], E[k] - bound, -np.inf)))
+    return NOTE_BOUND_EXCEEDED.format(joint=i + 1, measured=float(E[k, i]), time=k * dt, bound=float(bound[i]))
 
 
 def _recorded(pieces: tuple[np.ndarray, ...], final: np.ndarray, stride: int, k: int) -> np.ndarray:
