@@ -278,3 +278,48 @@ def test_bound_exceeded_names_the_first_step():
     E[2, 2] = 1e-3  # on the bound: within
     assert _bound_exceeded(E, bound, 0.002) == NOTE_BOUND_EXCEEDED.format(joint=2, measured=2.5e-3, time=0.006,
                                                                           bound=2e-3)
+
+
+def test_binding_is_remembered_without_keeping_the_plan(ab):
+    import gc
+    import weakref
+
+    from fttestbed.sim import trial
+
+    _, a, _, _, _ = ab
+    p = ft.plan(a)
+    first = ft.simulate(a, p, failure=None, mode="kinematic")
+    assert p in trial._BINDINGS and ft.simulate(a, p, failure=None, mode="kinematic").to_dict() == first.to_dict()
+    ref = weakref.ref(p)
+    del p
+    gc.collect()
+    assert ref() is None
+
+
+def test_controller_accel_peak_seam():
+    """``Controller.accel_peak``: the peak commanded acceleration per joint, kept only where the
+    bound needs it (implicitly integrated damping)."""
+    import copy
+
+    import mujoco
+
+    from fttestbed.sim.controller import ArmModel, ComputedTorqueController, make_controller
+    from fttestbed.sim.simulator import Simulator
+
+    s = ft.load_scenario(ROOT / "scenarios" / "planar3r_a.toml")
+    with Simulator(s.scene(), sensors=False) as sim:
+        ctl = make_controller(sim.model)
+        assert ctl.accel_peak is not None and not ctl.accel_peak.any()
+        d = sim.reset()
+        w = np.outer(np.arange(200) * sim.dt, np.ones(3)) * 3.0
+        Qd = s.start_config + 0.1 * np.sin(w)  # qdd_d = -0.9 sin(3 t)
+        Vd, Ad = 0.3 * np.cos(w), -0.9 * np.sin(w)
+        d.qpos[:] = Qd[0]
+        d.qvel[:] = Vd[0]
+        sim.track(ctl, Qd, Vd, Ad)
+        peak = ctl.accel_peak
+        assert np.all(peak >= 0.9 * np.abs(Ad).max(axis=0)) and np.all(peak <= np.abs(Ad).max() + 0.5)
+        rk4 = copy.copy(sim.model)
+        rk4.opt.integrator = mujoco.mjtIntegrator.mjINT_RK4
+        other = ComputedTorqueController(ArmModel(rk4, plant_equal=False))
+        assert other.accel_peak is None and not other.disturbed("nominal")

@@ -8,7 +8,9 @@ failure is a :class:`~fttestbed.sim.failure.Failure`: fixed, none, or drawn at e
 with the environment's seeded Generator by :func:`~fttestbed.sim.failure.draw_failure` from a
 pool of :data:`~fttestbed.sim.failure.JOINT_POOLS` (the draw of the library, the CLI and
 campaigns). The scenario is planned once, at load (``ft.plan(scenario)``), unless a plan is
-passed.
+passed: then it is bound to the scenario as the CLI's ``--plan`` is
+(:func:`~fttestbed.planning.binding.bind_plan`), and episodes are judged against the
+scenario's goal among its obstacles.
 """
 
 from __future__ import annotations

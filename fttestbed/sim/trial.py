@@ -191,8 +191,9 @@ def simulate(
     return trial.outcome(res, Mode(mode), float(record_hz), wall0)
 
 
-#: Bindings of plans to scenarios already checked: plan -> {(id(scenario), force): (scenario
-#: reference, bound plan, note)}; plans and scenarios are frozen, so a binding holds while both live.
+#: Bindings of plans to scenarios already checked: plan -> {(id(scenario), force): (weak scenario
+#: reference, bound plan or None for the plan itself, note)}; plans and scenarios are frozen, so
+#: a binding holds while both live.
 _BINDINGS: weakref.WeakKeyDictionary = weakref.WeakKeyDictionary()
 
 
@@ -206,10 +207,11 @@ def _bound(plan: Any, scenario: Scenario, force: bool) -> tuple[Plan, str | None
     key = (id(scenario), force)
     hit = memo.get(key)
     if hit is not None and hit[0]() is scenario:
-        return hit[1], hit[2]
+        return (plan if hit[1] is None else hit[1]), hit[2]
     bound, warnings = bind_plan(plan, scenario, "plan", force=force)
     note = NOTE_FORCED.format(why=warnings[0].split("; re-plan")[0]) if warnings else None
-    memo[key] = (weakref.ref(scenario), bound, note)
+    # the plan itself is not kept in its own entry's value (a weak key must not be held by it)
+    memo[key] = (weakref.ref(scenario), None if bound is plan else bound, note)
     return bound, note
 
 
