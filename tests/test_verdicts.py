@@ -123,6 +123,25 @@ def test_env_load_binds_the_plan(ab):
     assert own.task.termination == "goal_held"
 
 
+def test_binding_inputs_hostile(ab):
+    from fttestbed import env
+
+    _, a, _, plan_a, _ = ab
+    pa10 = ft.load_scenario(ROOT / "scenarios" / "paper_a.toml")
+    msg = "plan: the plan is for robot 'planar3r' (3 joints), scenario 'paper_a' for 'pa10' (7 joints)"
+    for call in (lambda: ft.simulate(pa10, plan_a), lambda: env.load(pa10, plan=plan_a)):
+        with pytest.raises(InputError) as exc:
+            call()
+        assert str(exc.value) == msg
+    for call in (lambda: ft.simulate(a, plan_a, force="no"), lambda: env.load(a, plan=plan_a, force=1)):
+        with pytest.raises(InputError, match="^force: expected True or False"):
+            call()
+    # a plan record (no robot, no scene) binds too: it runs in the scenario's robot and scene
+    assert ft.simulate(a, plan_a.record, failure=None, mode="kinematic").reached
+    e = env.load(a, plan=plan_a.record, failure=None)
+    assert e.task.goal is a.goal_pose and e.task.plan.robot is a.robot
+
+
 def test_duck_plan_with_a_scenario_is_refused(ab):
     _, a, _, plan_a, _ = ab
 

@@ -48,6 +48,7 @@ ERR_CONTROL_TIMESTEP = ("control_timestep: {value!r} s is not a positive multipl
 ERR_TIME_LIMIT = "time_limit: expected None or a finite number of seconds > 0, got {value!r}"
 ERR_SEED = "seed: expected None, an int or a numpy.random.Generator, got {value!r}"
 ERR_SCENARIO = "scenario: expected a scenario file path or a fttestbed.Scenario, got {type}"
+ERR_FORCE = "force: expected True or False, got {value!r}"
 ERR_PLAN_TYPE = "plan: expected a fttestbed.Plan of the scenario (ft.plan or Plan.load), got {type}"
 
 
@@ -107,6 +108,8 @@ def load(
     if seed is not None and not isinstance(seed, np.random.Generator) and \
             (isinstance(seed, bool) or not isinstance(seed, numbers.Integral)):
         raise InputError(ERR_SEED.format(value=seed))
+    if not isinstance(force, bool):
+        raise InputError(ERR_FORCE.format(value=force))
     if not (failure is None or isinstance(failure, Failure) or (isinstance(failure, str) and failure == "random")):
         raise InputError(ERR_FAILURE.format(value=failure))
     robot = scenario.robot
@@ -119,7 +122,7 @@ def load(
     elif not isinstance(plan, PlanRecord):
         raise InputError(ERR_PLAN_TYPE.format(type=type(plan).__name__))
     else:
-        plan = bind_plan(plan, scenario, "plan", force=bool(force))[0]
+        plan = bind_plan(plan, scenario, "plan", force=force)[0]
     # ft.simulate's Simulator, with the scene's geomdist sensors kept: they feed the clearance
     # observation and change nothing in the dynamics (tests/test_env.py: identical trials)
     sim = Simulator(plan.scene, sensors=True)

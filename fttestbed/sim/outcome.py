@@ -139,8 +139,9 @@ class Outcome:
     max_tracking_error_rad: float
     """Infinity norm of q - q_d over all steps [rad] (0 in kinematic mode)."""
     tracking_error_bound_rad: float
-    """Bound on ``max_tracking_error_rad`` [rad] derived from the controller's error dynamics,
-    the time scaling's limits, the timestep and the lock transient
+    """Bound on ``max_tracking_error_rad`` [rad] (the largest joint's) derived from the
+    controller's error dynamics, the time scaling's limits, the timestep, the lock transient and
+    the disturbances the model declares (friction, the implicit damping step)
     (:meth:`~fttestbed.sim.controller.ComputedTorqueController.tracking_bound`; 0 in kinematic mode)."""
     tracking_margin_m: float
     """``sum_i R_i bound_i`` [m] (``Robot.lipschitz``): how far any robot point can be from where
@@ -148,9 +149,11 @@ class Outcome:
     certified_margin_m: float
     """The clearance margin the plan was certified with [m] (``plan.margin_m``)."""
     execution_certified: bool
-    """The plan's certificate covers this execution: the recovery is the plan's escape (or no
-    failure), no torque saturated (the bound's assumption), and
-    ``tracking_margin_m <= certified_margin_m``."""
+    """The plan's certificate covers this execution: the plan is bound to the scenario without
+    ``force``, the recovery is the plan's escape (or no failure), no torque saturated (the
+    bound's assumption), every joint's measured tracking error stayed within its bound at every
+    step, ``tracking_margin_m <= certified_margin_m`` and the reference rows keep that margin
+    (``docs/nominal_certificate.md``)."""
     mode: Mode
     """How the trial was simulated."""
     execution_note: str | None = field(default=None, kw_only=True)

@@ -157,10 +157,12 @@ def simulate(
                 or (v == 0 and name != "settle_time"):
             bound = ">= 0" if name == "settle_time" else "> 0"
             raise InputError(f"{name}: expected a finite number {bound}, got {v!r}")
+    if not isinstance(force, bool):
+        raise InputError(f"force: expected True or False, got {force!r}")
     goal_of = None
     binding_note = None
     if isinstance(scenario_or_scene, Scenario):
-        plan, binding_note = _bound(plan, scenario_or_scene, bool(force))
+        plan, binding_note = _bound(plan, scenario_or_scene, force)
         goal_of = scenario_or_scene.goal_pose
     given = scenario_or_scene if isinstance(scenario_or_scene, Simulator) else None
     scene = given.scene if given is not None else _as_scene(scenario_or_scene)
