@@ -209,7 +209,10 @@ def _bound(plan: Any, scenario: Scenario, force: bool) -> tuple[Plan, str | None
     key = (id(scenario), force)
     hit = memo.get(key)
     if hit is not None and hit[0]() is scenario:
-        return (plan if hit[1] is None else hit[1]), hit[2]
+        if hit[1] is not None:
+            return hit[1], hit[2]
+        assert isinstance(plan, Plan)  # only a live Plan is its own binding (bind_plan)
+        return plan, hit[2]
     bound, warnings = bind_plan(plan, scenario, "plan", force=force)
     note = NOTE_FORCED.format(why=warnings[0].split("; re-plan")[0]) if warnings else None
     # the plan itself is not kept in its own entry's value (a weak key must not be held by it)
