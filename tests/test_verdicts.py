@@ -338,6 +338,10 @@ def test_controller_accel_peak_seam():
         sim.track(ctl, Qd, Vd, Ad)
         peak = ctl.accel_peak
         assert np.all(peak >= 0.9 * np.abs(Ad).max(axis=0)) and np.all(peak <= np.abs(Ad).max() + 0.5)
+        before = peak.copy()
+        ctl.start_recovery()  # the phase-1 peak is kept, no longer updated
+        sim.track(ctl, Qd, 10 * Vd, 100 * Ad)
+        assert np.array_equal(ctl.accel_peak, before)
         rk4 = copy.copy(sim.model)
         rk4.opt.integrator = mujoco.mjtIntegrator.mjINT_RK4
         other = ComputedTorqueController(ArmModel(rk4, plant_equal=False))

@@ -194,8 +194,8 @@ class Controller(Protocol):
 
     @property
     def accel_peak(self) -> np.ndarray | None:
-        """(dof,) largest ``|commanded acceleration|`` [rad/s^2] per joint since the controller
-        was built, kept when the bound needs it (implicit damping), else None."""
+        """(dof,) largest ``|commanded acceleration|`` [rad/s^2] per joint before the recovery,
+        kept when the bound needs it (implicit damping), else None."""
         ...
 
     def drive(self, driven: np.ndarray) -> None:
@@ -259,11 +259,13 @@ class ComputedTorqueController:
         self._acc = np.empty(dof)
         self._tmp = np.empty(dof)
         self._peak: np.ndarray | None = np.zeros(dof) if np.any(arm.implicit_damping > 0.0) else None
+        self._peak_live = self._peak  # updated per step until start_recovery (phase 1 only)
 
     @property
     def accel_peak(self) -> np.ndarray | None:
-        """(dof,) largest ``|qdd_d + Kp e + Kd e'|`` [rad/s^2] commanded per joint since built,
-        kept on a model with implicitly integrated damping (the bound's damping term), else None."""
+        """(dof,) largest ``|qdd_d + Kp e + Kd e'|`` [rad/s^2] commanded per joint before
+        :meth:`start_recovery` (the phase whose bound has the damping term), kept on a model
+        with implicitly integrated damping, else None."""
         return self._peak
 
     def drive(self, driven: np.ndarray) -> None:
@@ -277,6 +279,7 @@ class ComputedTorqueController:
         """From now on command ``(M + dt D) acc`` instead of ``M acc``: MuJoCo's implicit and
         implicitfast integrators advance the velocity with ``(M + dt D)^-1`` (joint damping
         ``D``), so the commanded acceleration is then realized exactly (docs/controller_bound.md)."""
+        self._peak_live = None  # the phase-1 peak is kept; the recovery compensates the damping
         model = self.arm.model
         if model.opt.integrator in (mujoco.mjtIntegrator.mjINT_EULER, mujoco.mjtIntegrator.mjINT_IMPLICIT,
                                     mujoco.mjtIntegrator.mjINT_IMPLICITFAST):
@@ -300,7 +303,7 @@ class ComputedTorqueController:
         np.multiply(state.qvel, self.kd, out=tmp)
         acc += tmp
         np.subtract(ff, acc, out=acc)  # qdd_d + Kp (q_d - q) + Kd (qd_d - qd)
-        peak = self._peak
+        peak = self._peak_live
         if peak is not None:
             np.abs(acc, out=tmp)
             np.maximum(peak, tmp, out=peak)
