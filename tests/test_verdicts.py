@@ -335,8 +335,17 @@ def test_controller_accel_peak_seam():
         Vd, Ad = 0.3 * np.cos(w), -0.9 * np.sin(w)
         d.qpos[:] = Qd[0]
         d.qvel[:] = Vd[0]
+        commanded, torque = [], ctl.torque
+
+        def spy(state, ff, out):  # the law's acceleration at each step, from the measured state
+            commanded.append(ff - ctl.kp * state.qpos - ctl.kd * state.qvel)
+            return torque(state, ff, out)
+
+        ctl.torque = spy
         sim.track(ctl, Qd, Vd, Ad)
+        del ctl.torque
         peak = ctl.accel_peak
+        assert peak == pytest.approx(np.abs(commanded).max(axis=0), rel=1e-9, abs=1e-9)
         assert np.all(peak >= 0.9 * np.abs(Ad).max(axis=0)) and np.all(peak <= np.abs(Ad).max() + 0.5)
         before = peak.copy()
         ctl.start_recovery()  # the phase-1 peak is kept, no longer updated

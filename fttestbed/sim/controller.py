@@ -198,6 +198,12 @@ class Controller(Protocol):
         kept when the bound needs it (implicit damping), else None."""
         ...
 
+    def observe(self, ff: np.ndarray, Q: np.ndarray, v0: np.ndarray, dt: float) -> None:
+        """Take note of a tracked segment (feedforward rows ``ff``, measured positions ``Q``,
+        each (n, dof), start velocity ``v0`` (dof,) [rad/s], timestep ``dt`` [s]): what the
+        bound needs from it (:attr:`accel_peak`); called by the plant after each segment."""
+        ...
+
     def drive(self, driven: np.ndarray) -> None:
         """From now on drive only the joints where ``driven`` (dof,) bool is True (a failure's
         :meth:`~.failure.Failure.driven`); the others get zero torque."""
@@ -259,7 +265,7 @@ class ComputedTorqueController:
         self._acc = np.empty(dof)
         self._tmp = np.empty(dof)
         self._peak: np.ndarray | None = np.zeros(dof) if np.any(arm.implicit_damping > 0.0) else None
-        self._peak_live = self._peak  # updated per step until start_recovery (phase 1 only)
+        self._peak_live = self._peak  # updated by observe until start_recovery (phase 1 only)
 
     @property
     def accel_peak(self) -> np.ndarray | None:
@@ -267,6 +273,23 @@ class ComputedTorqueController:
         :meth:`start_recovery` (the phase whose bound has the damping term), kept on a model
         with implicitly integrated damping, else None."""
         return self._peak
+
+    def observe(self, ff: np.ndarray, Q: np.ndarray, v0: np.ndarray, dt: float) -> None:
+        """Update :attr:`accel_peak` with the accelerations commanded over a tracked segment
+        (before :meth:`start_recovery`; else nothing): feedforward rows ``ff`` (n, dof), measured
+        positions ``Q`` (n, dof) [rad] at each step, velocity ``v0`` (dof,) [rad/s] at its first
+        step and the timestep ``dt`` [s]. The velocity at step k >= 1 is ``(Q[k] - Q[k-1]) / dt``
+        (the integrator's position update of a hinge), so the peak is that of the torque law's
+        ``qdd_d + Kp e + Kd e'`` up to rounding, evaluated once per segment, not per step."""
+        peak = self._peak_live
+        if peak is None or not len(Q):
+            return
+        V = np.empty_like(Q)
+        V[0] = v0
+        np.subtract(Q[1:], Q[:-1], out=V[1:])
+        V[1:] /= dt
+        A = ff - self.kp * Q - self.kd * V
+        np.maximum(peak, np.abs(A).max(axis=0), out=peak)
 
     def drive(self, driven: np.ndarray) -> None:
         """Zero gains and zero torque on the joints where ``driven`` (dof,) bool is False."""
@@ -303,10 +326,6 @@ class ComputedTorqueController:
         np.multiply(state.qvel, self.kd, out=tmp)
         acc += tmp
         np.subtract(ff, acc, out=acc)  # qdd_d + Kp (q_d - q) + Kd (qd_d - qd)
-        peak = self._peak_live
-        if peak is not None:
-            np.abs(acc, out=tmp)
-            np.maximum(peak, tmp, out=peak)
         mujoco.mj_mulM(self.arm.model, d, out, acc)
         if self.implicit_damping is not None:
             np.multiply(acc, self.implicit_damping, out=tmp)

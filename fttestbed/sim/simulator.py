@@ -315,6 +315,7 @@ class Simulator:
         Tau = np.empty((n, dof))
         qpos, ctrl = d.qpos, d.ctrl
         omask = self.obstacle_mask
+        v0 = d.qvel.copy()
         contact_steps = 0
         step1, step2, torque = mujoco.mj_step1, mujoco.mj_step2, controller.torque
         for k in range(n):
@@ -337,6 +338,7 @@ class Simulator:
                 mujoco.mj_getState(m, d, record.state[k], STATE_SPEC)
         if record is not None:
             record.tau[:n] = Tau
+        controller.observe(FF, Qa, v0, self.dt)
         return summarize_track(Qa, contact_steps, Tau, self.ctrl_lo, self.ctrl_hi)
 
     def restore(self, state: np.ndarray) -> mujoco.MjData:
