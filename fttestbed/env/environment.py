@@ -8,7 +8,9 @@ failure is a :class:`~fttestbed.sim.failure.Failure`: fixed, none, or drawn at e
 with the environment's seeded Generator by :func:`~fttestbed.sim.failure.draw_failure` from a
 pool of :data:`~fttestbed.sim.failure.JOINT_POOLS` (the draw of the library, the CLI and
 campaigns). The scenario is planned once, at load (``ft.plan(scenario)``), unless a plan is
-passed.
+passed: then it is bound to the scenario as the CLI's ``--plan`` is
+(:func:`~fttestbed.planning.live_plan.bind_plan`), and episodes are judged against the
+scenario's goal among its obstacles.
 """
 
 from __future__ import annotations
@@ -24,6 +26,8 @@ from dm_control.mujoco import wrapper
 from dm_control.rl import control
 
 from ..errors import InputError
+from ..planning.live_plan import bind_plan
+from ..planning.plan_record import PlanRecord
 from ..sim.failure import JOINT_POOLS, Failure, draw_failure, joint_pool
 from ..sim.trial import SETTLE_TIME_S
 from ..sim.simulator import Simulator
@@ -44,7 +48,8 @@ ERR_CONTROL_TIMESTEP = ("control_timestep: {value!r} s is not a positive multipl
 ERR_TIME_LIMIT = "time_limit: expected None or a finite number of seconds > 0, got {value!r}"
 ERR_SEED = "seed: expected None, an int or a numpy.random.Generator, got {value!r}"
 ERR_SCENARIO = "scenario: expected a scenario file path or a fttestbed.Scenario, got {type}"
-ERR_PLAN_ROBOT = "plan: robot {plan_robot!r} does not match the scenario's robot {robot!r}"
+ERR_FORCE = "force: expected True or False, got {value!r}"
+ERR_PLAN_TYPE = "plan: expected a fttestbed.Plan of the scenario (ft.plan or Plan.load), got {type}"
 
 
 def _positive(value: Any) -> bool:
@@ -62,6 +67,7 @@ def load(
     time_limit: float | None = None,
     seed: int | np.random.Generator | None = None,
     plan: Any = None,
+    force: bool = False,
 ) -> control.Environment:
     """A ``dm_env.Environment`` of ``scenario`` where each episode is one failure trial.
 
@@ -76,7 +82,11 @@ def load(
       control_timestep: agent step [s], a multiple of the model's timestep (2 ms for the PA-10).
       time_limit: episode length [s]; default TIME_LIMIT_FACTOR x (nominal duration + 0.5 s).
       seed: seed or Generator of the failure draws (no global seeding).
-      plan: a plan of ``scenario`` (default: ``ft.plan(scenario)``, planned once here).
+      plan: a plan of ``scenario`` (default: ``ft.plan(scenario)``, planned once here), bound
+        to it by :func:`~fttestbed.planning.live_plan.bind_plan` (the CLI's ``--plan`` binding): a
+        plan made for other inputs is refused with its one-line InputError unless ``force``.
+      force: run a plan made for other inputs (the CLI's ``--force``); the episode is still
+        judged against the scenario's goal and among its obstacles.
 
     Returns:
       a ``dm_control.rl.control.Environment``; ``env.task`` is the FailureTask (its ``plan``,
@@ -98,6 +108,8 @@ def load(
     if seed is not None and not isinstance(seed, np.random.Generator) and \
             (isinstance(seed, bool) or not isinstance(seed, numbers.Integral)):
         raise InputError(ERR_SEED.format(value=seed))
+    if not isinstance(force, bool):
+        raise InputError(ERR_FORCE.format(value=force))
     if not (failure is None or isinstance(failure, Failure) or (isinstance(failure, str) and failure == "random")):
         raise InputError(ERR_FAILURE.format(value=failure))
     robot = scenario.robot
@@ -107,8 +119,10 @@ def load(
         from ..planning import plan as make_plan
 
         plan = make_plan(scenario)
-    elif getattr(plan.robot, "name", None) != robot.name or int(plan.dof) != robot.dof:
-        raise InputError(ERR_PLAN_ROBOT.format(plan_robot=getattr(plan.robot, "name", "?"), robot=robot.name))
+    elif not isinstance(plan, PlanRecord):
+        raise InputError(ERR_PLAN_TYPE.format(type=type(plan).__name__))
+    else:
+        plan = bind_plan(plan, scenario, "plan", force=force)[0]
     # ft.simulate's Simulator, with the scene's geomdist sensors kept: they feed the clearance
     # observation and change nothing in the dynamics (tests/test_env.py: identical trials)
     sim = Simulator(plan.scene, sensors=True)
@@ -121,7 +135,8 @@ def load(
         time_limit = TIME_LIMIT_FACTOR * (duration + SETTLE_TIME_S)
     rng = np.random.default_rng(seed)
     failures = _failure_source(failure, joints, plan, robot.dof, duration, rng)
-    task = FailureTask(plan, sim, failures, action, float(control_timestep), float(time_limit))
+    task = FailureTask(plan, sim, failures, action, float(control_timestep), float(time_limit),
+                       goal=scenario.goal_pose)
     physics = FailurePhysics(wrapper.MjData(sim.data))
     physics._hooks = task
     return control.Environment(physics, task, time_limit=float(time_limit),

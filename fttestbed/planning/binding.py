@@ -8,14 +8,21 @@ field (``plan_record.INPUT_FIELDS`` order); plan.json records them (``inputs``, 
 codec in :mod:`.plan_record`). The planner seed is recorded but not bound: any seed plans the
 same problem.
 
-:func:`verify_plan` is what ``simulate``/``render``/``audit`` run on a ``--plan``: (1) the
-recorded field digests equal the scenario's (else InputError naming the first differing field)
-and the content digest matches; (2) the record itself against the scenario (robot, obstacles,
-margin, flags, goal: catches a plan re-hashed after an edit); (3) :func:`check_consistency`:
-θ_s on the start, every surface path from θ_s to the goal pose, γ_g on it, each tolerant joint
-with a goal excursion >= CRITICAL_EXCURSION and H_i(θ_s) crossing γ_g (eq. 6), and the nominal
-path clear of the obstacles. ``force=True`` turns (1) and (2) into returned warnings; (3) always
-raises: a corrupted plan is an error, never a "REACHED".
+:func:`verify_plan` is what ``simulate``/``render`` (and ``audit``) run on a ``--plan``:
+
+1. binding: the plan's recorded field digests equal the scenario's (else InputError naming
+   the first field that differs), and its ``content_digest`` matches its content;
+2. the record itself against the scenario (so a plan re-hashed after an edit is still caught):
+   robot, obstacles, margin, flags, start and goal;
+3. cheap consistency (:func:`check_consistency`): θ_s on the start, every surface path from
+   θ_s to a point of γ_g on the goal pose, γ_g on the goal pose, each tolerant joint with a
+   goal excursion >= CRITICAL_EXCURSION and its hyperplane H_i(θ_s) crossing γ_g (eq. 6), and
+   the nominal path clear of the scenario's obstacles.
+
+``force=True`` turns the binding refusals (1, 2) into warnings (returned); 3 always raises:
+a corrupted plan is an error, never a "REACHED". ``live_plan.bind_plan`` is the one binding the CLI's
+``--plan``, ``ft.simulate`` with a Scenario and ``fttestbed.env.load`` run: it calls
+:func:`verify_plan` and returns the plan in the scenario's robot and scene.
 """
 
 from __future__ import annotations
@@ -40,6 +47,8 @@ POSE_TOL = 1e-6
 #: Largest |θ_s - pinned start configuration| [rad].
 CONFIG_TOL = 1e-9
 
+MSG_ROBOT = ("{where}: the plan is for robot {plan_robot!r} ({plan_dof} joints), scenario {scenario!r} for "
+             "{robot!r} ({dof} joints)")
 MSG_UNBOUND = "{where}: the plan records no inputs digest (made by an older fttestbed?); re-plan it or pass --force"
 MSG_INPUTS_DIFFER = ("{where}: the plan was made for other inputs than scenario {scenario!r}: "
                      "first differing field {field!r}")
@@ -105,7 +114,7 @@ def scenario_digest(scenario: Scenario) -> str:
 
 
 # ------------------------------------------------------------------ checks
-def _first_record_difference(record: PlanRecord, scenario: Scenario) -> str | None:
+def first_record_difference(record: PlanRecord, scenario: Scenario) -> str | None:
     """The first field of the record itself that differs from the scenario, or None."""
     r = scenario.robot
     spec = record.robot_spec
@@ -203,7 +212,7 @@ def verify_plan(record: PlanRecord, plan_dict: Mapping[str, Any], scenario: Scen
             refuse(MSG_CONTENT.format(where=where))
     if plan_dict.get("content_digest") != content_digest(plan_dict) and not any("content" in w for w in warnings):
         refuse(MSG_CONTENT.format(where=where))
-    field = _first_record_difference(record, scenario)
+    field = first_record_difference(record, scenario)
     if field is not None:
         refuse(MSG_RECORD_DIFFERS.format(where=where, field=field, scenario=scenario.name))
     check_consistency(record, scenario, where)

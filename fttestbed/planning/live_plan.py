@@ -25,6 +25,7 @@ import numpy as np
 from ..collision.scene import Scene
 from ..errors import InputError
 from ..kinematics.robot import Robot
+from . import binding
 from .binding import field_digests
 from .escape import LevelSetWalk, escape_path
 from .plan_record import MSG_PLAN_DOF, PlanRecord, content_digest
@@ -105,4 +106,43 @@ class Plan(PlanRecord):
         return escape_path(self, joint, q_now)
 
 
-__all__ = ["Plan"]
+def bind_plan(plan: PlanRecord, scenario: Scenario, where: str = "plan", force: bool = False,
+              plan_dict: Mapping[str, Any] | None = None) -> tuple[Plan, list[str]]:
+    """``plan`` bound to ``scenario``: (the plan in the scenario's robot and scene, warnings).
+
+    The one plan-to-scenario binding (:mod:`.binding` docstring): a plan whose ``plan_dict`` (its
+    plan.json; default :meth:`~.plan.PlanRecord.to_dict` when it records input digests) is
+    checked by :func:`~.binding.verify_plan`; a plan made in this process by ``ft.plan`` records no
+    digests and is checked by its record and :func:`~.binding.check_consistency`. Raises the one-line
+    InputError of the CLI (robot mismatch always; other inputs unless ``force``, then returned
+    as warnings and the plan's surface counts as not certified).
+    """
+    robot = scenario.robot
+    if plan.robot_name != robot.name or plan.dof != robot.dof:
+        raise InputError(binding.MSG_ROBOT.format(where=where, plan_robot=plan.robot_name, plan_dof=plan.dof,
+                                          scenario=scenario.name, robot=robot.name, dof=robot.dof))
+    live = plan if isinstance(plan, Plan) else None
+    record = live.record if live is not None else plan
+    if plan_dict is None and record.inputs is None:  # made by ft.plan in this process: no digests
+        warnings: list[str] = []
+        field = binding.first_record_difference(record, scenario)
+        if field is not None:
+            msg = binding.MSG_RECORD_DIFFERS.format(where=where, field=field, scenario=scenario.name)
+            if not force:
+                raise InputError(msg)
+            warnings.append(msg)
+        binding.check_consistency(record, scenario, where)
+        certified = live is not None and live.surface_certified and not warnings
+    else:
+        warnings = binding.verify_plan(record, record.to_dict() if plan_dict is None else plan_dict, scenario, where,
+                               force=force)
+        certified = not warnings if plan_dict is not None else (live is not None and live.surface_certified
+                                                                and not warnings)
+    if live is not None and live.robot is robot and not warnings:
+        return live, warnings  # already in the scenario's robot (and an equal scene): keep its caches
+    data = {f.name: getattr(record, f.name) for f in fields(PlanRecord)}
+    data["robot_spec"] = scenario.robot.robot_spec
+    return Plan(**data, robot=robot, scene=scenario.scene(), surface_certified=certified), warnings
+
+
+__all__ = ["Plan", "bind_plan"]

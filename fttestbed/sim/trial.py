@@ -7,8 +7,8 @@ and report the same fields, so their outcomes compare step for step.
 
 * ``dynamic`` (default): ``mj_step1``/``mj_step2`` with gravity, torque motors and damping;
   the controller (:func:`~.controller.make_controller`) tracks the reference and states its
-  tracking-error bound; the outcome says whether the plan's certificate covers the run
-  (``execution_certified``, ``docs/nominal_certificate.md``).
+  tracking-error bound, which the run checks at every step; the outcome says whether the
+  plan's certificate covers the run (``execution_certified``, ``docs/nominal_certificate.md``).
 * ``kinematic``: ``qpos`` set to the reference rows (no dynamics, tracking error 0), the
   clearance of every step known exactly (:func:`~fttestbed.collision.certify.step_clearances`).
   Fast: meant for campaigns.
@@ -25,6 +25,7 @@ from __future__ import annotations
 import math
 import numbers
 import time as _time
+import weakref
 from dataclasses import dataclass
 from enum import StrEnum
 from typing import Any, NamedTuple
@@ -37,8 +38,17 @@ from ..collision.scene import Scene
 from ..errors import InputError, SimulationError
 from ..kinematics.pose import Pose
 from ..kinematics.robot import Robot
-from ..planning.live_plan import Plan
-from .controller import NATURAL_FREQUENCY, PhaseTracking, RecoveryTracking, make_controller
+from ..planning.live_plan import Plan, bind_plan
+from ..planning.plan_record import PlanRecord
+from ..scenario.format import Scenario
+from .controller import (
+    DISTURBANCE_SAMPLES,
+    NATURAL_FREQUENCY,
+    ComputedTorqueController,
+    PhaseTracking,
+    RecoveryTracking,
+    make_controller,
+)
 from .failure import Failure, resolve_failure
 from .outcome import MODES, FailureRecord, Mode, Outcome, Recovery
 from .reference import ReferenceContext, post_lock_reference
@@ -67,6 +77,11 @@ MAX_DRIFT_RAD = 1e-3
 NOTE_UNDETECTED = "the failure went undetected for {steps} steps; the plan's certificate assumes none"
 #: ``execution_note`` when a nominal-phase reference row (row clearance minus half the largest
 #: row step, ``clearance`` [m]) does not keep the tracking margin ``margin`` [m].
+#: ``execution_note`` of a plan run with ``force`` on a scenario it was not made for.
+NOTE_FORCED = "the plan was made for other inputs ({why}); its certificate does not cover this scenario"
+#: ``execution_note`` when the measured tracking error left the controller's bound.
+NOTE_BOUND_EXCEEDED = ("the tracking error of joint {joint} reached {measured:.3g} rad at t = {time:.3f} s, "
+                       "above its bound {bound:.3g} rad")
 NOTE_NOMINAL_CLEARANCE = ("the nominal reference comes within {clearance:.4g} m of an obstacle, "
                           "less than the tracking margin {margin:.4g} m")
 
@@ -98,16 +113,26 @@ def simulate(
     natural_frequency: float = NATURAL_FREQUENCY,
     record_hz: float = RECORD_HZ,
     escape_start: str = "velocity",
+    force: bool = False,
 ) -> Outcome:
     """Run one trial of ``plan`` in ``scenario_or_scene``; see the module docstring.
 
+    What the trial is judged against (goal pose, obstacles): with a :class:`~fttestbed.Scenario`,
+    the *scenario's* goal and scene, after ``plan`` is bound to it by
+    :func:`~fttestbed.planning.live_plan.bind_plan` (the CLI's ``--plan`` binding: a plan made for
+    other inputs is refused with its one-line InputError unless ``force``; forced, the verdict is
+    still against the scenario's goal and the execution is not certified). A Scene or Simulator
+    has no goal: the trial is judged against ``plan.goal_pose`` among the scene's obstacles.
+
     Args:
-      scenario_or_scene: a :class:`~fttestbed.sim.simulator.Simulator` (reused: pass the same
-        one for repeated trials), a :class:`~fttestbed.Scene` (a Simulator is built for this
-        trial and closed after it), or an object with ``.scene()`` (or a ``.scene`` attribute).
-      plan: duck-typed plan: ``robot``, ``dof``, ``theta_s`` (dof,), ``goal_pose``,
-        ``nominal_path`` (T, dof), ``tolerant_joints`` (1-based), ``escape_path(joint, q_now)``
-        -> (N, dof) polyline from q_now with that joint fixed, ending on the goal pose.
+      scenario_or_scene: a :class:`~fttestbed.Scenario` (bound, see above), a
+        :class:`~fttestbed.sim.simulator.Simulator` (reused: pass the same one for repeated
+        trials), a :class:`~fttestbed.Scene` (a Simulator is built for this trial and closed
+        after it), or another object with ``.scene()`` (or a ``.scene`` attribute).
+      plan: a :class:`~fttestbed.Plan`; with a Scene or Simulator also a duck-typed plan:
+        ``robot``, ``dof``, ``theta_s`` (dof,), ``goal_pose``, ``nominal_path`` (T, dof),
+        ``tolerant_joints`` (1-based), ``escape_path(joint, q_now)`` -> (N, dof) polyline from
+        q_now with that joint fixed, ending on the goal pose.
       failure: None (no failure), a :class:`~.failure.Failure` (e.g. a
         :class:`~.failure.LockedJointFailure`), its JSON form ``{"kind": "lock", "joint": j, "time": t}``,
         or ``"random"`` (a lock of a tolerant joint at a time drawn with ``rng``, see
@@ -120,6 +145,7 @@ def simulate(
       record_hz: rate of the recorded trajectory [Hz].
       escape_start: ``"velocity"`` (escape timing starts from the current velocity projected
         onto the escape tangent) or ``"rest"`` (the escape is commanded from rest).
+      force: run a plan made for other inputs than the Scenario (the CLI's ``--force``).
     """
     wall0 = _time.perf_counter()
     if mode not in MODES:
@@ -131,6 +157,13 @@ def simulate(
                 or (v == 0 and name != "settle_time"):
             bound = ">= 0" if name == "settle_time" else "> 0"
             raise InputError(f"{name}: expected a finite number {bound}, got {v!r}")
+    if not isinstance(force, bool):
+        raise InputError(f"force: expected True or False, got {force!r}")
+    goal_of = None
+    binding_note = None
+    if isinstance(scenario_or_scene, Scenario):
+        plan, binding_note = _bound(plan, scenario_or_scene, force)
+        goal_of = scenario_or_scene.goal_pose
     given = scenario_or_scene if isinstance(scenario_or_scene, Simulator) else None
     scene = given.scene if given is not None else _as_scene(scenario_or_scene)
     robot = scene.robot
@@ -148,7 +181,8 @@ def simulate(
     fail = resolve_failure(failure, plan, rng, nom.duration)
     if fail is not None:
         _check_failure(fail, tolerant, robot, nom.duration, Mode(mode), float(scene.model.opt.timestep))
-    trial = _Trial(scene, plan, nom, tolerant, fail, vmax, amax, settle_time, EscapeStart(escape_start))
+    trial = _Trial(scene, plan, nom, tolerant, fail, vmax, amax, settle_time, EscapeStart(escape_start),
+                   goal if goal_of is None else goal_of, binding_note)
     if mode == Mode.KINEMATIC:  # no dynamics: the compiled simulation model is not needed
         res = trial.run_kinematic(given)
     elif given is not None:
@@ -157,6 +191,33 @@ def simulate(
         with Simulator(scene, sensors=False) as sim:
             res = trial.run_dynamic(sim, float(natural_frequency))
     return trial.outcome(res, Mode(mode), float(record_hz), wall0)
+
+
+#: Bindings of plans to scenarios already checked: plan -> {(id(scenario), force): (weak scenario
+#: reference, bound plan or None for the plan itself, note)}; plans and scenarios are frozen, so
+#: a binding holds while both live.
+_BINDINGS: weakref.WeakKeyDictionary = weakref.WeakKeyDictionary()
+
+
+def _bound(plan: Any, scenario: Scenario, force: bool) -> tuple[Plan, str | None]:
+    """(``plan`` bound to ``scenario`` by :func:`~fttestbed.planning.live_plan.bind_plan`, the
+    execution note of a forced binding or None), remembered per plan and scenario object."""
+    if not isinstance(plan, PlanRecord):
+        raise InputError(f"plan: a Scenario binds a fttestbed.Plan (ft.plan or Plan.load), got {type(plan).__name__}; "
+                         "valid: a Plan, or pass scenario.scene() to judge a duck-typed plan against its own goal")
+    memo = _BINDINGS.setdefault(plan, {})
+    key = (id(scenario), force)
+    hit = memo.get(key)
+    if hit is not None and hit[0]() is scenario:
+        if hit[1] is not None:
+            return hit[1], hit[2]
+        assert isinstance(plan, Plan)  # only a live Plan is its own binding (bind_plan)
+        return plan, hit[2]
+    bound, warnings = bind_plan(plan, scenario, "plan", force=force)
+    note = NOTE_FORCED.format(why=warnings[0].split("; re-plan")[0]) if warnings else None
+    # the plan itself is not kept in its own entry's value (a weak key must not be held by it)
+    memo[key] = (weakref.ref(scenario), None if bound is plan else bound, note)
+    return bound, note
 
 
 class _CheckedPlan(NamedTuple):
@@ -290,6 +351,7 @@ class _NominalRun(NamedTuple):
     # (n,) lower bound [m] on the smallest clearance of reference rows 0..k: the prefix minimum
     # of each executed row's clearance minus joint_distance(reference row, executed row)
     desired_low: np.ndarray
+    accel: np.ndarray | None = None  # (dof,) peak commanded |qacc| [rad/s^2] of the whole phase, or None
 
 
 class _Trial:
@@ -297,8 +359,11 @@ class _Trial:
 
     def __init__(self, scene: Scene, plan: Any, nom: Trajectory, tolerant: tuple[int, ...],
                  fail: Failure | None, vmax: object, amax: object, settle_time: float,
-                 escape_start: EscapeStart):
+                 escape_start: EscapeStart, goal: Pose, binding_note: str | None = None):
         self.scene, self.robot, self.plan = scene, scene.robot, plan
+        self.goal = goal
+        """The pose the trial is judged against (the scenario's, else the plan's)."""
+        self.binding_note = binding_note
         self.nom, self.fail = nom, fail
         self.vmax, self.amax = vmax, amax
         self.dt = float(scene.model.opt.timestep)
@@ -335,15 +400,18 @@ class _Trial:
             d.qvel[:] = 0.0
             Qd, Vd, Ad = self._nominal_rows(n)
             rec = StepRecord.empty(n, self.robot.dof, sim.state_size())
-            run = sim.track(make_controller(sim.model, wn), Qd, Vd, Ad, record=rec)
+            controller = make_controller(sim.model, wn)
+            run = sim.track(controller, Qd, Vd, Ad, record=rec)
             if sim.unstable() or not np.all(np.isfinite(d.qpos)):
                 return None
+            peak = controller.accel_peak
+            accel = None if peak is None else peak.copy()
             if not n:
-                return _NominalRun(Qd, run.qpos, rec, np.zeros(0), np.zeros(0))
+                return _NominalRun(Qd, run.qpos, rec, np.zeros(0), np.zeros(0), accel)
             clear = self.scene.clearance_many(run.qpos)
             # clearance is 1-Lipschitz in joint_distance (collision.certify)
             ref_lb = clear - self.robot.joint_distance(Qd, run.qpos)
-            return _NominalRun(Qd, run.qpos, rec, np.minimum.accumulate(clear), np.minimum.accumulate(ref_lb))
+            return _NominalRun(Qd, run.qpos, rec, np.minimum.accumulate(clear), np.minimum.accumulate(ref_lb), accel)
 
         return sim.memo(("dynamic", float(wn), self.n_nom + self.settle_steps), build)
 
@@ -369,6 +437,17 @@ class _Trial:
 
         return sim.memo(("kinematic", self.n_nom), build)
 
+    @staticmethod
+    def _phase_accel(controller: ComputedTorqueController, cached: _NominalRun | None) -> np.ndarray | None:
+        """(dof,) peak commanded |qacc| [rad/s^2] of phase 1 so far: the controller's, with the
+        recorded nominal run's (its whole phase: at least the resumed prefix) when resumed."""
+        peak = controller.accel_peak
+        if peak is None:
+            return None
+        if cached is not None and cached.accel is not None:
+            return np.maximum(peak, cached.accel)
+        return peak.copy()
+
     def run_dynamic(self, sim: Simulator, wn: float) -> _Result:
         dt = self.dt
         L = self.lock_step or 0
@@ -393,6 +472,7 @@ class _Trial:
         recovery = None
         escape_rows = None
         undetected = 0
+        accel1 = None
         if self.fail is not None:
             # at the last step (the torque check's estimate)
             bias = cached.record.bias[L - 1].copy() if cached is not None else d.qfrc_bias - d.qfrc_passive
@@ -410,6 +490,7 @@ class _Trial:
             qd_now = d.qvel.copy()
             fixed = self.fail.fixed_joint(q_now)
             j = fixed.joint0
+            accel1 = self._phase_accel(controller, cached)  # before the recovery feeds the controller
             controller.drive(self.fail.driven(self.robot.dof))
             controller.start_recovery()
             ref = post_lock_reference(self.ctx, fixed, q_now, qd_now, controller=controller, bias=bias)
@@ -421,14 +502,25 @@ class _Trial:
             Qpost = np.vstack([runs[-1].qpos, d.qpos[None]])
             drift = float(np.abs(Qpost[:, j] - fixed.value).max())
             finfo["max_drift_rad"] = drift
+            minv2 = None
+            if controller.disturbed("recovery"):  # the reduced inertia the friction acts through
+                rows = ref.q[::max(1, -(-len(ref.q) // DISTURBANCE_SAMPLES))]
+                minv2 = controller.arm.inverse_mass_envelope(np.vstack([rows, ref.q[-1:]]), fixed0=j)
             recovery = RecoveryTracking(j, drift, ref.coupling, ref.mass,
-                                        runs[-1].clipped if runs[-1].saturated_steps else None)
+                                        runs[-1].clipped if runs[-1].saturated_steps else None, minv2)
         bad = sim.unstable()
         if bad or not np.all(np.isfinite(d.qpos)):
             raise SimulationError(f"simulation: unstable ({', '.join(bad) or 'non-finite qpos'}); "
                                   "the trial has no valid outcome")
         final = d.qpos.copy()
-        nominal_phase = PhaseTracking(runs[0].clipped if runs[0].saturated_steps else None, self.nom.path[0])
+        if self.fail is None:
+            accel1 = self._phase_accel(controller, cached)
+        minv1 = None
+        if controller.disturbed("nominal"):  # the inertia a disturbance acts through, once per nominal path
+            arm = controller.arm
+            minv1 = sim.memo(("inverse mass", "nominal"), lambda: arm.inverse_mass_envelope(self.nom.path))
+        nominal_phase = PhaseTracking(runs[0].clipped if runs[0].saturated_steps else None, self.nom.path[0],
+                                      minv1, accel1)
         bound = controller.tracking_bound(self.nom.amax, dt, nominal_phase, recovery).per_joint
         Q = np.vstack([r.qpos for r in runs])
         Qd = np.vstack(desired)
@@ -493,15 +585,20 @@ class _Trial:
         return _Result(moving, held - 1, None, final, contact, c_min, 0, self.lock_step, finfo, None)
 
     # ------------------------------------------------------------- summary
-    def _certificate(self, res: _Result, record: FailureRecord | None, margin: float, cert_margin: float) -> str | None:
+    def _certificate(self, res: _Result, record: FailureRecord | None, margin: float, cert_margin: float,
+                     exceeded: str | None = None) -> str | None:
         """None if the plan's certificate covers this execution, else why not
-        (docs/nominal_certificate.md)."""
+        (docs/nominal_certificate.md); ``exceeded``: :func:`_bound_exceeded`'s note."""
+        if self.binding_note is not None:
+            return self.binding_note
         if record is not None and record.recovery != Recovery.ESCAPE_PATH:
             return "the recovery is best effort, not the plan's escape"
         if res.undetected:
             return NOTE_UNDETECTED.format(steps=res.undetected)
         if res.saturated:
             return f"torque saturated in {res.saturated} steps"
+        if exceeded is not None:
+            return exceeded
         if margin > cert_margin:
             return f"tracking margin {margin:.4g} m exceeds the plan's certified margin {cert_margin:.4g} m"
         nominal = res.nominal
@@ -525,11 +622,17 @@ class _Trial:
 
     def outcome(self, res: _Result, mode: Mode, record_hz: float, wall0: float) -> Outcome:
         robot, plan = self.robot, self.plan
-        pos_err, ori_err = robot.pose_errors(res.final, plan.goal_pose)
+        pos_err, ori_err = robot.pose_errors(res.final, self.goal)
         reached = pos_err <= POSITION_TOL_M and ori_err <= ORIENTATION_TOL_RAD
         n = sum(len(r) for r in res.rows) + res.held
         dt = self.dt
-        track = float(np.abs(res.rows[0] - res.Qd).max()) if n and mode == Mode.DYNAMIC else 0.0
+        track = 0.0
+        exceeded = None
+        if n and mode == Mode.DYNAMIC and res.Qd is not None:
+            E = np.abs(res.rows[0] - res.Qd)  # (steps, dof) measured tracking error [rad]
+            track = float(E.max())
+            if res.bound is not None:
+                exceeded = _bound_exceeded(E, res.bound, dt)
         stride = max(1, int(round(1.0 / (record_hz * dt))))
         k = len(range(0, n, stride))  # recorded steps
         times = np.empty(k + 1)
@@ -551,7 +654,7 @@ class _Trial:
             bound = float(res.bound.max()) if len(res.bound) else 0.0
             margin = float(res.bound @ robot.lipschitz)
         cert_margin = float(getattr(plan, "margin_m", self.scene.margin))
-        note = self._certificate(res, record, margin, cert_margin)
+        note = self._certificate(res, record, margin, cert_margin, exceeded)
         certified = note is None
         no_obstacles = len(self.scene.obstacle_geom_ids) == 0 and not self.scene.floor
         min_clear = None if no_obstacles or not math.isfinite(res.min_clear) else float(res.min_clear)
@@ -585,6 +688,18 @@ class _Trial:
         )
 
 
+def _bound_exceeded(E: np.ndarray, bound: np.ndarray, dt: float) -> str | None:
+    """None if the measured errors ``E`` (n, dof) [rad] stay within the per-joint ``bound``
+    (dof,) [rad] at every step, else :data:`NOTE_BOUND_EXCEEDED` at the first step (of timestep
+    ``dt`` [s]) that leaves it, naming its joint (1-based) with the largest excess."""
+    over = E > bound
+    if not over.any():
+        return None
+    k = int(np.argmax(over.any(axis=1)))
+    i = int(np.argmax(np.where(over[k], E[k] - bound, -np.inf)))
+    return NOTE_BOUND_EXCEEDED.format(joint=i + 1, measured=float(E[k, i]), time=k * dt, bound=float(bound[i]))
+
+
 def _recorded(pieces: tuple[np.ndarray, ...], final: np.ndarray, stride: int, k: int) -> np.ndarray:
     """(k + 1, dof) rows 0, stride, ..., (k - 1) stride of the steps (the stacked ``pieces``,
     (n_i, dof) each, then rows equal to ``final``), then ``final``: copied, never stacked whole."""
@@ -609,6 +724,8 @@ __all__ = [
     "SETTLE_TIME_S",
     "RECORD_HZ",
     "MAX_DRIFT_RAD",
+    "NOTE_BOUND_EXCEEDED",
+    "NOTE_FORCED",
     "NOTE_NOMINAL_CLEARANCE",
     "NOTE_UNDETECTED",
 ]
