@@ -396,30 +396,18 @@ def self_motion_manifolds(
     if not isinstance(rng, np.random.Generator):
         raise InputError(f"rng: expected numpy.random.Generator, got {type(rng).__name__}")
     _check_trace_args(robot, gap)
-    out = _discover(robot, [pose], [lambda n: random_configuration(robot, rng, n)], n_seeds, gap, [seeds], check)[0]
+    out = _discover(robot, [pose], _pose_streams(robot, rng, 1), n_seeds, gap, [seeds], check)[0]
     if isinstance(out, UnreachableError):
         raise out
     return out
 
 
-class _Feed:
-    """Uniform IK seeds of one pose's discovery taken from rows drawn ahead (``ahead`` (K, dof));
-    past them (or for a request that does not fit) drawn from ``rng`` and marked a deviation."""
-
-    def __init__(self, robot: Robot, ahead: np.ndarray, rng: np.random.Generator):
-        self.robot, self.ahead, self.rng = robot, ahead, rng
-        self.pos, self.deviated = 0, False
-
-    def take(self, n: int) -> np.ndarray:
-        if self.pos + n <= len(self.ahead):
-            self.pos += n
-            return self.ahead[self.pos - n : self.pos]
-        self.deviated = True
-        return random_configuration(self.robot, self.rng, n)
-
-    def exact(self) -> bool:
-        """True if the discovery took exactly the rows drawn ahead."""
-        return not self.deviated and self.pos == len(self.ahead)
+def _pose_streams(robot: Robot, rng: np.random.Generator, n: int) -> list[Callable[[int], np.ndarray]]:
+    """Uniform IK seed draws of ``n`` pose discoveries, each from its own generator seeded by one
+    draw from ``rng`` (in pose order): a pose's seeds do not depend on how many another pose takes,
+    so discoveries in lockstep and one by one give the same manifolds and consume ``rng`` alike."""
+    children = [np.random.default_rng(int(s)) for s in rng.integers(0, 2**63 - 1, size=n, dtype=np.int64)]
+    return [lambda k, g=g: random_configuration(robot, g, k) for g in children]
 
 
 def self_motion_manifolds_many(
@@ -435,24 +423,17 @@ def self_motion_manifolds_many(
     one stitched trace per round for all poses (the Python overhead of one discovery).
 
     The same manifolds, and the same draws from ``rng``, as calling ``self_motion_manifolds``
-    on each pose in turn: each pose's uniform seeds are drawn ahead in that serial order,
-    assuming ``n_seeds`` plus one confirmation round (``CONFIRM``) per pose (the usual case);
-    a discovery that needs another number of seeds is redone pose by pose from the saved
-    generator state. An unreachable pose raises UnreachableError for the first one in order,
-    its message starting with ``names[k]`` (default ``pose``).
+    on each pose in turn: each pose draws its uniform seeds from its own stream
+    (``_pose_streams``), so no pose's discovery waits on or redoes another's. An unreachable
+    pose raises UnreachableError for the first one in order, its message starting with
+    ``names[k]`` (default ``pose``).
     """
     if not isinstance(rng, np.random.Generator):
         raise InputError(f"rng: expected numpy.random.Generator, got {type(rng).__name__}")
     _check_trace_args(robot, gap)
     poses = list(poses)
     names = ["pose"] * len(poses) if names is None else list(names)
-    state = rng.bit_generator.state
-    feeds = [_Feed(robot, random_configuration(robot, rng, int(n_seeds) + CONFIRM), rng) for _ in poses]
-    out = _discover(robot, poses, [f.take for f in feeds], n_seeds, gap, [None] * len(poses), check)
-    if not all(f.exact() for f in feeds):
-        rng.bit_generator.state = state
-        live = [lambda n: random_configuration(robot, rng, n)]
-        out = [_discover(robot, [p], live, n_seeds, gap, [None], check)[0] for p in poses]
+    out = _discover(robot, poses, _pose_streams(robot, rng, len(poses)), n_seeds, gap, [None] * len(poses), check)
     found: list[list[SelfMotionManifold]] = []
     for name, res in zip(names, out):
         if isinstance(res, UnreachableError):
