@@ -1,6 +1,6 @@
 """``fttestbed scenario random|check``: make or validate scenario files.
 
-``random --seed S [--robot R] [--spread RAD] [--far]`` writes a paper-like random scenario
+``random --seed S [--robot NAME|FILE] [--tool-site SITE] [--spread RAD] [--far]`` writes a paper-like random scenario
 (:func:`fttestbed.scenario.random.random_scenario`: ten 0.254 m spheres that spare the start
 and goal configurations) as TOML to ``-o`` or stdout. ``check FILE...`` loads each file
 (format, obstacles, IK reachability of the start and goal poses) and prints its summary;
@@ -36,7 +36,10 @@ def _setup_scenario(sub: argparse._SubParsersAction) -> None:
     r.add_argument("--spread", type=finite_float, default=0.6, metavar="RAD",
                    help="largest start-to-goal step per joint [rad] (default: 0.6)")
     r.add_argument("--far", action="store_true", help="independent start and goal (the v0.1.0 behaviour)")
-    r.add_argument("--robot", default="pa10", help="bundled robot or MJCF path (default: pa10)")
+    r.add_argument("--robot", default="pa10", metavar="NAME|FILE",
+                   help="bundled robot or MJCF file path (default: pa10)")
+    r.add_argument("--tool-site", default=None, metavar="SITE",
+                   help="name of the tool site in the MJCF (default: tool; Menagerie arms: e.g. attachment_site)")
     r.add_argument("-o", "--output", metavar="FILE", help="output TOML file (default: stdout)")
     r.set_defaults(func=_cmd_scenario_random)
     c = ssub.add_parser("check", help="validate scenario files and print a summary",
@@ -50,7 +53,7 @@ def _setup_scenario(sub: argparse._SubParsersAction) -> None:
 
 
 def _cmd_scenario_random(args: argparse.Namespace) -> int:
-    s = random_scenario(args.seed, robot=args.robot, spread=args.spread, far=args.far)
+    s = random_scenario(args.seed, robot=args.robot, spread=args.spread, far=args.far, tool_site=args.tool_site)
     write_or_print(s.to_toml(), args.output)
     if args.output not in (None, "-"):
         print(f"wrote {args.output}: {s.name} ({s.robot.name}, {len(s.obstacles)} obstacles)")

@@ -47,7 +47,8 @@ JOINT_LIMIT_MODES = ("model", True, False)
 LIMIT_TOL = 1e-12
 
 MSG_JOINT_LIMITS = "robot {name!r}: joint_limits {value!r} is not valid; valid: \"model\", true, false"
-MSG_NO_SITE = "robot {name!r}: MJCF has no site named {site!r} (the tool point); sites: {sites}"
+MSG_NO_SITE = ("robot {name!r}: MJCF has no site named {site!r} (the tool point); sites: {sites}; "
+               "add a <site name=\"{site}\"/> to the tool's body (a body is not a tool point)")
 MSG_TASK = "robot {name!r}: task {task!r} unknown; valid: {valid}"
 MSG_SLIDE_TRAVEL = ("robot {name!r}: slide joint {joint!r} has no enforced range, so the reach of the "
                     "hinge joints above it (the Lipschitz bound) is unbounded; give it a range")

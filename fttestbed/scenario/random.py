@@ -20,7 +20,7 @@ from ..collision.probe import SphereProbe
 from ..errors import DrawError, InputError
 from ..kinematics.ik import random_configuration
 from ..kinematics.pose import Pose
-from ..kinematics.robot import Robot, load_robot
+from ..kinematics.robot import TOOL_SITE, Robot, load_robot
 from ..kinematics.task import TaskKind
 from ..planning.options import PlannerOptions
 from .format import Scenario, scenario_from_dict
@@ -55,7 +55,7 @@ def _pose_table(robot: Robot, pose: Pose) -> dict:
 
 
 def random_scenario(seed: int, robot: str | Robot = "pa10", spread: float = RANDOM_SPREAD_RAD,
-                    far: bool = False) -> Scenario:
+                    far: bool = False, tool_site: str | None = None) -> Scenario:
     """A random task like the paper's Section VI examples (all randomness from ``seed``).
 
     Default (paper-like): a random start configuration q_s with the tool at least
@@ -66,12 +66,21 @@ def random_scenario(seed: int, robot: str | Robot = "pa10", spread: float = RAND
     q_g (and from the goal tool point), written as explicit ``obstacles``.
 
     ``far=True``: the v0.1.0 task (start and goal from two independent random configurations,
-    ``[obstacles_random]`` with ``seed``); ``spread`` is then unused.
+    ``[obstacles_random]`` with ``seed``); ``spread`` is then unused. ``tool_site``: the tool
+    site when ``robot`` is a name or path (default ``tool``); a :class:`Robot` keeps its own.
+    The scenario records the robot's tool site and its canonical joint-limit mode
+    (``Robot.joint_limits_mode``), so it loads the same robot again.
     """
     seed = check_integer(seed, "seed", "random_scenario", low=0)
     if isinstance(spread, bool) or not isinstance(spread, (int, float)) or not np.isfinite(spread) or spread <= 0:
         raise InputError(f"random_scenario: spread: must be a number > 0 [rad], got {spread!r}")
-    rob = robot if isinstance(robot, Robot) else load_robot(robot)
+    if isinstance(robot, Robot):
+        if tool_site is not None and tool_site != robot.tool_site:
+            raise InputError(f"random_scenario: tool_site {tool_site!r} differs from the robot's "
+                             f"{robot.tool_site!r}; pass one of them")
+        rob = robot
+    else:
+        rob = load_robot(robot, tool_site=TOOL_SITE if tool_site is None else tool_site)
     rng = np.random.default_rng(seed)
     dims = 2 if rob.task == TaskKind.XY else 3
     margin = PlannerOptions().margin_m
