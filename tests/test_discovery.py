@@ -212,3 +212,77 @@ def test_batch_ik_is_solve_ik_lane_for_lane():
             assert ok[k] == ref.success and abs(res[k] - ref.residual) < 1e-12
             if ok[k]:
                 assert np.abs(robot.wrap_delta(Q[k] - ref.q)).max() < 1e-9
+
+
+def _iiwa_wide_joint1(lo: float, hi: float) -> ft.Robot:
+    """The iiwa 14 with joint 1's enforced range set to [lo, hi] [rad] (the xArm's is +-2 pi)."""
+    import mujoco
+    from fttestbed.kinematics.robot import Robot
+    spec = mujoco.MjSpec.from_file(str(DATA / "iiwa14.xml"))
+    spec.joints[0].range = [lo, hi]
+    return Robot(spec, "iiwa14", str(DATA / "iiwa14.xml"), tool_site="attachment_site")
+
+
+def _check_exact_in_limits(robot: ft.Robot, ms) -> None:
+    kin = BatchKinematics(robot)
+    for m in ms:
+        assert robot.within_limits(m.configs, tol=0.0).all()
+        p = np.broadcast_to(m.pose.position, (len(m.configs), 3))
+        R = np.broadcast_to(m.pose.rotation, (len(m.configs), 3, 3))
+        E, _ = kin.error_jacobian(m.configs, p, R)
+        assert np.abs(E).max() < 1e-10
+        steps = np.abs(np.diff(m.loop(), axis=0)).max(axis=1) if len(m.configs) > 1 else np.zeros(0)
+        assert np.all(steps <= GAP * (1 + 1e-9))
+
+
+def test_clipped_discovery_covers_limited_tracing_iiwa():
+    """Discovery with limits off, clipped (issue 22 item 4, S2): every sample exact and inside the
+    limits, and every sample that limited tracing from dense in-limit IK solutions reaches lies
+    within 2 gaps of a discovered sample (nothing the limited search finds is missed)."""
+    robot = ft.load_robot(str(DATA / "iiwa14.xml"), tool_site="attachment_site")
+    q = np.array([0.3, 0.8, -0.4, 1.2, 0.5, 0.9, 0.1])
+    pose = robot.forward(q)
+    ms = self_motion_manifolds(robot, pose, np.random.default_rng(0))
+    _check_exact_in_limits(robot, ms)
+    assert any("limit" in m.end_reasons for m in ms)
+    found = np.vstack([m.configs for m in ms])
+    kin = BatchKinematics(robot)
+    Q, ok, _ = solve_ik_batch(kin, pose, random_configuration(robot, np.random.default_rng(5), 400))
+    sols = Q[ok]
+    assert len(sols) > 20
+    from fttestbed.planning.manifolds import trace_many
+    traced = np.vstack([m.configs for m in trace_many(robot, pose, sols[:40])])
+    d = np.abs(traced[:, None, :] - found[None, :, :]).max(axis=2).min(axis=1)
+    assert d.max() <= 2 * GAP, d.max()
+
+
+def test_clip_keeps_two_pi_shifted_copies():
+    """A joint whose enforced range is wider than 2 pi: every in-limit 2 pi shift of every sample
+    of the unlimited loops is a sample of some clipped arc, and the clipped arcs hold nothing else."""
+    from fttestbed.planning.manifolds import clip_to_limits, unlimited_twin
+    robot = _iiwa_wide_joint1(-TWO_PI_WIDE, TWO_PI_WIDE)
+    twin = unlimited_twin(robot)
+    assert twin is not None and not twin.enforced.any() and unlimited_twin(robot) is twin
+    pose = robot.forward(np.array([0.3, 0.8, -0.4, 1.2, 0.5, 0.9, 0.1]))
+    loops = self_motion_manifolds(twin, pose, np.random.default_rng(1))
+    arcs = [a for m in loops for a in clip_to_limits(m, robot)]
+    _check_exact_in_limits(robot, arcs)
+    clipped = np.vstack([a.configs for a in arcs])
+    want = []
+    for m in loops:
+        for k in range(-3, 4):
+            Y = m.configs.copy()
+            Y[:, 0] += 2 * np.pi * k
+            inside = np.asarray(robot.within_limits(Y, tol=0.0))
+            want.append(Y[inside])
+    want = np.vstack(want)
+    shifted = np.abs(np.abs(want[:, 0]) - np.pi) < np.pi  # θ1 in (-2 pi, 2 pi): copies at two shifts exist
+    assert shifted.sum() > 0
+    # nearest clipped sample of each wanted one (∞-norm, unwrapped only on joint 1: others wrap on the twin)
+    tree_d = np.array([np.abs(robot.wrap_delta(clipped - w)).max(axis=1).min() for w in want[::7]])
+    assert tree_d.max() <= GAP, tree_d.max()
+    # joint 1 values both below -pi and above +pi appear: the +-2 pi copies
+    assert clipped[:, 0].min() < -np.pi and clipped[:, 0].max() > np.pi
+
+
+TWO_PI_WIDE = 2 * np.pi - 1e-3

@@ -21,6 +21,8 @@ complete for S-R-S arms, and how the rounds work, is in docs/planning.md.
 
 from __future__ import annotations
 
+import itertools
+import weakref
 from dataclasses import dataclass, field
 from enum import StrEnum
 from collections.abc import Callable, Sequence
@@ -30,7 +32,7 @@ import numpy as np
 
 from ..collision.certify import certified_polyline, segment_certified, segment_weights, stretches_certified
 from ..collision.scene import Scene
-from ..errors import InputError, UnreachableError
+from ..errors import FTError, InputError, UnreachableError
 from ..kinematics.angles import TWO_PI, wrap_to_pi
 from ..kinematics.batch import BatchKinematics
 from ..kinematics.ik import random_configuration, solve_ik_batch
@@ -396,7 +398,7 @@ def self_motion_manifolds(
     if not isinstance(rng, np.random.Generator):
         raise InputError(f"rng: expected numpy.random.Generator, got {type(rng).__name__}")
     _check_trace_args(robot, gap)
-    out = _discover(robot, [pose], _pose_streams(robot, rng, 1), n_seeds, gap, [seeds], check)[0]
+    out = _discover_clipped(robot, [pose], rng, n_seeds, gap, [seeds], check)[0]
     if isinstance(out, UnreachableError):
         raise out
     return out
@@ -407,7 +409,11 @@ def _pose_streams(robot: Robot, rng: np.random.Generator, n: int) -> list[Callab
     draw from ``rng`` (in pose order): a pose's seeds do not depend on how many another pose takes,
     so discoveries in lockstep and one by one give the same manifolds and consume ``rng`` alike."""
     children = [np.random.default_rng(int(s)) for s in rng.integers(0, 2**63 - 1, size=n, dtype=np.int64)]
-    return [lambda k, g=g: random_configuration(robot, g, k) for g in children]
+
+    def draw(g: np.random.Generator) -> Callable[[int], np.ndarray]:
+        return lambda k: random_configuration(robot, g, k)
+
+    return [draw(g) for g in children]
 
 
 def self_motion_manifolds_many(
@@ -433,13 +439,137 @@ def self_motion_manifolds_many(
     _check_trace_args(robot, gap)
     poses = list(poses)
     names = ["pose"] * len(poses) if names is None else list(names)
-    out = _discover(robot, poses, _pose_streams(robot, rng, len(poses)), n_seeds, gap, [None] * len(poses), check)
+    out = _discover_clipped(robot, poses, rng, n_seeds, gap, [None] * len(poses), check)
     found: list[list[SelfMotionManifold]] = []
     for name, res in zip(names, out):
         if isinstance(res, UnreachableError):
             raise UnreachableError(f"{name}: {str(res).removeprefix('pose: ')}")
         found.append(res)
     return found
+
+
+_TWINS: weakref.WeakKeyDictionary[Robot, Robot | None] = weakref.WeakKeyDictionary()
+
+
+def unlimited_twin(robot: Robot) -> Robot | None:
+    """The same arm with no joint limits enforced (every hinge wraps), or None when ``robot``
+    enforces none, or when such a twin cannot exist (an unlimited slide joint has no
+    Lipschitz bound). Cached per robot. Discovery runs on it (``_discover_clipped``)."""
+    if robot in _TWINS:
+        return _TWINS[robot]
+    twin: Robot | None = None
+    if robot.enforced.any():
+        try:
+            twin = Robot(robot.spec.copy(), robot.name, robot.path, joint_limits=False,
+                         tool_site=robot.tool_site, task=robot.task.value)
+        except FTError:
+            twin = None
+    _TWINS[robot] = twin
+    return twin
+
+
+def _runs(ok: np.ndarray) -> list[tuple[int, int]]:
+    """Maximal runs of True in ``ok`` (N,) as (first, last) indices."""
+    d = np.diff(np.concatenate([[0], ok.astype(np.int8), [0]]))
+    return list(zip(np.flatnonzero(d == 1).tolist(), (np.flatnonzero(d == -1) - 1).tolist()))
+
+
+def clip_to_limits(m: SelfMotionManifold, robot: Robot) -> list[SelfMotionManifold]:
+    """The maximal in-limit arcs of ``m`` (a manifold of ``robot``'s unlimited twin) for ``robot``.
+
+    Every sample kept is a sample of ``m`` (an exact solution of the pose) shifted by 2 pi m_i
+    on enforced hinges, so it stays exact; it lies inside every enforced range (tol 0). Each
+    shift vector m with some in-limit sample gives its own arcs: a joint whose enforced range
+    is wider than 2 pi (the xArm's +-2 pi) yields the 2 pi-shifted copies. A loop inside the
+    limits all around stays a closed loop; a loop that winds an enforced joint is unrolled
+    over enough turns to hold each arc whole once. An arc end cut by a limit is ``LIMIT``;
+    an end of an open ``m`` keeps its reason. Arcs of one sample are dropped (shorter than a gap).
+    """
+    enf = robot.enforced
+    if not enf.any():
+        return [m]
+    lo, hi = robot.limits[:, 0], robot.limits[:, 1]
+    hinge = np.array([robot.model.jnt_type[j] == mujoco.mjtJoint.mjJNT_HINGE for j in range(robot.dof)])
+    C, N = m.configs, len(m.configs)
+    wind = m.closed and bool(np.any(m.wrap[enf] != 0))
+    if wind:
+        w = np.abs(m.wrap[enf])
+        span = (hi - lo)[enf]
+        turns = int(np.max(np.floor(span[w > 0] / (TWO_PI * w[w > 0])))) + 3
+        X = np.vstack([C + TWO_PI * m.wrap * p for p in range(turns)])
+    else:
+        X = C
+    choices = []
+    for i in range(robot.dof):
+        if enf[i] and hinge[i]:
+            k_lo = int(np.ceil((lo[i] - X[:, i].max()) / TWO_PI))
+            k_hi = int(np.floor((hi[i] - X[:, i].min()) / TWO_PI))
+            choices.append(range(k_lo, k_hi + 1))
+        else:
+            choices.append(range(0, 1))
+    out: list[SelfMotionManifold] = []
+    seen: set[tuple[int, ...]] = set()
+    for combo in itertools.product(*choices):
+        Y = X + TWO_PI * np.array(combo, dtype=float)
+        ok = np.asarray(robot.within_limits(Y, tol=0.0))
+        if not ok.any():
+            continue
+        if m.closed and not wind and ok.all():
+            out.append(SelfMotionManifold(Y, True, m.wrap.copy(), m.end_reasons, m.gap, m.pose))
+            continue
+        runs = _runs(ok)
+        if m.closed and not wind and len(runs) >= 2 and ok[0] and ok[-1]:  # join through the seam
+            (a0, b0), (a1, b1) = runs[0], runs[-1]
+            runs = runs[1:-1]
+            arc = np.vstack([Y[a1 : b1 + 1], Y[a0 : b0 + 1] + TWO_PI * m.wrap])
+            out.append(SelfMotionManifold(arc, False, np.zeros_like(m.wrap), (EndReason.LIMIT, EndReason.LIMIT),
+                                          m.gap, m.pose))
+        for a, b in runs:
+            if b == a:
+                continue
+            if wind:
+                # the same arc as the run from a - N with shift combo + wrap: key it by its first turn
+                key = (a % N, b - a, *(np.array(combo) + (a // N) * m.wrap).tolist())
+                if a == 0 or b == len(X) - 1 or key in seen:
+                    continue  # cut by the unrolling, or a copy some turns on
+                seen.add(key)
+            ends = (m.end_reasons[0] if (a == 0 and not m.closed) else EndReason.LIMIT,
+                    m.end_reasons[1] if (b == N - 1 and not m.closed) else EndReason.LIMIT)
+            out.append(SelfMotionManifold(Y[a : b + 1], False, np.zeros_like(m.wrap), ends, m.gap, m.pose))
+    return out
+
+
+def _discover_clipped(
+    robot: Robot,
+    poses: list[Pose],
+    rng: np.random.Generator,
+    n_seeds: int,
+    gap: float,
+    seeds: list[np.ndarray | None],
+    check: Callable[[], None] | None,
+) -> list[list[SelfMotionManifold] | UnreachableError]:
+    """Discovery on ``robot``'s unlimited twin (closed loops, every exact branch flip usable),
+    each manifold then clipped to the enforced limits (``clip_to_limits``); on a robot that
+    enforces no limit (or has no twin), discovery itself. Seeds from ``_pose_streams``."""
+    twin = unlimited_twin(robot)
+    disc = robot if twin is None else twin
+    out = _discover(disc, poses, _pose_streams(disc, rng, len(poses)), n_seeds, gap, seeds, check)
+    if twin is None:
+        return out
+    clipped: list[list[SelfMotionManifold] | UnreachableError] = []
+    for pose, res in zip(poses, out):
+        if isinstance(res, UnreachableError):
+            clipped.append(res)
+            continue
+        arcs = [a for mf in res for a in clip_to_limits(mf, robot)]
+        if arcs:
+            clipped.append(arcs)
+            continue
+        pos = np.round(pose.position, 4).tolist()
+        clipped.append(UnreachableError(
+            f"pose: position {pos} [m] is unreachable by robot {robot.name!r} within its enforced "
+            f"joint limits ({len(res)} self-motion manifolds, none inside them)"))
+    return clipped
 
 
 def _discover(
@@ -544,5 +674,5 @@ def _discover(
 
 
 __all__ = ["EndReason", "SelfMotionManifold", "trace_manifold", "trace_many", "self_motion_manifolds",
-           "self_motion_manifolds_many", "free_arcs_many", "branch_flips",
+           "self_motion_manifolds_many", "free_arcs_many", "branch_flips", "clip_to_limits", "unlimited_twin",
            "DEFAULT_GAP", "MAX_TURN", "TRACE_TOL", "CONFIRM", "MAX_SEEDS", "MAX_SAMPLES", "TRAVEL_TURNS"]
