@@ -65,3 +65,77 @@ def test_cli_scenario_random_tool_site(tmp_path):
     bad = _cli("scenario", "random", "--seed", "4", "--robot", str(MENAGERIE / "gen3.xml"))
     assert bad.returncode == 2
     assert "no site named 'tool'" in bad.stderr and "'pinch_site'" in bad.stderr
+
+
+XARM = MENAGERIE / "xarm7.xml"
+
+
+def test_xarm_gripper_joints_held_arm_joints_planned():
+    """xArm 7 + gripper (13 hinges): the 7 joints on the chain to link_tcp are planned, the 6
+    gripper joints held at home; the tool and every geom sit where the full model puts them
+    with the gripper at its home values, so collision sees the same gripper."""
+    import mujoco
+    import numpy as np
+    r = ft.load_robot(str(XARM), tool_site="link_tcp")
+    assert r.dof == 7 and r.redundancy == 1
+    assert r.joint_names == tuple(f"joint{i}" for i in range(1, 8))
+    assert len(r.held.names) == 6 and all("knuckle" in n or "finger" in n or "driver" in n for n in r.held.names)
+    full = mujoco.MjModel.from_xml_path(str(XARM))
+    assert full.njnt == 13
+    key = mujoco.mj_name2id(full, mujoco.mjtObj.mjOBJ_KEY, "home")
+    assert np.allclose(r.home, full.key_qpos[key][:7])
+    assert r.model.ngeom == full.ngeom and r.model.neq == 0 and r.model.nu == 7
+    d = mujoco.MjData(full)
+    for q in np.random.default_rng(0).uniform(-1.0, 1.0, (3, 7)):
+        d.qpos[:] = full.key_qpos[key]
+        d.qpos[:7] = q
+        mujoco.mj_kinematics(full, d)
+        p = r.forward(q)
+        assert np.abs(p.position - d.site_xpos[r.site_id]).max() < 1e-12
+        rd = r._kinematics(q)
+        assert np.abs(rd.geom_xpos - d.geom_xpos).max() < 1e-12
+
+
+def test_arm_joints_named_must_be_on_chain(tmp_path):
+    from fttestbed.kinematics.arm import MSG_ARM_JOINT
+    with pytest.raises(RobotError) as err:
+        ft.load_robot(str(XARM), tool_site="link_tcp", arm_joints=["joint1", "left_driver_joint"])
+    valid = ", ".join(f"joint{i}" for i in range(1, 8))
+    assert str(err.value) == MSG_ARM_JOINT.format(name="xarm7", joint="left_driver_joint", valid=valid)
+    r = ft.load_robot(str(XARM), tool_site="link_tcp", arm_joints=[f"joint{i}" for i in range(1, 8)])
+    assert r.robot_spec.arm_joints == tuple(f"joint{i}" for i in range(1, 8))
+    assert r.robot_spec.load().joint_names == r.joint_names
+
+
+def test_xarm_check_plan_and_dynamic_lock(tmp_path):
+    """Through the CLI: scenario check, plan a close-goal task, simulate (dynamic) a lock of a
+    tolerated joint; plan and outcome name the arm joints."""
+    import json
+    import numpy as np
+    r = ft.load_robot(str(XARM), tool_site="link_tcp")
+    qs = r.home.copy()
+    qg = qs + np.array([0.3, -0.2, 0.25, 0.2, -0.3, 0.2, 0.3])
+    ps, pg = r.forward(qs), r.forward(qg)
+
+    def table(p: ft.Pose) -> str:
+        return f"position = {p.position.tolist()}\nquaternion_wxyz = {p.quaternion_wxyz().tolist()}\n"
+
+    sc = tmp_path / "x.toml"
+    sc.write_text(f'name = "xarm7_close"\nrobot = {{ path = "{XARM}", tool_site = "link_tcp", '
+                  f'arm_joints = {json.dumps(list(r.joint_names))} }}\n'
+                  f"[start]\n{table(ps)}[goal]\n{table(pg)}"
+                  "[[obstacles]]\ncenter = [0.6, 0.4, 0.3]\nradius = 0.1\n")
+    c = _cli("scenario", "check", str(sc))
+    assert c.returncode == 0, c.stdout + c.stderr
+    plan = tmp_path / "x.json"
+    p = _cli("plan", str(sc), "-o", str(plan))
+    assert p.returncode == 0, p.stdout + p.stderr
+    rec = json.loads(plan.read_text())
+    assert rec["robot_spec"]["arm_joints"] == list(r.joint_names) and rec["dof"] == 7
+    tol = rec["tolerant_joints"]
+    assert len(tol) >= 1
+    out = tmp_path / "o.json"
+    s = _cli("simulate", str(sc), "--plan", str(plan), "--fail-joint", str(tol[0]), "--fail-time", "0.5",
+             "--mode", "dynamic", "--json", str(out))
+    assert s.returncode == 0, s.stdout + s.stderr
+    assert "REACHED the goal" in s.stdout and "obstacle contact steps 0" in s.stdout

@@ -23,6 +23,7 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass
 from pathlib import Path
+from collections.abc import Sequence
 from typing import Literal
 
 import mujoco
@@ -32,6 +33,7 @@ from numpy.typing import ArrayLike
 from ..errors import InputError, RobotError, first_line
 from ..resources import MODELS_DIR
 from .angles import wrap_delta
+from .arm import HeldJoints, hold_non_arm_joints
 from .pose import Pose
 from .task import TASKS, TaskKind, task_error
 
@@ -132,10 +134,13 @@ class RobotSpec:
     """Task override (``pose``, ``position``, ``xy``); None = the model's fttestbed.task, else pose."""
     joint_limits: JointLimits = "model"
     """Joint-limit mode (module docstring)."""
+    arm_joints: tuple[str, ...] | None = None
+    """Names of the planned joints; None = the chain to the tool site (kinematics.arm)."""
 
     def load(self) -> Robot:
         """:func:`load_robot` with these arguments."""
-        return load_robot(self.ref, joint_limits=self.joint_limits, tool_site=self.tool_site, task=self.task)
+        return load_robot(self.ref, joint_limits=self.joint_limits, tool_site=self.tool_site, task=self.task,
+                          arm_joints=self.arm_joints)
 
 
 class Robot:
@@ -145,7 +150,7 @@ class Robot:
     """
 
     def __init__(self, spec: mujoco.MjSpec, name: str, path: str, joint_limits: JointLimits = "model",
-                 tool_site: str = TOOL_SITE, task: str | None = None):
+                 tool_site: str = TOOL_SITE, task: str | None = None, arm_joints: Sequence[str] | None = None):
         self.name = name
         self.path = path
         mode = check_joint_limits(joint_limits, name)
@@ -153,6 +158,9 @@ class Robot:
         """Name of the tool site."""
         self._task_override = task
         self.spec = spec
+        self._arm_joints = None if arm_joints is None else tuple(str(a) for a in arm_joints)
+        #: Joints not on the arm, removed and held fixed at their home value (kinematics.arm).
+        self.held: HeldJoints = hold_non_arm_joints(spec, name, self.tool_site, self._arm_joints)
         for j in spec.joints:
             if j.type not in (mujoco.mjtJoint.mjJNT_HINGE, mujoco.mjtJoint.mjJNT_SLIDE):
                 raise RobotError(
@@ -230,7 +238,7 @@ class Robot:
     def robot_spec(self) -> RobotSpec:
         """How to load this robot again identically (the bundled name, else the MJCF's absolute path)."""
         ref = self.name if self.bundled else str(Path(self.path).resolve())
-        return RobotSpec(ref, self.tool_site, self._task_override, self.joint_limits_mode)
+        return RobotSpec(ref, self.tool_site, self._task_override, self.joint_limits_mode, self._arm_joints)
 
     @property
     def info(self) -> RobotInfo:
@@ -393,13 +401,15 @@ class Robot:
 
 
 def load_robot(name_or_path: str | Path, joint_limits: JointLimits = "model", tool_site: str = TOOL_SITE,
-               task: str | None = None) -> Robot:
+               task: str | None = None, arm_joints: Sequence[str] | None = None) -> Robot:
     """Load a bundled robot by name (``pa10``, ``panda``, ``planar3r``) or any arm MJCF by path.
 
     ``joint_limits``: "model" (enforce what the MJCF declares), True (all) or False (none);
     ``tool_site``: the site whose frame is the task point (Menagerie: ``attachment_site``);
-    ``task``: override of the model's fttestbed.task text. The bundled PA-10 and planar 3R
-    declare their ranges ``limited="false"``, so "model" leaves them unenforced as before.
+    ``task``: override of the model's fttestbed.task text; ``arm_joints``: the planned joints
+    (default: those on the chain from the world to the tool site; kinematics.arm holds the rest).
+    The bundled PA-10 and planar 3R declare their ranges ``limited="false"``, so "model" leaves
+    them unenforced as before.
     """
     key = str(name_or_path)
     if key in ROBOTS:
@@ -416,7 +426,8 @@ def load_robot(name_or_path: str | Path, joint_limits: JointLimits = "model", to
         spec = mujoco.MjSpec.from_file(str(path))
     except Exception as exc:
         raise RobotError(f"robot {key!r}: cannot parse MJCF: {first_line(exc)}") from None
-    return Robot(spec, name, str(path), joint_limits=joint_limits, tool_site=tool_site, task=task)
+    return Robot(spec, name, str(path), joint_limits=joint_limits, tool_site=tool_site, task=task,
+                 arm_joints=arm_joints)
 
 
 __all__ = ["Robot", "RobotInfo", "RobotSpec", "load_robot", "check_joint_limits", "JointLimits",

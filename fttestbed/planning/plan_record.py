@@ -390,8 +390,13 @@ class PlanRecord:
 
 
 def _robot_spec_dict(spec: RobotSpec) -> dict:
-    """plan.json ``robot_spec``: {"ref", "tool_site", "task" (null = the model's), "joint_limits"}."""
-    return {"ref": spec.ref, "tool_site": spec.tool_site, "task": spec.task, "joint_limits": spec.joint_limits}
+    """plan.json ``robot_spec``: {"ref", "tool_site", "task" (null = the model's), "joint_limits"
+    (, "arm_joints" when named)}."""
+    d: dict[str, object] = {"ref": spec.ref, "tool_site": spec.tool_site, "task": spec.task,
+                            "joint_limits": spec.joint_limits}
+    if spec.arm_joints is not None:  # only when named: older plans keep their bytes
+        d["arm_joints"] = list(spec.arm_joints)
+    return d
 
 
 def _legacy_robot_spec(get: Any) -> RobotSpec:
@@ -411,7 +416,11 @@ def _robot_spec_from(d: Any, where: str) -> RobotSpec:
         limits = check_joint_limits(d.get("joint_limits", "model"), d["ref"])
     except Exception as exc:
         raise InputError(f"{where}: robot_spec.joint_limits: {exc}") from None
-    return RobotSpec(d["ref"], str(d.get("tool_site", "tool")), None if task is None else str(task), limits)
+    arm = d.get("arm_joints")
+    if arm is not None and (not isinstance(arm, list) or not all(isinstance(x, str) for x in arm)):
+        raise InputError(f"{where}: robot_spec.arm_joints: expected a list of joint names, got {arm!r}")
+    return RobotSpec(d["ref"], str(d.get("tool_site", "tool")), None if task is None else str(task), limits,
+                     None if arm is None else tuple(arm))
 
 
 __all__ = ["PlanRecord", "PLAN_FORMAT", "INPUT_FIELDS", "content_digest", "inputs_digest", "timing_path",

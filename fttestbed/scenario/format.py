@@ -57,7 +57,9 @@ MSG_JOINT_LIMITS_VALUE = "{where}: {key}: expected \"model\", true or false, got
 #: ``joint_limits`` is given both at the top level and in the [robot] table.
 MSG_JOINT_LIMITS_TWICE = "{where}: robot.joint_limits: also given at the top level (joint_limits); keep one"
 #: Keys of a [robot] table.
-ROBOT_KEYS = ("name", "path", "tool_site", "task", "joint_limits")
+#: ``[robot] arm_joints`` is not a non-empty list of distinct joint names.
+MSG_ARM_JOINTS = "{where}: robot.arm_joints: expected a non-empty list of distinct joint names, got {value!r}"
+ROBOT_KEYS = ("name", "path", "tool_site", "task", "joint_limits", "arm_joints")
 MSG_START_EXCLUSIVE = (
     "{where}: {key}: give either configuration_deg or position + orientation, not both; got keys {keys}"
 )
@@ -277,11 +279,13 @@ def _parse_robot(d: Mapping, where: str, base_dir: Path | None) -> Robot:
     """The robot of a scenario: ``robot = "name or path"`` (with top-level ``joint_limits``), or a
     ``[robot]`` table with ``name`` or ``path`` (relative to the scenario file), ``tool_site``
     (default "tool"), ``task`` (default: the model's fttestbed.task, else "pose") and
-    ``joint_limits`` ("model" (default), true, false)."""
+    ``joint_limits`` ("model" (default), true, false) and ``arm_joints`` (names of the planned
+    joints, each on the chain to the tool site; default: that whole chain, the rest held)."""
     if "robot" not in d:
         raise fail(MSG_MISSING, where=where, key="robot", hint=_robot_hint())
     ref = d["robot"]
     tool_site, task = TOOL_SITE, None
+    arm_joints: tuple[str, ...] | None = None
     joint_limits = _parse_joint_limits(d, "joint_limits", where, "joint_limits")
     if isinstance(ref, Mapping):
         t = check_table(ref, "robot", where, ROBOT_KEYS)
@@ -295,6 +299,12 @@ def _parse_robot(d: Mapping, where: str, base_dir: Path | None) -> Robot:
             if k in t and (not isinstance(t[k], str) or not t[k]):
                 raise fail(MSG_NOT_STRING, where=where, key=f"robot.{k}", value=t[k])
         tool_site, task = t.get("tool_site", TOOL_SITE), t.get("task")
+        if "arm_joints" in t:
+            aj = t["arm_joints"]
+            if (not isinstance(aj, list) or not aj or not all(isinstance(x, str) and x for x in aj)
+                    or len(set(aj)) != len(aj)):
+                raise fail(MSG_ARM_JOINTS, where=where, value=aj)
+            arm_joints = tuple(aj)
         if "joint_limits" in t:
             if "joint_limits" in d:
                 raise fail(MSG_JOINT_LIMITS_TWICE, where=where)
@@ -310,7 +320,7 @@ def _parse_robot(d: Mapping, where: str, base_dir: Path | None) -> Robot:
             p = base_dir / p
         ref = str(p)
     try:
-        return load_robot(ref, joint_limits=joint_limits, tool_site=tool_site, task=task)
+        return load_robot(ref, joint_limits=joint_limits, tool_site=tool_site, task=task, arm_joints=arm_joints)
     except RobotError as exc:
         raise fail(MSG_ROBOT, where=where, error=first_line(exc)) from None
 

@@ -46,15 +46,17 @@ def robot_ref(robot: Robot) -> str:
 
 def robot_value(robot: Robot) -> str | dict:
     """A scenario's ``robot`` value that loads ``robot`` again: :func:`robot_ref`, or a table
-    ``{name or path, tool_site, task}`` when the tool site or task is not the default (the
+    ``{name or path, tool_site, task, arm_joints}`` when one is not the default (the
     joint-limit mode is the top-level ``joint_limits``)."""
     ref = robot_ref(robot)
     spec = robot.robot_spec
-    if spec.tool_site == TOOL_SITE and spec.task is None:
+    if spec.tool_site == TOOL_SITE and spec.task is None and spec.arm_joints is None:
         return ref
     table: dict = {"name" if robot.bundled else "path": ref, "tool_site": spec.tool_site}
     if spec.task is not None:
         table["task"] = spec.task
+    if spec.arm_joints is not None:
+        table["arm_joints"] = list(spec.arm_joints)
     return table
 
 
