@@ -1,9 +1,9 @@
 """Plan time and tolerated joints per arm over random close-goal tasks, optionally against a git revision.
 
 Arms (``ARMS``): the bundled ``pa10`` and ``panda``, ``tests/data/iiwa14.xml`` and the Menagerie
-files of ``tests/data/menagerie`` (FR3, Kinova Gen3, Sawyer; the xArm 7 and the Panda with its
-hand, which need gripper support: an arm that cannot be loaded or planned for is reported as
-``unsupported: <reason>``, never a crash).
+files of ``tests/data/menagerie`` (FR3, Kinova Gen3, Sawyer, the xArm 7 with its gripper held at
+home (kinematics.arm), and the Panda with its hand, which has no tool site and is refused: an arm
+that cannot be loaded or planned for is reported as ``unsupported: <reason>``, never a crash).
 
 Tasks (the hidden checks' kind), ``--tasks N`` per arm, task ``k`` drawn from
 ``numpy.random.default_rng(FIRST_SEED + k)`` (the same seeds on every arm, so runs repeat):
