@@ -11,7 +11,9 @@ limits enforced a curve ends where it would leave them. Tracing is batched and s
 Discovery (``self_motion_manifolds``, ``self_motion_manifolds_many`` for several poses in
 lockstep) finds every disjoint manifold of a pose: batched IK from seeds, exact branch flips
 (symmetries of S-R-S wrist/shoulder/elbow groups) as further starts, and confirmation rounds
-of fresh uniform seeds until nothing new appears (at most ``MAX_SEEDS`` IK solves).
+of fresh uniform seeds until nothing new appears (at most ``MAX_SEEDS`` IK solves), each pose
+from its own seed stream. With limits enforced it runs on the arm's unlimited twin (closed
+loops, every exact flip usable) and ``clip_to_limits`` cuts the loops to the limits.
 ``free_arcs`` / ``free_arcs_many`` cut the obstacle-free arcs with the certification bound.
 
 Why: the manifolds are the candidates of the whole planner (θ_s and γ_g live on them) and
