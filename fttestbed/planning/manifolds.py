@@ -16,9 +16,8 @@ from its own seed stream. With limits enforced it runs on the arm's unlimited tw
 loops, every exact flip usable) and ``clip_to_limits`` cuts the loops to the limits.
 ``free_arcs`` / ``free_arcs_many`` cut the obstacle-free arcs with the certification bound.
 
-Why: the manifolds are the candidates of the whole planner (θ_s and γ_g live on them) and
-the source of the tolerance measures; missing one could miss a plan. Why discovery is
-complete for S-R-S arms, and how the rounds work, is in docs/planning.md.
+Why: the manifolds are the candidates of the whole planner and the source of the tolerance
+measures; missing one could miss a plan. Completeness and the rounds: docs/planning.md.
 """
 
 from __future__ import annotations
