@@ -275,8 +275,9 @@ def test_blocked_piece_same_error(monkeypatch):
 
 def test_untrusted_surface_always_checked_exactly(monkeypatch, tmp_path):
     """Only a plan whose surface is known certified in its scene may skip the exact check: the
-    planner's plan and an intact plan.json do; a plan.json whose content was altered, or a
-    plan run with --force on another scenario's obstacles, run the exact check every time."""
+    planner's plan and a plan.json whose content re-certifies do; a plan.json whose surface is
+    not certified (loaded with force), or a plan run with --force on another scenario's
+    obstacles, run the exact check every time."""
     import dataclasses
 
     import fttestbed.planning.escape as esc
@@ -289,8 +290,14 @@ def test_untrusted_surface_always_checked_exactly(monkeypatch, tmp_path):
     path = tmp_path / "plan.json"
     path.write_text(__import__("json").dumps(d))
     assert Plan.load(path).surface_certified
-    altered = dict(d, margin_m=d["margin_m"] * 0.5)
-    untrusted = Plan.from_dict(altered)
+    # a digest proves nothing either way: the content is re-certified (issue 20, item 2)
+    altered = dict(d, margin_m=d["margin_m"] * 0.5)  # digest broken, surface certified at half the margin
+    assert Plan.from_dict(altered).surface_certified
+    uncertified = __import__("json").loads(__import__("json").dumps(d))
+    uncertified["measures"]["goal"]["critical_joints"] = []  # disagrees with the excursions: not certified
+    with pytest.raises(InputError, match="not certified"):
+        Plan.from_dict(uncertified)
+    untrusted = Plan.from_dict(uncertified, force=True)
     assert not untrusted.surface_certified
     assert not dataclasses.replace(p, surface_certified=False).surface_certified
     exact = esc._check_ends_exact

@@ -14,8 +14,10 @@ and the content digest matches; (2) the record itself against the scenario (robo
 margin, flags, goal: catches a plan re-hashed after an edit); (3) :func:`check_consistency`:
 θ_s on the start, every surface path from θ_s to the goal pose, γ_g on it, each tolerant joint
 with a goal excursion >= CRITICAL_EXCURSION and H_i(θ_s) crossing γ_g (eq. 6), and the nominal
-path clear of the obstacles. ``force=True`` turns (1) and (2) into returned warnings; (3) always
-raises: a corrupted plan is an error, never a "REACHED".
+path clear of the obstacles; (4) the plan's content re-certified in the scenario's scene
+(:func:`.recertify.certification_failure`: a digest proves nothing about the content, issue 20).
+``force=True`` turns (1), (2) and (4) into returned warnings (the plan's surface then counts as
+not certified); (3) always raises: a corrupted plan is an error, never a "REACHED".
 """
 
 from __future__ import annotations
@@ -31,12 +33,11 @@ from ..errors import InputError
 from ..version import __version__
 from .measures import CRITICAL_EXCURSION
 from .plan_record import INPUT_FIELDS, PlanRecord, content_digest, inputs_digest
+from .recertify import POSE_TOL, certification_failure
 
 if TYPE_CHECKING:
     from ..scenario.format import Scenario
 
-#: Largest position error [m] and orientation error [rad] of θ_s, γ_g and path end points.
-POSE_TOL = 1e-6
 #: Largest |θ_s - pinned start configuration| [rad].
 CONFIG_TOL = 1e-9
 
@@ -129,6 +130,14 @@ def _first_record_difference(record: PlanRecord, scenario: Scenario) -> str | No
     return None
 
 
+def check_record(record: PlanRecord, scenario: Scenario, where: str = "plan") -> None:
+    """InputError (``MSG_RECORD_DIFFERS``) if the record itself differs from ``scenario``
+    (robot, obstacles, margin, flags, goal pose: module docstring, step 2)."""
+    field = _first_record_difference(record, scenario)
+    if field is not None:
+        raise InputError(MSG_RECORD_DIFFERS.format(where=where, field=field, scenario=scenario.name))
+
+
 def check_consistency(record: PlanRecord, scenario: Scenario, where: str = "plan") -> None:
     """The cheap re-checks of what the simulator relies on (module docstring, step 3)."""
     robot = scenario.robot
@@ -181,8 +190,9 @@ def verify_plan(record: PlanRecord, plan_dict: Mapping[str, Any], scenario: Scen
                 force: bool = False) -> list[str]:
     """Check a loaded plan against ``scenario`` (module docstring); return the warnings.
 
-    Raises InputError (one line) on a binding mismatch (unless ``force``: then the message is
-    returned as a warning) and always on an inconsistent plan.
+    Raises InputError (one line) on a binding mismatch or content that does not re-certify
+    (unless ``force``: then the message is returned as a warning) and always on an
+    inconsistent plan.
     """
     warnings: list[str] = []
 
@@ -207,8 +217,12 @@ def verify_plan(record: PlanRecord, plan_dict: Mapping[str, Any], scenario: Scen
     if field is not None:
         refuse(MSG_RECORD_DIFFERS.format(where=where, field=field, scenario=scenario.name))
     check_consistency(record, scenario, where)
+    why = certification_failure(record, scenario.scene(), scenario.goal_pose, where,
+                                world=f"scenario {scenario.name!r}", plan_dict=plan_dict)
+    if why is not None:
+        refuse(why)
     return warnings
 
 
-__all__ = ["check_consistency", "field_digests", "scenario_digest", "scenario_inputs", "verify_plan", "POSE_TOL",
-           "CONFIG_TOL"]
+__all__ = ["check_consistency", "check_record", "field_digests", "scenario_digest", "scenario_inputs", "verify_plan",
+           "MSG_RECORD_DIFFERS", "POSE_TOL", "CONFIG_TOL"]

@@ -3,9 +3,13 @@
 ``Plan`` is what the planner returns and the simulator executes: the record's data (θ_s,
 γ_g, the certified failure surface) together with the loaded ``Robot`` and the ``Scene``
 rebuilt from the record (obstacles, margin, flags), and the runtime escape on the surface
-(``escape_path(joint, q_now)``, :mod:`.escape`). It sits above both the record/codec and
-:mod:`.binding` (it records a scenario's input digests with :meth:`Plan.bound` and trusts
-a plan.json whose content digest matches), so neither of those imports it.
+(``escape_path(joint, q_now)``, :mod:`.escape`). It sits above the record/codec,
+:mod:`.binding` and :mod:`.recertify`, so none of those imports it.
+
+``surface_certified`` is never taken from a digest: a plan read from a dict or file
+(:meth:`Plan.from_dict`, :meth:`Plan.load`) is re-certified in the scene rebuilt from it and
+:meth:`Plan.bound` re-certifies it in the scenario's (:mod:`.recertify`, memoized per
+content); only the planner's own plan skips that (it was certified while built).
 
 ``Plan.from_record`` loads the record's robot (``robot_spec``) and rebuilds its scene; the
 simulator runs a plan loaded with ``--plan`` in the scenario's own robot and scene instead
@@ -25,9 +29,10 @@ import numpy as np
 from ..collision.scene import Scene
 from ..errors import InputError
 from ..kinematics.robot import Robot
-from .binding import field_digests
+from .binding import check_record, field_digests
 from .escape import LevelSetWalk, escape_path
-from .plan_record import MSG_PLAN_DOF, PlanRecord, content_digest
+from .plan_record import MSG_PLAN_DOF, PlanRecord
+from .recertify import certification_failure, scene_digest, world_digest
 from .surface import LevelSetTracer
 
 if TYPE_CHECKING:
@@ -43,11 +48,10 @@ class Plan(PlanRecord):
     scene: Scene
     surface_certified: bool = False
     """The failure surface is known to be certified in ``scene`` with ``margin_m``: a plan made
-    by the planner, or read from a plan.json whose ``content_digest`` matches its content (then
-    the scene rebuilt from it is the one it was planned in). Escapes may then skip runtime
-    checks that the surface already implies (:func:`~fttestbed.planning.escape.escape_path`);
-    False (the default, e.g. a Plan built by hand or run with ``--force`` on other inputs)
-    keeps every check."""
+    by the planner, or one whose content was re-certified in ``scene`` (:mod:`.recertify`).
+    Escapes may then skip runtime checks that the surface already implies
+    (:func:`~fttestbed.planning.escape.escape_path`); False (the default, e.g. a Plan built by
+    hand or run with ``--force``) keeps every check."""
 
     def __post_init__(self) -> None:
         super().__post_init__()
@@ -69,7 +73,20 @@ class Plan(PlanRecord):
                    surface_certified=bool(surface_certified))
 
     def bound(self, scenario: Scenario, planner_seed: int | None = None) -> Plan:
-        """This plan recording the input digests of ``scenario`` (see binding.py) and the seed."""
+        """This plan recording the input digests of ``scenario`` (see binding.py) and the seed.
+
+        InputError (one line) if the plan's record differs from the scenario, or if its content
+        does not re-certify in the scenario's scene (skipped when this plan is already
+        certified in an equal world, e.g. the planner's plan of ``scenario``)."""
+        check_record(self.record, scenario)
+        mine = scene_digest(self.scene, self.goal_pose)
+        theirs = world_digest(scenario.robot, scenario.obstacles, scenario.planner.margin_m, scenario.self_collision,
+                              scenario.floor, scenario.goal_pose)
+        if not (self.surface_certified and mine == theirs):
+            why = certification_failure(self.record, scenario.scene(), scenario.goal_pose,
+                                        world=f"scenario {scenario.name!r}")
+            if why is not None:
+                raise InputError(why)
         return replace(self, inputs=field_digests(scenario), planner_seed=planner_seed)
 
     @property
@@ -78,14 +95,21 @@ class Plan(PlanRecord):
         return PlanRecord(**{f.name: getattr(self, f.name) for f in fields(PlanRecord)})
 
     @classmethod
-    def from_dict(cls, d: Mapping[str, Any], where: str = "plan") -> Plan:
-        """The live plan of a plan.json dict; ``surface_certified`` if its content digest matches."""
-        intact = isinstance(d, Mapping) and d.get("content_digest") == content_digest(d)
-        return cls.from_record(PlanRecord.from_dict(d, where), where, surface_certified=intact)
+    def from_dict(cls, d: Mapping[str, Any], where: str = "plan", force: bool = False) -> Plan:
+        """The live plan of a plan.json dict, its content re-certified in the scene rebuilt from
+        it (:func:`~.recertify.certification_failure`, memoized): InputError naming what failed,
+        or with ``force`` a plan with ``surface_certified`` False (every runtime check kept)."""
+        record = PlanRecord.from_dict(d, where)
+        plan = cls.from_record(record, where)
+        why = certification_failure(record, plan.scene, record.goal_pose, where, plan_dict=d)
+        if why is not None and not force:
+            raise InputError(why)
+        return replace(plan, surface_certified=why is None)
 
     @classmethod
-    def load(cls, path: str | Path) -> Plan:
-        return cls.from_dict(PlanRecord.read_json(path), str(Path(path)))
+    def load(cls, path: str | Path, force: bool = False) -> Plan:
+        """Read and re-certify a plan.json file (see :meth:`from_dict`)."""
+        return cls.from_dict(PlanRecord.read_json(path), str(Path(path)), force=force)
 
     @cached_property
     def tracer(self) -> LevelSetTracer:
