@@ -187,3 +187,97 @@ def test_edited_content_is_refused_even_rehashed(paper_a, edit, needle):
     e["content_digest"] = content_digest(e)
     with pytest.raises(InputError, match=needle):
         Plan.from_dict(e)
+
+
+# ------------------------------------------------------------------ item 5: the audit
+@pytest.fixture(scope="module")
+def blocked(paper_a, tmp_path_factory):
+    """paper_a with a sphere on the straight joint-space line from theta_s to the plan's goal
+    configuration (the start and the goal configuration keep the margin): (scenario path,
+    scenario, line start, line end)."""
+    scenario, _, d = paper_a
+    rec = PlanRecord.from_dict(d)
+    a, b = rec.theta_s, rec.nominal_path[-1]
+    mid = 0.5 * (a + b)
+    robot = scenario.robot
+    tmp = tmp_path_factory.mktemp("blocked")
+    radius = 0.06
+    while True:
+        spath = with_sphere(scenario, tmp, Sphere(tuple(float(x) for x in tool_position(robot, mid)), radius), "b")
+        s = load_scenario(spath)
+        scene = s.scene()
+        if min(scene.clearance(a), scene.clearance(b)) >= scene.margin:
+            break
+        radius *= 0.7
+    assert scene.clearance(mid) < 0
+    return spath, s, a, b
+
+
+def test_audit_two_row_path_into_an_obstacle_is_path_collides(blocked, tmp_path, capsys):
+    """A 2-row path whose one segment goes into an obstacle: every cell is path_collides (not
+    reachable), and the summary line says the path is not collision free."""
+    spath, s, a, b = blocked
+    Q = np.array([a, b])
+    r = ft.audit(s, Q, joints=[3, 5], time_limit=0.5, rng=np.random.default_rng(0))
+    assert r.status == (("path_collides",) * 2,) * 2 and not r.cells("reachable"), r.table()
+    assert r.colliding_segments == (0,) and not r.path_collision_free and r.path_clearance_m < 0
+    assert "NOT collision free" in r.summary() and r.summary() in r.table()
+    np.savez(tmp_path / "p.npz", qpos=Q)
+    out, png = tmp_path / "a.json", tmp_path / "a.png"
+    code, text, _ = run(["audit", spath, "--path", tmp_path / "p.npz", "--joints", "3,5", "--time-limit", "0.5",
+                         "-o", out, "--plot", png], capsys)
+    assert code == EXIT_OK and "NOT collision free" in text and "!" in text.splitlines()[2], text
+    back = json.loads(out.read_text())
+    assert back["status"] == [["path_collides"] * 2] * 2 and back["colliding_segments"] == [0]
+    from fttestbed.experiments.audit_result import AuditResult
+
+    assert AuditResult.from_dict(back).colliding_segments == (0,)
+    assert png.read_bytes()[:4] == b"\x89PNG"
+
+
+def test_audit_49_rows_colliding_instants_are_path_collides(blocked):
+    """The same line in 49 rows: exactly the instants on segments that come closer than the
+    margin (checked densely here, independently of the certification) are path_collides;
+    none of them is not_found, and the instants far from the obstacle are audited as usual."""
+    _, s, a, b = blocked
+    Q = a + np.linspace(0.0, 1.0, 49)[:, None] * (b - a)
+    r = ft.audit(s, Q, joints=[3, 5], time_limit=0.1, rng=np.random.default_rng(0))
+    scene = s.scene()
+    fine = np.linspace(0.0, 1.0, 21)[:, None]
+    close = np.array([scene.clearance_many(Q[j] + fine * (Q[j + 1] - Q[j])).min() < scene.margin for j in range(48)])
+    assert close.any() and not close.all()
+    on_close = np.array([(k > 0 and close[k - 1]) or (k < 48 and close[k]) for k in range(49)])
+    for row in r.status:
+        hit = np.array([x == "path_collides" for x in row])
+        assert np.all(hit[on_close]), r.table()  # every instant on a close segment
+        assert hit.sum() < 49 and "not_found" not in [x for x, h in zip(row, hit) if h]
+    assert set(r.colliding_segments) >= set(np.flatnonzero(close).tolist())
+    assert "NOT collision free" in r.table()
+
+
+def test_audit_plan_runs_the_binding_of_simulate(paper_a, tmp_path, capsys):
+    """audit --plan with a plan of another scenario, an unbound plan or a re-hashed edited
+    plan: exit 2 with one line (as simulate --plan), no output written."""
+    scenario, path, d = paper_a
+    out = tmp_path / "a.json"
+    other = tmp_path / "b.json"
+    assert cli.main(["plan", str(SCENARIOS_DIR / "paper_b.toml"), "-o", str(other)]) == EXIT_OK
+    capsys.readouterr()
+    code, _, err = run(["audit", PAPER_A, "--plan", other, "--instants", "2", "-o", out], capsys)
+    one_line_error(code, err, "made for other inputs")
+    unbound = tmp_path / "u.json"
+    ft.plan(scenario).save(unbound)
+    code, _, err = run(["audit", PAPER_A, "--plan", unbound, "--instants", "2", "-o", out], capsys)
+    one_line_error(code, err, "no inputs digest")
+    e = json.loads(json.dumps(d))
+    e["measures"]["goal"]["critical_joints"] = []
+    e.pop("content_digest")
+    e["content_digest"] = content_digest(e)
+    edited = tmp_path / "e.json"
+    edited.write_text(json.dumps(e))
+    code, _, err = run(["audit", PAPER_A, "--plan", edited, "--instants", "2", "-o", out], capsys)
+    one_line_error(code, err, "not certified")
+    assert not out.exists()
+    # the API: a plan record of another scenario is refused too
+    with pytest.raises(InputError, match="differ"):
+        ft.audit(load_scenario(SCENARIOS_DIR / "paper_b.toml"), PlanRecord.from_dict(d), instants=2)
