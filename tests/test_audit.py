@@ -176,7 +176,9 @@ def test_reproducible_and_independent_of_workers(planar, tmp_path):
     # audit.json: exactly the fields, and it reads back
     d = a.to_dict()
     assert set(d) == {"format", "joints", "instants", "configs", "status", "paths", "time_s", "planner",
-                      "time_limit_s", "scenario_digest", "path_digest"}
+                      "time_limit_s", "scenario_digest", "path_digest", "colliding_segments", "path_clearance_m",
+                      "margin_m"}
+    assert d["colliding_segments"] == [] and d["path_clearance_m"] >= d["margin_m"] == scenario.planner.margin_m
     assert d["format"] == "fttestbed.audit/1" and d["joints"] == [2, 3] and d["planner"] == "RRTConnect"
     assert set(d["paths"]) == {f"{j},{k}" for j, k in a.cells("reachable")}
     assert np.shape(d["time_s"]["cells"]) == (2, 6) and d["time_s"]["total"] >= np.sum(d["time_s"]["cells"])
@@ -190,7 +192,7 @@ def test_reproducible_and_independent_of_workers(planar, tmp_path):
     png = plot_audit(a, tmp_path / "map.png")
     assert png.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
     text = a.table()
-    assert "J2" in text and "J3" in text and "not a proof" in text
+    assert "J2" in text and "J3" in text and "not a proof" in text and "path: collision free" in text
 
 
 def test_path_files_npz_and_csv(planar, tmp_path):
@@ -258,7 +260,7 @@ def _cli(monkeypatch, argv: list[str]) -> int:
 def test_cli_audit_plan_and_path(planar, tmp_path, monkeypatch, capsys):
     scenario, plan = planar
     scen = str(SCENARIOS_DIR / "planar3r_a.toml")
-    plan.save(tmp_path / "plan.json")
+    plan.bound(scenario, scenario.planner.seed).save(tmp_path / "plan.json")  # as `fttestbed plan -o` writes it
     out, png = tmp_path / "a.json", tmp_path / "map.png"
     rc = _cli(monkeypatch, ["audit", scen, "--plan", str(tmp_path / "plan.json"), "--instants", "4",
                             "--joints", "1,3", "--time-limit", "1", "-o", str(out), "--plot", str(png)])

@@ -1,15 +1,17 @@
 """``fttestbed audit``: the exhaustive per-instant failure-tolerance check of a path ([14]).
 
-Reads a scenario and a path (a plan's nominal path with ``--plan``, or a path file), and
-for each sampled instant and each joint asks whether a collision-free motion to the goal
-exists with that joint locked there (:func:`fttestbed.experiments.audit.audit`: OMPL search
-with certified edges, ``--planner`` and ``--time-limit`` per cell). Writes audit.json
-(format ``fttestbed.audit/1``), optionally the map picture, and prints the map as a text
-table.
+Reads a scenario and a path (a plan's nominal path with ``--plan``, bound to the scenario as
+``simulate --plan`` binds it (``cli.sim.load_or_plan``), or a path file), certifies the
+path itself at the margin (``path_collides``), and for each sampled instant and each joint
+asks whether a collision-free motion to the goal exists with that joint locked there
+(:func:`fttestbed.experiments.audit.audit`: OMPL search with certified edges, ``--planner``
+and ``--time-limit`` per cell). Writes audit.json (format ``fttestbed.audit/1``), optionally
+the map picture, and prints the map as a text table.
 
 Why a command: the audit is the independent baseline the planner's guarantee is compared
 with; running it from the CLI on the same scenario and plan files keeps the two comparable.
-Exit 0 when the audit ran (whatever the statuses), 2 on bad input.
+Exit 0 when the audit ran (whatever the statuses; the summary line says whether the path is
+collision free), 2 on bad input (a stale or foreign plan too).
 """
 
 from __future__ import annotations
@@ -24,8 +26,8 @@ from ..experiments.audit import DEFAULT_PLANNER, DEFAULT_TIME_LIMIT, audit
 from ..experiments.audit_ompl import PLANNERS
 from ..experiments.audit_paths import PATH_POSE_TOL
 from ..io import atomic_write, staged_outputs
-from ..planning.plan_record import PlanRecord
 from ..scenario.format import load_scenario
+from .sim import load_or_plan
 from ..viz.audit_plot import plot_audit
 
 
@@ -44,11 +46,14 @@ def _setup_audit(sub: argparse._SubParsersAction) -> None:
                     "that joint locked, without collision at the scenario's margin: goal targets on the "
                     "free arcs of the goal's self-motion manifolds (none: no_goal), then an OMPL search with "
                     "certified motion edges within --time-limit (reachable, or not_found: OMPL ran out of "
-                    "time, which is NOT a proof that no escape exists). Writes audit.json "
-                    "(fttestbed.audit/1) and prints the map.")
+                    "time, which is NOT a proof that no escape exists). The path itself is certified at the "
+                    "margin first: instants on a segment that is not collision free are path_collides. "
+                    "Writes audit.json (fttestbed.audit/1) and prints the map.")
     p.add_argument("scenario", metavar="SCENARIO", help="scenario TOML file")
     src = p.add_mutually_exclusive_group(required=True)
-    src.add_argument("--plan", metavar="PLAN", help="audit this plan's nominal path (fttestbed plan -o)")
+    src.add_argument("--plan", metavar="PLAN",
+                     help="audit this plan's nominal path (fttestbed plan -o); refused with exit 2 if it was "
+                          "made for other inputs or its content does not re-certify (as simulate --plan)")
     src.add_argument("--path", metavar="FILE",
                      help="audit a path file: .npz with array 'qpos' or .csv rows, (T, dof) joint positions "
                           f"[rad]; first row on the start pose, last on the goal pose (within {PATH_POSE_TOL:g})")
@@ -72,8 +77,10 @@ def _cmd_audit(args: argparse.Namespace) -> int:
     with staged_outputs() as stage:  # an unwritable -o / --plot fails before the audit
         out_json = stage(args.output)
         out_plot = stage(args.plot) if args.plot else None
-        scenario = load_scenario(args.scenario)
-        path = PlanRecord.load(args.plan) if args.plan else args.path
+        if args.plan:  # the binding of simulate --plan: inputs, content, consistency, re-certification
+            scenario, path = load_or_plan(argparse.Namespace(scenario=args.scenario, plan=args.plan, force=False))
+        else:
+            scenario, path = load_scenario(args.scenario), args.path
         seed = scenario.planner.seed if args.seed is None else args.seed
         result = audit(scenario, path, instants=args.instants, joints=args.joints, time_limit=args.time_limit,
                        planner=args.planner, rng=np.random.default_rng(seed), workers=args.workers)

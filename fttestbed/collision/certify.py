@@ -5,7 +5,8 @@ Clearance c(q) [m] is 1-Lipschitz in the weighted joint distance ``w(a, b) = sum
 geom_lipschitz), because no point of the robot moves farther than that along a straight
 joint-space segment. From sampled clearances this module certifies, exactly (nothing between
 checked samples can come closer than the margin, whatever the resolution): segments
-(``segment_certified``, ``segment_free``, ``certified_polyline`` with bisection), convex hulls
+(``segment_certified``, ``segment_free``, ``certified_polyline`` with bisection, per segment
+``polyline_segments``), convex hulls
 (``hull_certified``: the failure surface's triangles), stretches of a polyline from their
 anchors alone (``stretches_certified``) and the minimum clearance of a dense sequence
 (``step_clearances``, refined with a first-order per-pair bound for sphere obstacles).
@@ -229,6 +230,24 @@ def certified_polyline(
     return np.array(out_q), np.array(out_ok, dtype=bool), np.array(out_c)
 
 
+def polyline_segments(scene: Scene, pts: np.ndarray, margin: float,
+                      clear: np.ndarray | None = None) -> tuple[np.ndarray, np.ndarray]:
+    """Per segment of the polyline ``pts`` (N >= 2, dof) [rad]: (certified (N-1,) bool, smallest
+    clearance found on it (N-1,) [m]), each segment certified at ``margin`` [m] as
+    ``certified_polyline`` certifies it (the same bound and bisection, refined only where the
+    end clearances alone do not decide). ``clear``: the points' per-geom clearances (N, G)."""
+    pts = np.asarray(pts, dtype=float)
+    c = scene.clearance_geoms(pts) if clear is None else np.asarray(clear, dtype=float)
+    low = c.min(axis=-1)
+    ok = segment_certified(segment_weights(pts[1:], pts[:-1], scene.geom_lipschitz), c[:-1], c[1:], margin)
+    cmin = np.minimum(low[:-1], low[1:])
+    for j in np.flatnonzero(~ok & (cmin >= margin)):
+        _, seg_ok, cj = certified_polyline(scene, pts[j:j + 2], margin, clear=c[j:j + 2])
+        ok[j] = bool(seg_ok.all())
+        cmin[j] = float(cj.min())
+    return ok, cmin
+
+
 def _cross(u: np.ndarray, v: np.ndarray) -> np.ndarray:
     """Row-wise cross product of (..., 3) arrays."""
     return np.stack([u[..., 1] * v[..., 2] - u[..., 2] * v[..., 1],
@@ -433,5 +452,5 @@ def step_clearances(
 
 
 __all__ = ["budget_check", "tick", "CHECK_EVERY", "segment_certified", "segment_weights", "hull_certified",
-           "stretches_certified", "segment_free", "certified_polyline", "step_clearances", "STEP_STRIDE",
-           "MSG_NO_ROWS", "REFINE_ALL", "BOUND_SLACK", "MIN_AXIS_DISTANCE"]
+           "stretches_certified", "segment_free", "certified_polyline", "polyline_segments", "step_clearances",
+           "STEP_STRIDE", "MSG_NO_ROWS", "REFINE_ALL", "BOUND_SLACK", "MIN_AXIS_DISTANCE"]

@@ -12,7 +12,13 @@ without coming closer than the scenario's margin to an obstacle:
    (:mod:`.audit_ompl`, motion edges certified with the planner's segment test) within
    ``time_limit`` per cell, in this process or a pool (:mod:`.audit_pool`): ``reachable``
    with the escape path, or ``not_found`` when the time ran out (*not* a proof that no
-   escape exists). An instant itself closer than the margin is ``not_found`` too.
+   escape exists).
+
+First of all the path itself is certified at the margin, segment by segment
+(``collision.certify.polyline_segments``): instants on a segment that is not collision free
+are ``path_collides`` (no escape is searched from a path that is itself not safe) and the
+result records the colliding segments. A plan passed as the path is checked against the
+scenario first (``planning.binding.check_record``, ``check_consistency``).
 
 The result and its audit.json codec are :mod:`.audit_result`, the path files
 :mod:`.audit_paths`, the picture ``viz.audit_plot``. Why: this is what the failure surface
@@ -29,9 +35,11 @@ from typing import Protocol
 
 import numpy as np
 
+from ..collision.certify import polyline_segments
 from ..errors import InputError
 from ..kinematics.robot import Robot
-from ..planning.binding import scenario_digest
+from ..planning.binding import check_consistency, check_record, scenario_digest
+from ..planning.plan_record import PlanRecord
 from ..planning.manifolds import self_motion_manifolds
 from ..scenario.format import Scenario, load_scenario
 from .audit_ompl import PLANNERS
@@ -131,8 +139,14 @@ def audit(
     if isinstance(path, (str, os.PathLike)):
         Q = check_path(scenario, load_path(path, robot.dof), str(path))
     else:
+        if isinstance(path, PlanRecord):  # a plan: made for this scenario, and consistent with it
+            check_record(path, scenario)
+            check_consistency(path, scenario)
         Q = check_path(scenario, getattr(path, "nominal_path", path), "path")
     t = instants_of(instants, len(Q))
+    scene = scenario.scene()
+    seg_ok, seg_clear = polyline_segments(scene, Q, scene.margin)
+    collides = instants_on(~seg_ok, t)
     opts = scenario.planner
     if rng is None:
         rng = np.random.default_rng(opts.seed)
@@ -145,18 +159,19 @@ def audit(
 
     level = ou.getLogLevel()
     ou.setLogLevel(ou.LOG_NONE)  # RNG.setSeed per cell logs an error after the first seed
-    scene = scenario.scene()
     try:
         goal = scenario.goal_pose
         manifolds = self_motion_manifolds(robot, goal, manifold_rng, n_seeds=opts.ik_seeds, gap=opts.manifold_gap_rad)
         arcs = [a for m in manifolds for a in m.free_arcs(scene)]
         configs = configs_at(Q, t)
-        status = [["no_goal"] * len(t) for _ in sel]
+        status = [["path_collides" if collides[k] else "no_goal" for k in range(len(t))] for _ in sel]
         cell_t = np.zeros((len(sel), len(t)))
         jobs: list[Job] = []
         for a, joint in enumerate(sel):
             i = joint - 1
             for k, q in enumerate(configs):
+                if collides[k]:
+                    continue
                 t0 = time.perf_counter()
                 targets = goal_targets(robot, scene, arcs, i, q[i], goal)
                 cell_t[a, k] = time.perf_counter() - t0
@@ -184,8 +199,24 @@ def audit(
         time_limit_s=float(time_limit),
         scenario_digest=scenario_digest(scenario),
         path_digest=path_digest(Q),
+        colliding_segments=tuple(int(j) for j in np.flatnonzero(~seg_ok)),
+        path_clearance_m=float(seg_clear.min()),
+        margin_m=float(scene.margin),
     )
 
 
-__all__ = ["audit", "parse_joints", "PathSource", "DEFAULT_TIME_LIMIT", "DEFAULT_PLANNER", "MSG_JOINT",
+def instants_on(bad: np.ndarray, t: np.ndarray) -> np.ndarray:
+    """(N,) bool: instants t (path parameters in [0, 1]) on a segment flagged in ``bad``
+    (T-1,): the segment holding t, and at a row both segments that meet there."""
+    n = len(bad)
+    x = np.asarray(t, dtype=float) * n
+    row = np.isclose(x, np.round(x), rtol=0, atol=1e-12)
+    r = np.round(x).astype(int)
+    inside = bad[np.minimum(np.floor(x).astype(int), n - 1)]
+    before = bad[np.clip(r - 1, 0, n - 1)] & (r >= 1)
+    after = bad[np.clip(r, 0, n - 1)] & (r <= n - 1)
+    return np.where(row, before | after, inside)
+
+
+__all__ = ["audit", "parse_joints", "instants_on", "PathSource", "DEFAULT_TIME_LIMIT", "DEFAULT_PLANNER", "MSG_JOINT",
            "MSG_JOINTS_LIST", "MSG_TIME_LIMIT", "MSG_PLANNER", "MSG_WORKERS", "MSG_RNG"]

@@ -2,8 +2,10 @@
 
 ``AuditResult`` holds one status per (audited joint, instant): ``reachable`` (an escape path
 to the goal with that joint locked was found, and is kept), ``no_goal`` (no goal
-configuration has the joint at that value: no motion of the other joints can reach the goal)
-or ``not_found`` (the sampling planner ran out of time: not a proof that no escape exists).
+configuration has the joint at that value: no motion of the other joints can reach the goal),
+``not_found`` (the sampling planner ran out of time: not a proof that no escape exists) or
+``path_collides`` (the audited path's segment at that instant is not collision free at the
+margin: the path itself is unsafe there), and the path's colliding segments.
 
 Why a module of its own: the result is what the CLI writes, what the picture
 (``viz.audit_plot``) draws and what a later reader checks, independently of how the audit
@@ -28,7 +30,7 @@ from ..io import atomic_write
 #: Format tag of audit.json.
 AUDIT_FORMAT = "fttestbed.audit/1"
 #: Cell statuses, in map order.
-STATUSES = ("reachable", "no_goal", "not_found")
+STATUSES = ("reachable", "no_goal", "not_found", "path_collides")
 
 #: audit.json problems
 MSG_AUDIT_FORMAT = "{where}: not a fttestbed audit (format field missing or not {fmt!r})"
@@ -63,6 +65,19 @@ class AuditResult:
     """sha256 of the scenario's canonical JSON (``scenario_digest``)."""
     path_digest: str
     """sha256 of the audited (T, dof) path (``path_digest``)."""
+    colliding_segments: tuple[int, ...] = ()
+    """0-based segments (row j to j + 1) of the audited path not certified collision free at
+    the margin; empty: the whole path is."""
+    path_clearance_m: float | None = None
+    """Smallest clearance [m] found on the audited path (its rows and the points its
+    certification evaluated); None in files written before it was recorded."""
+    margin_m: float | None = None
+    """The scenario's margin [m] the path was certified with (None: not recorded)."""
+
+    @property
+    def path_collision_free(self) -> bool:
+        """The audited path is certified collision free at the margin."""
+        return not self.colliding_segments
 
     def counts(self) -> dict[int, dict[str, int]]:
         """joint (1-based) -> {status: number of instants}."""
@@ -86,6 +101,9 @@ class AuditResult:
             "time_limit_s": self.time_limit_s,
             "scenario_digest": self.scenario_digest,
             "path_digest": self.path_digest,
+            "colliding_segments": list(self.colliding_segments),
+            "path_clearance_m": self.path_clearance_m,
+            "margin_m": self.margin_m,
         }
 
     @classmethod
@@ -114,9 +132,15 @@ class AuditResult:
             field = "time_s"
             cell_t = np.asarray(d["time_s"]["cells"], dtype=float)
             total = float(d["time_s"]["total"])
+            field = "colliding_segments"
+            colliding = tuple(int(j) for j in d.get("colliding_segments", ()))
+            field = "path_clearance_m"
+            clearance = None if d.get("path_clearance_m") is None else float(d["path_clearance_m"])
+            margin = None if d.get("margin_m") is None else float(d["margin_m"])
             field = "planner"
             return cls(joints, instants, configs, status, paths, cell_t, total, str(d["planner"]),
-                       float(d["time_limit_s"]), str(d["scenario_digest"]), str(d["path_digest"]))
+                       float(d["time_limit_s"]), str(d["scenario_digest"]), str(d["path_digest"]), colliding,
+                       clearance, margin)
         except (KeyError, TypeError, ValueError, AttributeError):
             raise InputError(MSG_AUDIT_FIELD.format(where=where, field=field)) from None
 
@@ -124,22 +148,37 @@ class AuditResult:
         """Write audit.json atomically."""
         return atomic_write(path, json.dumps(self.to_dict()))
 
+    def summary(self) -> str:
+        """One line: whether the audited path itself is collision free at the margin."""
+        m = "" if self.margin_m is None else f" {self.margin_m:g} m"
+        if self.path_collision_free:
+            return f"path: collision free at the margin{m}"
+        segs = ", ".join(f"{j}-{j + 1}" for j in self.colliding_segments[:8])
+        more = "" if len(self.colliding_segments) <= 8 else f" (+{len(self.colliding_segments) - 8} more)"
+        c = "" if self.path_clearance_m is None else f", clearance down to {self.path_clearance_m:.4f} m"
+        return (f"path: NOT collision free at the margin{m}: segments {segs}{more}{c}; "
+                f"{len(self.cells('path_collides'))} cells path_collides")
+
     def table(self, width: int = 72) -> str:
         """Text map: one line per joint, one character per instant (``#`` reachable, ``x``
-        no_goal, ``?`` not_found), then the counts. More than ``width`` instants are shown
-        in bins (worst status of the bin: ``x`` over ``?`` over ``#``)."""
+        no_goal, ``?`` not_found, ``!`` path_collides), then the counts, then :meth:`summary`.
+        More than ``width`` instants are shown in bins (worst status of the bin: ``!`` over
+        ``x`` over ``?`` over ``#``)."""
         n = len(self.instants)
         bins = np.array_split(np.arange(n), min(n, width)) if n else []
-        mark = {"reachable": "#", "no_goal": "x", "not_found": "?"}
-        rank = {"reachable": 0, "not_found": 1, "no_goal": 2}
+        mark = {"reachable": "#", "no_goal": "x", "not_found": "?", "path_collides": "!"}
+        rank = {"reachable": 0, "not_found": 1, "no_goal": 2, "path_collides": 3}
         lines = [f"audit: {len(self.joints)} joints x {n} instants, planner {self.planner}, "
                  f"{self.time_limit_s:g} s per cell, {self.total_time_s:.1f} s in total",
-                 "      t=0" + " " * max(0, len(bins) - 6) + "t=1   reach  no_goal  not_found"]
+                 "      t=0" + " " * max(0, len(bins) - 6) + "t=1   reach  no_goal  not_found  collides"]
         for j, row in zip(self.joints, self.status):
             chars = "".join(mark[max((row[k] for k in b), key=rank.__getitem__)] for b in bins)
             c = {s: row.count(s) for s in STATUSES}
-            lines.append(f"  J{j:<2} {chars}  {c['reachable']:5d} {c['no_goal']:8d} {c['not_found']:10d}")
-        lines.append("  # reachable, x no_goal, ? not_found (OMPL ran out of time: not a proof of impossibility)")
+            lines.append(f"  J{j:<2} {chars}  {c['reachable']:5d} {c['no_goal']:8d} {c['not_found']:10d} "
+                         f"{c['path_collides']:9d}")
+        lines.append("  # reachable, x no_goal, ? not_found (OMPL ran out of time: not a proof of impossibility), "
+                     "! path_collides (the path itself is not collision free there)")
+        lines.append(self.summary())
         return "\n".join(lines)
 
 

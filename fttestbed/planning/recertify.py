@@ -28,7 +28,7 @@ from typing import Any
 
 import numpy as np
 
-from ..collision.certify import certified_polyline, segment_certified, segment_weights
+from ..collision.certify import polyline_segments
 from ..collision.scene import Scene, Sphere
 from ..digest import file_sha256, sha256_of
 from ..kinematics.pose import Pose
@@ -107,17 +107,12 @@ def _joint_lists(record: PlanRecord, robot: Robot) -> str | None:
 
 def _polyline(scene: Scene, P: np.ndarray, cl: np.ndarray, margin: float) -> tuple[int, float] | None:
     """(segment, clearance [m]) of the first segment of P (T, dof) with per-geom clearances cl
-    (T, G) not certified at ``margin`` (certify.certified_polyline, the builder's test), or None."""
-    low = cl.min(axis=1)
-    if low.min() < margin:
-        row = int(np.flatnonzero(low < margin)[0])
-        return min(row, len(P) - 2), float(low[row])
-    ok = segment_certified(segment_weights(P[1:], P[:-1], scene.geom_lipschitz), cl[:-1], cl[1:], margin)
-    for j in np.flatnonzero(~ok):
-        _, seg_ok, c = certified_polyline(scene, P[j:j + 2], margin, clear=cl[j:j + 2])
-        if not seg_ok.all():
-            return int(j), float(c.min())
-    return None
+    (T, G) not certified at ``margin`` (certify.polyline_segments, the builder's test), or None."""
+    ok, cmin = polyline_segments(scene, P, margin, clear=cl)
+    if ok.all():
+        return None
+    j = int(np.flatnonzero(~ok)[0])
+    return j, float(cmin[j])
 
 
 def _check(record: PlanRecord, scene: Scene, goal: Pose) -> str | None:
