@@ -176,10 +176,13 @@ def test_intact_plan_recertifies_once_per_content(paper_a, monkeypatch):
     (lambda d: d.__setitem__("tolerant_joints", d["tolerant_joints"] + d["critical_joints"][:1])
      or d.__setitem__("critical_joints", d["critical_joints"][1:]), "critical"),
     (lambda d: d["measures"]["goal"].__setitem__("critical_joints", []), "measures"),
+    (lambda d: d["measures"]["goal"]["excursion_rad"].__setitem__(0, "abc"), "measures: malformed"),
+    (lambda d: d["surface_paths"][1][0].__setitem__(0, d["surface_paths"][1][0][0] + 0.01), "start at theta_s"),
 ])
 def test_edited_content_is_refused_even_rehashed(paper_a, edit, needle):
-    """γ_g's interior off the goal pose, a critical joint listed as tolerant, measures edited:
-    each refused although its content digest was recomputed."""
+    """γ_g's interior off the goal pose, a critical joint listed as tolerant, measures edited
+    (or of the wrong type), a surface path not from θ_s: each refused with one line (never a
+    traceback) although its content digest was recomputed."""
     _, _, d = paper_a
     e = json.loads(json.dumps(d))
     edit(e)

@@ -7,8 +7,8 @@ crossings, windows, exact hits, the exact θ_s search), ``monotonic`` (the path 
 eqs. 7-9), ``builder`` and ``surface`` (the certified triangulated surface), ``escape`` (level
 sets of a locked joint), ``planner`` (steps 1-4 within a time budget), ``options`` (planner
 options and the deadline), ``plan_record`` (the plan data and its plan.json codec), ``binding``
-(a plan checked against a scenario's inputs) and ``live_plan`` (the record with its robot,
-scene and escapes).
+(a plan checked against a scenario's inputs), ``recertify`` (a loaded plan's content
+re-certified) and ``live_plan`` (the record with its robot, scene and escapes).
 
 Why: the planner answers the testbed's question before anything moves; everything here
 depends only on kinematics and collision (and its certification bound), so that the
@@ -107,8 +107,10 @@ from .plan_record import (
     timing_path,
     TIMING_SUFFIX,
 )
+from .recertify import certification_failure
 from .binding import (
     check_consistency,
+    check_record,
     CONFIG_TOL,
     field_digests,
     POSE_TOL,
@@ -207,6 +209,8 @@ __all__ = [
     "scenario_inputs",
     "sha256_of",
     "verify_plan",
+    "check_record",
+    "certification_failure",
     "escape_path",
     "LevelSet",
     "LevelSetWalk",

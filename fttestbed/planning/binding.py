@@ -33,13 +33,11 @@ from ..errors import InputError
 from ..version import __version__
 from .measures import CRITICAL_EXCURSION
 from .plan_record import INPUT_FIELDS, PlanRecord, content_digest, inputs_digest
-from .recertify import POSE_TOL, certification_failure
+from .recertify import CONFIG_TOL, POSE_TOL, certification_failure
 
 if TYPE_CHECKING:
     from ..scenario.format import Scenario
 
-#: Largest |θ_s - pinned start configuration| [rad].
-CONFIG_TOL = 1e-9
 
 MSG_UNBOUND = "{where}: the plan records no inputs digest (made by an older fttestbed?); re-plan it or pass --force"
 MSG_INPUTS_DIFFER = ("{where}: the plan was made for other inputs than scenario {scenario!r}: "
@@ -218,7 +216,7 @@ def verify_plan(record: PlanRecord, plan_dict: Mapping[str, Any], scenario: Scen
         refuse(MSG_RECORD_DIFFERS.format(where=where, field=field, scenario=scenario.name))
     check_consistency(record, scenario, where)
     why = certification_failure(record, scenario.scene(), scenario.goal_pose, where,
-                                world=f"scenario {scenario.name!r}", plan_dict=plan_dict)
+                                world=f"scenario {scenario.name!r}")
     if why is not None:
         refuse(why)
     return warnings

@@ -101,7 +101,7 @@ class Plan(PlanRecord):
         or with ``force`` a plan with ``surface_certified`` False (every runtime check kept)."""
         record = PlanRecord.from_dict(d, where)
         plan = cls.from_record(record, where)
-        why = certification_failure(record, plan.scene, record.goal_pose, where, plan_dict=d)
+        why = certification_failure(record, plan.scene, record.goal_pose, where)
         if why is not None and not force:
             raise InputError(why)
         return replace(plan, surface_certified=why is None)

@@ -6,7 +6,8 @@ a plan.json and recompute its digests. So a plan read from a file or a dict is t
 content passed the checks the planner's builder made when it built it, in the scene and for
 the goal pose it will run with (:func:`certification_failure`):
 
-1. every γ_g sample on the goal pose (POSE_TOL) and free at the margin;
+1. every γ_g sample on the goal pose (POSE_TOL) and free at the margin, every surface path
+   from θ_s to the goal pose;
 2. the joint lists consistent with the measures and the hyperplane hits (critical = the
    measures' critical joints minus the coincident ones, each coincident joint in H_i(θ_s)
    along γ_g (``necessary.in_hyperplane``), each other tolerant joint's H_i(θ_s) crossing
@@ -15,8 +16,8 @@ the goal pose it will run with (:func:`certification_failure`):
    and every surface triangle certified (``collision.certify.certified_polyline``,
    ``surface.certify_triangles``: the builder's bound, the one home of it).
 
-The verdict is memoized per (content digest, world digest) in this process, so a plan is
-re-certified once wherever it is loaded (CLI, API, env, audit, campaign workers).
+Memoized per (content digest, world digest) in this process: a plan is re-certified once
+wherever it is loaded (CLI, API, env, audit, campaign workers).
 """
 
 from __future__ import annotations
@@ -24,22 +25,26 @@ from __future__ import annotations
 import math
 from collections import OrderedDict
 from collections.abc import Mapping, Sequence
+from dataclasses import fields
 from typing import Any
 
 import numpy as np
 
 from ..collision.certify import polyline_segments
 from ..collision.scene import Scene, Sphere
-from ..digest import file_sha256, sha256_of
+from ..digest import array_sha256, file_sha256, sha256_of
+from ..errors import first_line
 from ..kinematics.pose import Pose
 from ..kinematics.robot import Robot
 from .measures import CRITICAL_EXCURSION
 from .necessary import crossings, in_hyperplane
-from .plan_record import PlanRecord, content_digest
+from .plan_record import PlanRecord
 from .surface import certify_triangles, grid_triangles
 
 #: Largest position error [m] and orientation error [rad] of θ_s, γ_g and path end points.
 POSE_TOL = 1e-6
+#: Largest |first row of a surface path - θ_s| [rad].
+CONFIG_TOL = 1e-9
 #: Largest |θ_i - θ_si| [rad] of the surface path end that holds a tolerant joint's hyperplane hit.
 HIT_TOL = 1e-6
 #: Verdicts kept in the in-process memo (least recently used dropped first).
@@ -60,6 +65,30 @@ def world_digest(robot: Robot, obstacles: Sequence[Sphere], margin: float, self_
         "margin": float(margin), "self_collision": bool(self_collision), "floor": bool(floor),
         "goal": [np.asarray(goal.position, dtype=float).tolist(), np.asarray(goal.rotation, dtype=float).tolist()],
     })
+
+
+def record_digest(record: PlanRecord) -> str:
+    """sha256 of a record's whole content: its arrays' bytes (``digest.array_sha256``) and the
+    canonical JSON of its other fields; as the plan.json content digest, but without encoding
+    the arrays as JSON text (a memo lookup then costs milliseconds)."""
+    parts: dict[str, Any] = {}
+    for f in fields(PlanRecord):
+        v = getattr(record, f.name)
+        if f.name == "timing_s":
+            continue  # wall-clock times: not in plan.json, not content
+        if isinstance(v, np.ndarray):
+            parts[f.name] = array_sha256(v)
+        elif f.name in ("manifold_start", "manifold_goal"):
+            parts[f.name] = [array_sha256(m) for m in v]
+        elif f.name == "robot_spec":
+            parts[f.name] = [v.ref, v.tool_site, v.task, v.joint_limits]
+        elif f.name in ("start_pose", "goal_pose"):
+            parts[f.name] = [array_sha256(v.position), array_sha256(v.rotation)]
+        elif f.name == "obstacles":
+            parts[f.name] = [o.to_dict() for o in v]
+        else:
+            parts[f.name] = v
+    return sha256_of(parts)
 
 
 def scene_digest(scene: Scene, goal: Pose) -> str:
@@ -128,7 +157,18 @@ def _check(record: PlanRecord, scene: Scene, goal: Pose) -> str | None:
     if cg.min() < m:
         k = int(np.argmin(cg))
         return f"gamma_g[{k}] clearance {cg[k]:.4f} m < margin {m:.4f} m"
-    why = _joint_lists(record, robot)
+    for k, P in enumerate(record.surface_paths):
+        err = float(np.abs(P[0] - record.theta_s).max())
+        if err > CONFIG_TOL:
+            return f"surface_paths[{k}] does not start at theta_s (off by {err:.3g} rad)"
+        pos, rot = robot.pose_errors(P[-1], goal)
+        if pos > POSE_TOL or rot > POSE_TOL:
+            return (f"surface_paths[{k}] ends off the goal pose (position error {pos:.3g} m, "
+                    f"orientation error {rot:.3g} rad)")
+    try:
+        why = _joint_lists(record, robot)
+    except (TypeError, ValueError, AttributeError) as exc:  # measures edited into other types
+        why = f"measures: malformed ({first_line(exc)})"
     if why is not None:
         return why
     P = record.surface_paths
@@ -152,15 +192,13 @@ def _check(record: PlanRecord, scene: Scene, goal: Pose) -> str | None:
 
 
 def certification_failure(record: PlanRecord, scene: Scene, goal: Pose, where: str = "plan",
-                          world: str = "its scene", plan_dict: Mapping[str, Any] | None = None) -> str | None:
+                          world: str = "its scene") -> str | None:
     """None if ``record``'s content is certified in ``scene`` for the goal pose ``goal``
     (module docstring), else the one-line reason ``MSG_NOT_CERTIFIED`` (naming ``where``,
     ``world`` and what failed: which path and segment or triangle, clearance vs margin).
 
-    Memoized per (content digest, :func:`world_digest`); ``plan_dict``: the record's plan.json
-    dict when the caller has it (saves encoding it again)."""
-    content = content_digest(record.to_dict() if plan_dict is None else plan_dict)
-    key = (content, scene_digest(scene, goal))
+    Memoized per (:func:`record_digest`, :func:`scene_digest`)."""
+    key = (record_digest(record), scene_digest(scene, goal))
     if key in _MEMO:
         _MEMO.move_to_end(key)
         why = _MEMO[key]
@@ -172,15 +210,10 @@ def certification_failure(record: PlanRecord, scene: Scene, goal: Pose, where: s
     return None if why is None else MSG_NOT_CERTIFIED.format(where=where, world=world, what=why)
 
 
-def is_memoized(content: str, world: str) -> bool:
-    """A verdict for (content digest, world digest) is memoized in this process."""
-    return (content, world) in _MEMO
-
-
 def clear_memo() -> None:
     """Forget every memoized verdict (tests, benchmarks)."""
     _MEMO.clear()
 
 
-__all__ = ["certification_failure", "world_digest", "scene_digest", "is_memoized", "clear_memo", "POSE_TOL",
-           "HIT_TOL", "MEMO_SIZE", "MSG_NOT_CERTIFIED"]
+__all__ = ["certification_failure", "record_digest", "world_digest", "scene_digest", "clear_memo", "POSE_TOL",
+           "CONFIG_TOL", "HIT_TOL", "MEMO_SIZE", "MSG_NOT_CERTIFIED"]
