@@ -8,21 +8,19 @@ field (``plan_record.INPUT_FIELDS`` order); plan.json records them (``inputs``, 
 codec in :mod:`.plan_record`). The planner seed is recorded but not bound: any seed plans the
 same problem.
 
-:func:`verify_plan` is what ``simulate``/``render`` (and ``audit``) run on a ``--plan``:
-
-1. binding: the plan's recorded field digests equal the scenario's (else InputError naming
-   the first field that differs), and its ``content_digest`` matches its content;
-2. the record itself against the scenario (so a plan re-hashed after an edit is still caught):
-   robot, obstacles, margin, flags, start and goal;
-3. cheap consistency (:func:`check_consistency`): θ_s on the start, every surface path from
-   θ_s to a point of γ_g on the goal pose, γ_g on the goal pose, each tolerant joint with a
-   goal excursion >= CRITICAL_EXCURSION and its hyperplane H_i(θ_s) crossing γ_g (eq. 6), and
-   the nominal path clear of the scenario's obstacles.
-
-``force=True`` turns the binding refusals (1, 2) into warnings (returned); 3 always raises:
-a corrupted plan is an error, never a "REACHED". ``live_plan.bind_plan`` is the one binding the CLI's
-``--plan``, ``ft.simulate`` with a Scenario and ``fttestbed.env.load`` run: it calls
-:func:`verify_plan` and returns the plan in the scenario's robot and scene.
+:func:`verify_plan` is what ``simulate``/``render``/``audit`` run on a ``--plan``: (1) the
+recorded field digests equal the scenario's (else InputError naming the first differing field)
+and the content digest matches; (2) the record itself against the scenario (robot, obstacles,
+margin, flags, goal: catches a plan re-hashed after an edit); (3) :func:`check_consistency`:
+θ_s on the start, every surface path from θ_s to the goal pose, γ_g on it, each tolerant joint
+with a goal excursion >= CRITICAL_EXCURSION and H_i(θ_s) crossing γ_g (eq. 6), and the nominal
+path clear of the obstacles; (4) the plan's content re-certified in the scenario's scene
+(:func:`.recertify.certification_failure`: a digest proves nothing about the content, issue 20).
+``force=True`` turns (1), (2) and (4) into returned warnings (the plan's surface then counts as
+not certified); (3) always raises: a corrupted plan is an error, never a "REACHED".
+``live_plan.bind_plan`` is the one binding the CLI's ``--plan``, ``ft.simulate`` with a Scenario
+and ``fttestbed.env.load`` run: it calls :func:`verify_plan` and returns the plan in the
+scenario's robot and scene.
 """
 
 from __future__ import annotations
@@ -38,14 +36,11 @@ from ..errors import InputError
 from ..version import __version__
 from .measures import CRITICAL_EXCURSION
 from .plan_record import INPUT_FIELDS, PlanRecord, content_digest, inputs_digest
+from .recertify import CONFIG_TOL, POSE_TOL, certification_failure
 
 if TYPE_CHECKING:
     from ..scenario.format import Scenario
 
-#: Largest position error [m] and orientation error [rad] of θ_s, γ_g and path end points.
-POSE_TOL = 1e-6
-#: Largest |θ_s - pinned start configuration| [rad].
-CONFIG_TOL = 1e-9
 
 MSG_ROBOT = ("{where}: the plan is for robot {plan_robot!r} ({plan_dof} joints), scenario {scenario!r} for "
              "{robot!r} ({dof} joints)")
@@ -138,6 +133,14 @@ def first_record_difference(record: PlanRecord, scenario: Scenario) -> str | Non
     return None
 
 
+def check_record(record: PlanRecord, scenario: Scenario, where: str = "plan") -> None:
+    """InputError (``MSG_RECORD_DIFFERS``) if the record itself differs from ``scenario``
+    (robot, obstacles, margin, flags, goal pose: module docstring, step 2)."""
+    field = first_record_difference(record, scenario)
+    if field is not None:
+        raise InputError(MSG_RECORD_DIFFERS.format(where=where, field=field, scenario=scenario.name))
+
+
 def check_consistency(record: PlanRecord, scenario: Scenario, where: str = "plan") -> None:
     """The cheap re-checks of what the simulator relies on (module docstring, step 3)."""
     robot = scenario.robot
@@ -190,8 +193,9 @@ def verify_plan(record: PlanRecord, plan_dict: Mapping[str, Any], scenario: Scen
                 force: bool = False) -> list[str]:
     """Check a loaded plan against ``scenario`` (module docstring); return the warnings.
 
-    Raises InputError (one line) on a binding mismatch (unless ``force``: then the message is
-    returned as a warning) and always on an inconsistent plan.
+    Raises InputError (one line) on a binding mismatch or content that does not re-certify
+    (unless ``force``: then the message is returned as a warning) and always on an
+    inconsistent plan.
     """
     warnings: list[str] = []
 
@@ -216,8 +220,12 @@ def verify_plan(record: PlanRecord, plan_dict: Mapping[str, Any], scenario: Scen
     if field is not None:
         refuse(MSG_RECORD_DIFFERS.format(where=where, field=field, scenario=scenario.name))
     check_consistency(record, scenario, where)
+    why = certification_failure(record, scenario.scene(), scenario.goal_pose, where,
+                                world=f"scenario {scenario.name!r}")
+    if why is not None:
+        refuse(why)
     return warnings
 
 
-__all__ = ["check_consistency", "field_digests", "scenario_digest", "scenario_inputs", "verify_plan", "POSE_TOL",
-           "CONFIG_TOL"]
+__all__ = ["check_consistency", "check_record", "field_digests", "scenario_digest", "scenario_inputs", "verify_plan",
+           "MSG_RECORD_DIFFERS", "POSE_TOL", "CONFIG_TOL"]
