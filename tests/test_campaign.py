@@ -134,7 +134,7 @@ def test_resume_refuses_other_scenarios(tmp_path):
 
 @pytest.mark.parametrize("content,why", [
     (json.dumps({"format": "fttestbed.plan/1", "theta_s": [0.0, 1.0]}) + "\n",
-     'first line has no "format": "fttestbed.campaign/1"'),
+     f'first line has no "format": "{cfile.CAMPAIGN_FORMAT}"'),
     ("not json at all\n", "first line is not JSON"),
     ("", "empty file"),
 ])

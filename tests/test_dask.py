@@ -42,7 +42,7 @@ def reference(tmp_path_factory) -> bytes:
 def _check_file(data: bytes) -> list[dict]:
     assert data.endswith(b"\n")
     lines = [json.loads(x) for x in data.splitlines()]
-    assert lines[0]["format"] == "fttestbed.campaign/1"
+    assert lines[0]["format"] == "fttestbed.campaign/2"
     recs = lines[1:]
     assert sorted(r["trial"] for r in recs) == list(range(TRIALS))  # each trial exactly once
     return recs

@@ -175,30 +175,44 @@ def test_plots_are_deterministic(tmp_path, suffix):
     assert open(a, "rb").read() == open(b, "rb").read()
 
 
+#: The synthetic campaign's header data: one scenario "syn", joints 1-4 drawn, joint 4 critical.
+SYN_SCENARIO = {"name": "syn", "path": "syn.toml", "scenario_digest": "sha256:0", "plan_digest": "sha256:0",
+                "draw_joints": [1, 2, 3, 4], "tolerant_joints": [1, 2, 3], "nominal_duration_s": 1.0}
+
+
 def campaign_records() -> list[dict]:
+    """Synthetic records whose joint and time are the campaign's own draw (a file of them passes
+    the campaign reader's checks against its header)."""
+    from fttestbed.experiments.campaign import trial_draw
+
     rng = np.random.default_rng(3)
     recs = []
     for k in range(24):
-        joint = int(rng.integers(1, 5))
+        joint, time_s = trial_draw(SYN_SCENARIO["draw_joints"], 1.0, 0, 0, k)
         critical = joint == 4
         reached = not critical or k % 3 == 0
-        recs.append({"scenario": "syn", "mode": "kinematic", "trial": k, "joint": joint,
-                     "time_s": float(rng.uniform(0, 1)),
+        recs.append({"scenario": "syn", "trial": k, "seed": 0, "mode": "kinematic", "joint": joint,
+                     "time_s": time_s,
                      "reached": reached, "position_error_m": 0.0 if reached else 0.14,
                      "min_clearance_m": float(rng.uniform(-0.01, 0.3)), "obstacle_contact_steps": int(k == 5),
                      "expected_tolerant": not critical})
     return recs
 
 
-def test_campaign_plot_from_jsonl(tmp_path):
-    import json
+def campaign_lines(recs: list[dict]) -> bytes:
+    """A campaign file (sealed header and lines) holding ``recs`` of :func:`campaign_records`."""
+    from fttestbed.experiments import campaign_file as cfile
 
+    head = cfile.make_header(ft.__version__, 0, "all", "kinematic", 24, [SYN_SCENARIO])
+    return b"".join(cfile.sealed_line(r) for r in [head, *recs])
+
+
+def test_campaign_plot_from_jsonl(tmp_path):
     from fttestbed.viz import campaign_plot
 
     recs = campaign_records()
     path = tmp_path / "c.jsonl"
-    head = json.dumps({"format": "fttestbed.campaign/1", "seed": 0}) + "\n"
-    path.write_text(head + "".join(json.dumps(r) + "\n" for r in recs))
+    path.write_bytes(campaign_lines(recs))
     a = campaign_plot.plot_campaign(path, tmp_path / "a.png")
     b = campaign_plot.plot_campaign(recs, tmp_path / "b.png")
     assert open(a, "rb").read() == open(b, "rb").read()  # header skipped; deterministic bytes
@@ -218,9 +232,8 @@ def test_campaign_plot_errors(tmp_path):
     (tmp_path / "bad.jsonl").write_text('{"joint": 1}\nnot json\n')  # no header line
     with pytest.raises(ft.InputError, match=r"campaign: '.*bad.jsonl' is not a campaign file"):
         campaign_plot.plot_campaign(tmp_path / "bad.jsonl", tmp_path / "x.png")
-    head = '{"format": "fttestbed.campaign/1"}\n'
-    rec = '{"scenario": "s", "trial": 0, "joint": 1, "time_s": 0.1, "reached": true, "min_clearance_m": 0.1}\n'
-    (tmp_path / "bad.jsonl").write_text(head + rec + "not json\n" + rec)  # a broken line inside the file
+    good = campaign_lines(campaign_records()).splitlines(keepends=True)
+    (tmp_path / "bad.jsonl").write_bytes(b"".join(good[:2]) + b"not json\n" + good[2])  # a broken line inside
     with pytest.raises(ft.InputError, match=r"campaign: '.*bad.jsonl' line 3: not a trial record"):
         campaign_plot.plot_campaign(tmp_path / "bad.jsonl", tmp_path / "x.png")
     with pytest.raises(ft.InputError,

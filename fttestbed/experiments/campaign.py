@@ -1,20 +1,20 @@
 """Failure-injection campaigns: many random locked-joint trials, one JSON line per trial.
 
 A :class:`CampaignSpec` says what a campaign is (scenarios, trials per scenario, seed, joint
-pool, mode) and how it runs (workers, batch, limit, timing, scheduler); :func:`run_spec`
-runs it, :func:`run_campaign` is its keyword form. Each scenario is planned once in the
-calling process; trial k of scenario s draws its failure from ``default_rng([seed, s, k])``
-(:func:`trial_failure`: a joint from the pool, a time over the nominal motion). Trials are
-generated lazily (trial-major) and run in bounded chunks on an executor (:mod:`.executors`:
-in process or a local pool; :mod:`.dask_backend`: a Dask cluster); the workers' side is
-:mod:`.trials`. The plans go to each worker once.
+pool, mode, timing) and how it runs (workers, batch, limit, scheduler); :func:`run_spec` runs
+it, :func:`run_campaign` is its keyword form. Each scenario is planned once in the calling
+process; trial k of scenario s draws its failure from ``default_rng([seed, s, k])``
+(:func:`trial_failure`, the one draw). Trials are generated lazily (trial-major) and run in
+bounded chunks on an executor (:mod:`.executors`, :mod:`.dask_backend`); the workers' side
+is :mod:`.trials`.
 
-The caller alone writes the campaign file (:mod:`.campaign_file`): a header line, then one
-line per trial, flushed, *in trial order* whatever the executor, so equal inputs give
-byte-identical files (wall-clock timings only with ``timing``). Resuming checks the header,
-drops a torn last line and skips the trials already in the file. A trial that raises is
-recorded with its ``error``; Ctrl-C stops submitting, writes every finished trial and
-re-raises KeyboardInterrupt.
+The caller alone writes the campaign file (:mod:`.campaign_file`): a header, then one sealed
+line per trial *in trial order*, and only the contiguous prefix of finished trials (Ctrl-C,
+SIGTERM or a dead pool drop the out-of-order rest), so an interrupted and resumed file is
+byte-identical to an uninterrupted one. Every read (resume, picture, summaries,
+:func:`verify_campaign`) checks each record against the header (:func:`record_validator`:
+order, seed, mode and the draw of its trial index). ``verify_campaign`` re-runs recorded
+trials and compares them byte for byte: the only real proof that a file is what it says.
 """
 
 from __future__ import annotations
@@ -22,6 +22,7 @@ from __future__ import annotations
 import concurrent.futures as cf
 import itertools
 import sys
+from collections import deque
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
@@ -55,6 +56,12 @@ KINEMATIC_BATCH = 32
 WINDOW_PER_SLOT = 4
 #: Failed expected-tolerant trials kept in :class:`CampaignResult` (the count is exact).
 MAX_FAILURES_KEPT = 1000
+#: Upper bounds of the integer fields of :class:`CampaignSpec` (and the CLI options).
+MAX_TRIALS = 10**12
+"""Trials per scenario, and ``limit``."""
+MAX_SEED = 2**63 - 1
+MAX_WORKERS = 256
+MAX_BATCH = 10_000
 
 MSG_NO_TOLERANT = "joints: scenario {name!r} has no tolerant joints to draw from; use joints='all' (--joints all)"
 MSG_POOL_DIED = (
@@ -66,9 +73,75 @@ MSG_POOL_DIED = (
 def trial_failure(plan, seed: int, scenario_index: int, trial: int, pool: str, duration: float) -> tuple[int, float]:
     """(joint 1-based, time [s]) of a trial: :func:`~fttestbed.sim.failure.draw_failure` from
     its own Generator ``default_rng([seed, s, k])`` over the joint pool and [0, duration]."""
+    return trial_draw(joint_pool(plan, pool), duration, seed, scenario_index, trial)
+
+
+def trial_draw(joints: Sequence[int], duration: float, seed: int, scenario_index: int, trial: int) -> tuple[int, float]:
+    """The draw of :func:`trial_failure` from the header's data: the pool's 1-based ``joints``
+    and the nominal ``duration`` [s] (what a file's records are checked against)."""
     rng = np.random.default_rng([int(seed), int(scenario_index), int(trial)])
-    f = draw_failure(rng, joint_pool(plan, pool), duration)
+    f = draw_failure(rng, joints, duration)
     return f.joint, f.time
+
+
+MSG_RECORD = "{field} is {got!r} but trial {index} of this campaign has {want!r}"
+
+
+def _same(a: Any, b: Any) -> bool:
+    return type(a) is type(b) and a == b
+
+
+def record_validator(path: str | Path) -> cfile.Validate:
+    """The check of every record of a campaign file against its header (``scan``'s ``validate``).
+
+    Record i (0-based, after the header) must be trial ``i // S`` of scenario ``i % S`` (S
+    scenarios: the trial-major order, as the campaign writes it), with the header's seed and
+    mode, the joint and time :func:`trial_draw` gives that index, ``expected_tolerant`` as the
+    header's tolerant joints say, and ``wall_time_s`` only if the header says ``timing``.
+    Otherwise InputError naming the line.
+    """
+    path = str(path)
+
+    def make(header: dict) -> Callable[[dict, int], None]:
+        def bad(line: int, why: str) -> InputError:
+            return InputError(cfile.MSG_BAD_LINE.format(path=path, line=line, why=why))
+
+        try:
+            seed, mode, trials, timing = header["seed"], header["mode"], header["trials"], header["timing"]
+            entries = list(header["scenarios"])
+            draws = [(str(e["name"]), tuple(int(j) for j in e["draw_joints"]), float(e["nominal_duration_s"]),
+                      frozenset(int(j) for j in e["tolerant_joints"])) for e in entries]
+            if not draws or not isinstance(trials, int) or not isinstance(seed, int) or seed < 0:
+                raise ValueError
+        except (KeyError, TypeError, ValueError):
+            raise bad(1, "the header lacks the campaign's seed, mode, trials, timing or scenarios") from None
+        count = [0]
+
+        def check(rec: dict, line: int) -> None:
+            i = count[0]
+            count[0] += 1
+            si, k = i % len(draws), i // len(draws)
+            if k >= trials:
+                raise bad(line, f"more trial lines than the header's {trials} trials per scenario")
+            name, joints, duration, tolerant = draws[si]
+            j, t = trial_draw(joints, duration, seed, si, k)
+            want = {"scenario": name, "trial": k, "seed": seed, "mode": mode, "joint": j, "time_s": t,
+                    "expected_tolerant": j in tolerant}
+            for f, v in want.items():
+                if not _same(rec.get(f), v):
+                    raise bad(line, MSG_RECORD.format(field=f, got=rec.get(f), want=v, index=i))
+            if ("wall_time_s" in rec) != (timing and rec.get("error") is None):
+                raise bad(line, f"wall_time_s {'missing' if timing else 'present'} but the header says "
+                                f"timing {'true' if timing else 'false'}")
+
+        return check
+
+    return make
+
+
+def checked_records(path: str | Path) -> Iterator[dict]:
+    """The trial records of a campaign file, streamed, each checked (checksum, :func:`record_validator`)."""
+    return cfile.iter_records(path, record_validator(path))
 
 
 # ============================================================== results
@@ -152,7 +225,7 @@ class CampaignResult:
     """:func:`summarize` of every record in the file."""
 
     def __iter__(self) -> Iterator[dict]:
-        return cfile.iter_records(self.path)
+        return checked_records(self.path)
 
     def __len__(self) -> int:
         return self.total
@@ -163,9 +236,11 @@ class CampaignResult:
 class CampaignSpec:
     """What a campaign is and how it runs; validated on construction (InputError naming the field).
 
-    ``scenario_paths``, ``trials``, ``seed``, ``joints`` and ``mode`` define the trials (the
-    file header records them); ``workers``, ``batch``, ``limit``, ``timing`` and
-    ``scheduler`` only say how they run (see :func:`run_campaign`), never what they give.
+    ``scenario_paths``, ``trials``, ``seed``, ``joints``, ``mode`` and ``timing`` define the
+    trials (the file header records them); ``workers``, ``batch``, ``limit`` and ``scheduler``
+    only say how they run (see :func:`run_campaign`), never what they give. Upper bounds:
+    ``trials`` and ``limit`` <= :data:`MAX_TRIALS`, ``seed`` <= :data:`MAX_SEED`, ``workers``
+    <= :data:`MAX_WORKERS`, ``batch`` <= :data:`MAX_BATCH`.
     """
 
     scenario_paths: tuple[str, ...]
@@ -211,54 +286,29 @@ def _validate(trials: Any, seed: Any, workers: Any, mode: str, joints: str, batc
         raise InputError(f"mode: unknown {mode!r}; valid: {', '.join(MODES)}")
     if joints not in JOINT_POOLS:
         raise InputError(f"joints: unknown {joints!r}; valid: {', '.join(JOINT_POOLS)}")
-    checks = (("trials", trials, 1), ("seed", seed, 0), ("workers", workers, 1), ("batch", batch, 1),
-              ("limit", limit, 0))
-    for name, v, lo in checks:
+    checks = (("trials", trials, 1, MAX_TRIALS), ("seed", seed, 0, MAX_SEED), ("workers", workers, 1, MAX_WORKERS),
+              ("batch", batch, 1, MAX_BATCH), ("limit", limit, 0, MAX_TRIALS))
+    for name, v, lo, hi in checks:
         if v is None and name in ("batch", "limit"):
             continue
         if isinstance(v, bool) or not isinstance(v, (int, np.integer)) or int(v) < lo:
             raise InputError(f"{name}: must be an integer >= {lo}, got {v!r}")
+        if int(v) > hi:
+            raise InputError(f"{name}: must be at most {hi}, got {v!r}")
 
 
 
-class _Done:
-    """Bitmap of the (scenario index, trial) pairs already in the file: trials/8 bytes per scenario."""
-
-    def __init__(self, names: list[str], trials: int, path: Path) -> None:
-        self.index = {n: i for i, n in enumerate(names)}
-        self.trials = trials
-        self.bits = [bytearray((trials + 7) // 8) for _ in names]
-        self.path = path
-        self.count = 0
-        self.line = 1
-
-    def add(self, r: dict) -> None:
-        self.line += 1
-        name = r.get("scenario")
-        si = self.index.get(name) if isinstance(name, str) else None
-        k = r.get("trial")
-        if si is None or isinstance(k, bool) or not isinstance(k, int) or not 0 <= k < self.trials:
-            raise InputError(cfile.MSG_BAD_LINE.format(
-                path=str(self.path), line=self.line,
-                why=f"trial {r.get('scenario')!r} #{k!r} is not one of this campaign's trials"))
-        if self.has(si, k):
-            raise InputError(cfile.MSG_BAD_LINE.format(
-                path=str(self.path), line=self.line, why=f"trial {r.get('scenario')!r} #{k} appears twice"))
-        self.bits[si][k >> 3] |= 1 << (k & 7)
-        self.count += 1
-
-    def has(self, si: int, k: int) -> bool:
-        return bool(self.bits[si][k >> 3] >> (k & 7) & 1)
-
-
-def _trial_stream(infos: list, seed: int, trials: int, joints: str, mode: str, done: _Done | None) -> Iterator[Trial]:
-    """Every trial not in ``done``, trial-major, generated on demand."""
-    for k in range(trials):
-        for si, (name, plan, duration) in enumerate(infos):
-            if done is not None and done.has(si, k):
-                continue
+def _trial_stream(infos: list, seed: int, trials: int, joints: str, mode: str, start: int = 0) -> Iterator[Trial]:
+    """Every trial from the ``start``-th on (trial-major: trial k of every scenario, then k + 1),
+    generated on demand (a resume skips the file's prefix without a per-trial table)."""
+    n = len(infos)
+    first = start % n
+    for k in range(start // n, trials):
+        for si in range(first, n):
+            name, plan, duration = infos[si]
             j, t = trial_failure(plan, seed, si, k, joints, duration)
             yield Trial(name, si, k, int(seed), mode, j, t, j in plan.tolerant_joints)
+        first = 0
 
 
 def _chunks(it: Iterator[Trial], size: int) -> Iterator[list[Trial]]:
@@ -319,29 +369,22 @@ def run_spec(spec: CampaignSpec, out_path: str | Path, *, resume: bool = False, 
     (default 1).
     """
     out_path = Path(out_path)
-    if out_path.exists() and not resume:
-        raise InputError(cfile.MSG_EXISTS.format(path=str(out_path)))
+    exists = cfile.check_output(out_path, resume)
     if spec.scheduler is not None and client is not None:
         raise InputError("scheduler: give either client or scheduler, not both")
     scenarios, entries = _load(spec)
     old = None
-    if resume and out_path.exists():  # refuse a foreign or different file before planning
+    if exists:  # refuse a foreign or different file before planning
         old = cfile.scan(out_path)
         cfile.check_header(out_path, old.header, _header(spec, entries), digests=False)
     infos, payload = _plan_all(spec, scenarios, entries)
     header = _header(spec, entries)
     tally = _Tally()
-    done = None
+    skipped = 0
     if old is not None:
         cfile.check_header(out_path, old.header, header)
-        done = _Done([s.name for s in scenarios], spec.trials, out_path)
-
-        def on_record(r: dict) -> None:
-            done.add(r)
-            tally.add(r)
-
-        old = cfile.scan(out_path, on_record)
-    skipped = done.count if done is not None else 0
+        old = cfile.scan(out_path, tally.add, record_validator(out_path))
+        skipped = old.lines
     todo = spec.trials * len(scenarios) - skipped
     if spec.limit is not None:
         todo = min(todo, spec.limit)
@@ -374,7 +417,7 @@ def run_spec(spec: CampaignSpec, out_path: str | Path, *, resume: bool = False, 
             written += 1
 
     try:
-        stream: Iterator[Trial] = _trial_stream(infos, spec.seed, spec.trials, spec.joints, spec.mode, done)
+        stream: Iterator[Trial] = _trial_stream(infos, spec.seed, spec.trials, spec.joints, spec.mode, skipped)
         if spec.limit is not None:
             stream = itertools.islice(stream, spec.limit)
         bar = tqdm(total=todo, desc=f"campaign ({spec.mode})", unit="trial", disable=not progress, file=sys.stderr)
@@ -394,33 +437,152 @@ def run_spec(spec: CampaignSpec, out_path: str | Path, *, resume: bool = False, 
     )
 
 
+# ============================================================== verify
+MSG_VERIFY_SAMPLE = "sample: must be an integer from 1 to {hi}, got {got!r}"
+
+
+@dataclass(frozen=True)
+class Difference:
+    """The first field where a re-run trial differs from its recorded line."""
+
+    line: int
+    """1-based line number in the campaign file."""
+    field: str
+    recorded: Any
+    rerun: Any
+
+
+@dataclass(frozen=True)
+class VerifyResult:
+    """What :func:`verify_campaign` compared."""
+
+    path: Path
+    total: int
+    """Trial lines in the file."""
+    checked: int
+    """Trials re-run and compared (up to and including the first difference)."""
+    difference: Difference | None
+    """The first difference, or None if every re-run line equals its recorded line."""
+
+
+class _Mismatch(Exception):
+    pass
+
+
+def _comparable(rec: dict, timing: bool) -> dict:
+    """A record as compared: without its checksum, and without ``wall_time_s`` in a timing file."""
+    drop = {cfile.CHECKSUM_FIELD, "wall_time_s"} if timing else {cfile.CHECKSUM_FIELD}
+    return {k: v for k, v in rec.items() if k not in drop}
+
+
+def _first_difference(line: int, recorded: dict, rerun: dict) -> Difference:
+    for key in list(recorded) + [k for k in rerun if k not in recorded]:
+        a, b = recorded.get(key, "<absent>"), rerun.get(key, "<absent>")
+        if cfile.digest(a) != cfile.digest(b):
+            return Difference(line, key, a, b)
+    return Difference(line, "<field order>", list(recorded), list(rerun))
+
+
+def verify_campaign(path: str | Path, sample: int | None = None, seed: int = 0, workers: int = 1,
+                    progress: bool = False) -> VerifyResult:
+    """Re-run recorded trials of the campaign file ``path`` and compare them byte for byte.
+
+    The file is first read whole with every check of a resume (checksums, header, records
+    against the draw); its scenarios are loaded from the header's paths and re-planned, and
+    must give the header's scenario and plan digests (InputError naming the field otherwise).
+    ``sample``: re-run that many trials, chosen with ``default_rng(seed)`` (None: all). A
+    timing file's ``wall_time_s`` is left out of the comparison (it is wall-clock time).
+    """
+    path = Path(path)
+    header = cfile.read_header(path)
+    total = sum(1 for _ in cfile.iter_lines(path, record_validator(path)))
+    if sample is not None and (isinstance(sample, bool) or not isinstance(sample, (int, np.integer))
+                               or not 1 <= int(sample) <= MAX_TRIALS):
+        raise InputError(MSG_VERIFY_SAMPLE.format(hi=MAX_TRIALS, got=sample))
+    chosen: set[int] | None = None
+    if sample is not None and int(sample) < total:
+        chosen = {int(i) for i in np.random.default_rng(int(seed)).choice(total, int(sample), replace=False)}
+    try:
+        spec = CampaignSpec(scenario_paths=tuple(str(e["path"]) for e in header["scenarios"]),
+                            trials=header["trials"], seed=header["seed"], joints=header["joints"],
+                            mode=header["mode"], workers=workers, timing=bool(header["timing"]))
+    except (KeyError, TypeError) as exc:
+        raise InputError(cfile.MSG_BAD_LINE.format(path=str(path), line=1, why=f"the header lacks {exc}")) from None
+    scenarios, entries = _load(spec)
+    cfile.check_header(path, header, _header(spec, entries), digests=False)
+    infos, payload = _plan_all(spec, scenarios, entries)
+    cfile.check_header(path, header, _header(spec, entries))
+    index = {name: si for si, (name, _, _) in enumerate(infos)}
+    lines: deque[tuple[int, dict]] = deque()  # FIFO of the recorded lines in flight (chunks finish in order)
+
+    def trials() -> Iterator[Trial]:
+        for i, (line, _, rec) in enumerate(cfile.iter_lines(path, record_validator(path))):
+            if chosen is not None and i not in chosen:
+                continue
+            lines.append((line, rec))
+            yield Trial(rec["scenario"], index[rec["scenario"]], rec["trial"], spec.seed, spec.mode, rec["joint"],
+                        rec["time_s"], bool(rec["expected_tolerant"]))
+
+    todo = total if chosen is None else len(chosen)
+    if workers == 1 or todo <= 1:
+        executor: Executor = InlineExecutor(payload)
+        size = 1
+    else:
+        executor, size = PoolExecutor(payload, workers), spec.chunk_size
+    checked = 0
+    found: list[Difference] = []
+
+    def compare(recs: list[dict]) -> None:
+        nonlocal checked
+        for r in recs:
+            line, rec = lines.popleft()
+            if found:
+                continue
+            checked += 1
+            a, b = _comparable(rec, spec.timing), _comparable(cfile.seal(r), spec.timing)
+            if cfile.sealed_line(a) != cfile.sealed_line(b):
+                found.append(_first_difference(line, a, b))
+                raise _Mismatch
+
+    bar = tqdm(total=todo, desc="verify", unit="trial", disable=not progress, file=sys.stderr)
+    try:
+        _drive(executor, _chunks(trials(), size), compare, bar)
+    except _Mismatch:
+        pass
+    finally:
+        bar.close()
+        executor.close(cancel=True)
+    return VerifyResult(path=path, total=total, checked=checked, difference=found[0] if found else None)
+
+
 def _load(spec: CampaignSpec) -> tuple[list[Scenario], list[dict]]:
-    """The scenarios (unique names) and their header entries (plan digests still None)."""
+    """The scenarios (unique names) and their header entries (plan digest and draw still missing)."""
     scenarios = [load_scenario(p) for p in spec.scenario_paths]
     names = [s.name for s in scenarios]
     if len(set(names)) != len(names):
         raise InputError(f"scenarios: names must be unique, got {names}")
-    entries = [{"name": s.name, "path": str(s.path), "scenario_digest": scenario_digest(s), "plan_digest": None}
-               for s in scenarios]
+    entries = [{"name": s.name, "path": str(s.path), "scenario_digest": scenario_digest(s)} for s in scenarios]
     return scenarios, entries
 
 
 def _header(spec: CampaignSpec, entries: list[dict]) -> dict:
-    return cfile.make_header(__version__, spec.seed, spec.joints, spec.mode, spec.trials, entries)
+    return cfile.make_header(__version__, spec.seed, spec.joints, spec.mode, spec.trials, entries, spec.timing)
 
 
 def _plan_all(spec: CampaignSpec, scenarios: list[Scenario], entries: list[dict]) -> tuple[list, Payload]:
-    """Plan every scenario once (filling the entries' plan digests): the trial stream's
-    (name, plan, nominal duration) per scenario, and the workers' payload."""
+    """Plan every scenario once (filling the entries' plan digests and draws): the trial
+    stream's (name, plan, nominal duration) per scenario, and the workers' payload."""
     infos, plan_dicts = [], []
     for s, e in zip(scenarios, entries):
         p = make_plan(s)
         d = p.to_dict()
-        e["plan_digest"] = cfile.plan_digest(d)
         if spec.joints == "tolerant" and not p.tolerant_joints:
             raise InputError(MSG_NO_TOLERANT.format(name=s.name))
+        duration = nominal_duration(p)
+        e.update(plan_digest=cfile.plan_digest(d), draw_joints=list(joint_pool(p, spec.joints)),
+                 tolerant_joints=[int(j) for j in p.tolerant_joints], nominal_duration_s=float(duration))
         plan_dicts.append(d)
-        infos.append((s.name, p, nominal_duration(p)))
+        infos.append((s.name, p, duration))
     payload = Payload(token=cfile.digest([e["plan_digest"] for e in entries]), plans=tuple(plan_dicts),
                       paths=tuple(e["path"] for e in entries), timing=spec.timing)
     return infos, payload
@@ -439,7 +601,9 @@ def _executor(spec: CampaignSpec, payload: Payload, client: Any, todo: int) -> t
 def _drive(executor: Executor, chunks: Iterator[list[Trial]], write: Callable[[list[dict]], None], bar: Any) -> None:
     """Keep a window of chunks in flight and ``write`` their records in trial order.
 
-    On any exception (Ctrl-C, a dead pool) stop submitting, write every chunk that finished,
+    On any exception (Ctrl-C, SIGTERM, a dead pool) stop submitting, write the chunks that
+    finished and continue the written prefix (a chunk after a gap is dropped: the file stays a
+    prefix of the trial order, so a resume makes it byte-identical to an uninterrupted run),
     then re-raise.
     """
     bad = errors = 0
@@ -471,21 +635,32 @@ def _drive(executor: Executor, chunks: Iterator[list[Trial]], write: Callable[[l
                 write(ready.pop(next_write))
                 next_write += 1
     except BaseException:
-        # stop submitting; keep every trial that finished, then re-raise
+        # stop submitting; keep the trials that finished and continue the prefix, then re-raise
         for fut, (s, chunk) in list(pending.items()):
             if executor.finished(fut):
                 try:
                     ready[s] = executor.result(fut, chunk)
                 except BaseException:  # noqa: BLE001
                     continue
-        for s in sorted(ready):
-            write(ready[s])
+        while next_write in ready:
+            write(ready.pop(next_write))
+            next_write += 1
         ready.clear()
         raise
 
 
 __all__ = [
     "run_campaign",
+    "verify_campaign",
+    "VerifyResult",
+    "Difference",
+    "record_validator",
+    "checked_records",
+    "trial_draw",
+    "MAX_TRIALS",
+    "MAX_SEED",
+    "MAX_WORKERS",
+    "MAX_BATCH",
     "run_spec",
     "CampaignSpec",
     "summarize",

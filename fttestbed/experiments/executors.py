@@ -7,7 +7,9 @@ many chunks run at once (the loop keeps ``WINDOW_PER_SLOT`` chunks per slot in f
 
 * :class:`InlineExecutor` runs each chunk in the calling process when its result is asked.
 * :class:`PoolExecutor` runs chunks on ``workers`` processes from a ``forkserver``; each
-  worker receives the :class:`~.trials.Payload` once (the pool's initializer).
+  worker receives the :class:`~.trials.Payload` once (the pool's initializer) and dies with
+  the campaign process (:func:`die_with`: even after its kill -9, so no worker lives on
+  holding memory or the caller's stdout).
 * :class:`~.dask_backend.DaskExecutor` (its own module: dask is optional) runs them on a
   Dask cluster.
 
@@ -17,9 +19,15 @@ Any object with these methods can drive a campaign (``run_campaign(..., executor
 from __future__ import annotations
 
 import concurrent.futures as cf
+import ctypes
 import multiprocessing as mp
+import os
 import queue
+import select
 import signal
+import sys
+import threading
+import time
 from collections import deque
 from typing import Any, Protocol, runtime_checkable
 from collections.abc import Sequence
@@ -32,8 +40,64 @@ POOL_PRELOAD = ("fttestbed.experiments.executors", "fttestbed.sim", "fttestbed.p
 _POOL_PAYLOAD: list[Payload] = []
 
 
-def _init_pool(payload: Payload) -> None:
+#: ``prctl`` option: the signal a process gets when its parent dies (linux/prctl.h).
+PR_SET_PDEATHSIG = 1
+#: Seconds between checks of the parent where no pidfd is available.
+WATCH_INTERVAL_S = 0.25
+
+
+def die_with(parent_pid: int) -> None:
+    """Make this process exit as soon as ``parent_pid`` (the campaign process) is gone.
+
+    Two independent means: on Linux ``prctl(PR_SET_PDEATHSIG, SIGKILL)`` (fires when the
+    direct parent, the forkserver, exits, which it does when the campaign process dies), and
+    a daemon thread that waits on a pidfd of ``parent_pid`` (or polls it) and then calls
+    ``os._exit``. The worker's stdout goes to /dev/null, so a dying worker never holds the
+    caller's pipe open.
+    """
+    if sys.platform.startswith("linux"):
+        try:
+            libc = ctypes.CDLL(None, use_errno=True)
+            libc.prctl(PR_SET_PDEATHSIG, int(signal.SIGKILL), 0, 0, 0)
+        except (OSError, AttributeError):
+            pass
+    try:
+        null = os.open(os.devnull, os.O_WRONLY)
+        os.dup2(null, 1)
+        os.close(null)
+    except OSError:
+        pass
+    threading.Thread(target=_watch, args=(int(parent_pid),), name="fttestbed-parent-watch", daemon=True).start()
+
+
+def _alive(pid: int) -> bool:
+    try:
+        os.kill(pid, 0)
+    except ProcessLookupError:
+        return False
+    except PermissionError:
+        return True
+    return True
+
+
+def _watch(pid: int) -> None:
+    fd = -1
+    try:
+        fd = os.pidfd_open(pid)  # Linux >= 5.3: readable when the process exits
+    except (AttributeError, OSError):
+        pass
+    if fd >= 0 and _alive(pid):
+        select.select([fd], [], [])
+    else:
+        while _alive(pid):
+            time.sleep(WATCH_INTERVAL_S)
+    os._exit(1)
+
+
+def _init_pool(payload: Payload, parent_pid: int | None = None) -> None:
     signal.signal(signal.SIGINT, signal.SIG_IGN)  # Ctrl-C is the parent's to handle
+    if parent_pid is not None:
+        die_with(parent_pid)
     _POOL_PAYLOAD[:] = [payload]
 
 
@@ -101,7 +165,7 @@ class PoolExecutor(Executor):
         ctx = mp.get_context("forkserver")
         ctx.set_forkserver_preload(list(POOL_PRELOAD))
         self._pool = cf.ProcessPoolExecutor(
-            max_workers=int(workers), mp_context=ctx, initializer=_init_pool, initargs=(payload,)
+            max_workers=int(workers), mp_context=ctx, initializer=_init_pool, initargs=(payload, os.getpid())
         )
         self._done: queue.SimpleQueue = queue.SimpleQueue()
 
@@ -124,4 +188,5 @@ class PoolExecutor(Executor):
 
 
 
-__all__ = ["Executor", "InlineExecutor", "PoolExecutor", "POOL_PRELOAD"]
+__all__ = ["Executor", "InlineExecutor", "PoolExecutor", "POOL_PRELOAD", "die_with", "PR_SET_PDEATHSIG",
+           "WATCH_INTERVAL_S"]

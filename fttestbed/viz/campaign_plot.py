@@ -9,9 +9,10 @@ clearance (contact). The title counts trials, goals reached and contact trials p
 and mode.
 
 Input: the campaign's JSON-lines records (``fttestbed campaign -o results.jsonl``), as a
-path or as a list of dicts. A path is read with the campaign file's own reader
-(:func:`fttestbed.experiments.campaign_file.scan`: header checked, a broken line is an
-error, a torn last line of a running campaign is left out); trials that raised carry no
+path or as a list of dicts. A path is read with the campaign file's own reader and every
+check of a resume (:func:`fttestbed.experiments.campaign.record_validator`: line checksums,
+each record against the header's seed, mode and failure draw; an edited line is an error
+naming it, a torn last line of a running campaign is left out); trials that raised carry no
 outcome and are not drawn. Fields read per record: ``scenario``, ``mode``, ``joint``,
 ``time_s``, ``reached``, ``min_clearance_m``, ``obstacle_contact_steps``,
 ``expected_tolerant`` and, optionally, ``certified_margin_m``.
@@ -28,6 +29,7 @@ from collections.abc import Iterable, Mapping, Sequence
 import numpy as np
 
 from ..errors import InputError
+from ..experiments.campaign import record_validator
 from ..experiments.campaign_file import scan
 from .plot import check_output_path, new_figure, save_figure
 
@@ -50,10 +52,10 @@ MSG_EMPTY = "campaign: no trial records to plot"
 def read_records(path: str | os.PathLike) -> list[dict]:
     """The trial records with an outcome of a campaign file (see the module docstring)."""
     p = Path(path)
-    if not p.is_file():
+    if not p.exists():
         raise InputError(MSG_NO_FILE.format(path=str(p)))
     out: list[dict] = []
-    scan(p, out.append)
+    scan(p, out.append, record_validator(p))
     return [r for r in out if not r.get("error")]
 
 
