@@ -430,6 +430,7 @@ def test_kill_9_of_a_campaign_takes_its_workers_and_closes_the_pipe(tmp_path):
         eof.set()
 
     threading.Thread(target=drain, daemon=True).start()
+    family: list[psutil.Process] = []
     try:
         assert _wait_for(lambda: _lines_in(p) >= 8, 60), proc.stderr.read1().decode() if proc.poll() else ""
         family = _tree(proc.pid)
@@ -440,8 +441,11 @@ def test_kill_9_of_a_campaign_takes_its_workers_and_closes_the_pipe(tmp_path):
         assert _wait_for(lambda: not alive(), 5.0), [w.pid for w in alive()]
         assert eof.wait(5.0), "stdout still held open"
     finally:
-        for w in _tree(proc.pid):
-            w.kill()
+        for w in family + _tree(proc.pid):  # on failure, leave no process behind
+            try:
+                w.kill()
+            except psutil.NoSuchProcess:
+                pass
         try:
             os.killpg(proc.pid, signal.SIGKILL)
         except ProcessLookupError:
