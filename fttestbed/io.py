@@ -6,7 +6,8 @@ and ``os.replace``-d over the target, so a crash or Ctrl-C never leaves a half-w
 command: each destination gets a staged path in a temporary directory next to it, and only
 when the whole block succeeds are the staged files moved into place; on any exception
 nothing is moved and the temporary directories (and any parent directories the block
-created) are removed.
+created) are removed. :func:`check_written` checks that a written file holds all its bytes;
+:func:`read_capped` is the one reader of input files (regular files only, a size cap).
 
 Why: a failed ``fttestbed`` command must leave no new output file (README "Exit codes"),
 and plans, campaign pictures and renders are written by code that may fail late. Errors are
@@ -16,9 +17,11 @@ plain ``OSError`` naming the file the caller asked for, never the temporary one.
 from __future__ import annotations
 
 import contextlib
+import errno
 import os
 import secrets
 import shutil
+import stat
 import tempfile
 from pathlib import Path
 from collections.abc import Callable, Iterator
@@ -45,10 +48,14 @@ def atomic_write(path: str | os.PathLike, data: bytes | str) -> Path:
     except OSError as exc:  # name the file the caller asked for, not the temporary one
         raise OSError(exc.errno, exc.strerror, str(path)) from None
     try:
-        with os.fdopen(fd, "wb") as f:
-            f.write(data)
-            f.flush()
-            os.fsync(f.fileno())
+        try:
+            with os.fdopen(fd, "wb") as f:
+                f.write(data)
+                f.flush()
+                os.fsync(f.fileno())
+                check_written(f.fileno(), len(data), path)
+        except OSError as exc:  # ENOSPC, EFBIG, EIO: name the file the caller asked for
+            raise OSError(exc.errno, exc.strerror, str(path)) from None
         try:
             os.replace(tmp, path)
         except OSError as exc:
@@ -60,6 +67,73 @@ def atomic_write(path: str | os.PathLike, data: bytes | str) -> Path:
             pass
         raise
     return path
+
+
+#: A short write: the file on disk is smaller than the data (a full disk that did not raise).
+MSG_SHORT_WRITE = "incomplete write: {size} of {want} bytes on disk (disk full?)"
+
+
+def check_written(fd: int, want: int, path: str | os.PathLike) -> None:
+    """Raise OSError(ENOSPC) naming ``path`` unless the open file ``fd`` holds ``want`` bytes."""
+    size = os.fstat(fd).st_size
+    if size != want:
+        raise OSError(errno.ENOSPC, MSG_SHORT_WRITE.format(size=size, want=want), str(path))
+
+
+#: Default size cap of an input file read with :func:`read_capped` [bytes] (256 MiB).
+READ_CAP_BYTES = 256 * 2**20
+#: An input that is not a regular file (a device, a FIFO, a directory).
+MSG_NOT_REGULAR = "not a regular file (a device, pipe or directory cannot be read as an input)"
+#: An input larger than the cap.
+MSG_TOO_BIG = "file too large ({size} bytes; at most {cap} bytes)"
+
+
+def read_capped(path: str | os.PathLike, cap: int = READ_CAP_BYTES) -> bytes:
+    """The bytes of the regular file ``path``, at most ``cap`` bytes.
+
+    Why: ``/dev/zero`` or a FIFO given as a scenario or plan would be read forever (then
+    MemoryError). Raises OSError naming ``path``: missing or unreadable, not a regular file
+    (checked on the open descriptor, so a symlink to a device is refused too), or larger
+    than ``cap``.
+    """
+    where = str(path)
+    try:
+        fd = os.open(path, os.O_RDONLY | getattr(os, "O_NONBLOCK", 0))
+    except OSError as exc:
+        raise OSError(exc.errno, exc.strerror, where) from None
+    try:
+        st = os.fstat(fd)
+        if not stat.S_ISREG(st.st_mode):
+            raise OSError(errno.EINVAL, MSG_NOT_REGULAR, where)
+        if st.st_size > cap:
+            raise OSError(errno.EFBIG, MSG_TOO_BIG.format(size=st.st_size, cap=cap), where)
+        chunks, total = [], 0
+        while True:
+            chunk = os.read(fd, min(1 << 20, cap + 1 - total))
+            if not chunk:
+                break
+            chunks.append(chunk)
+            total += len(chunk)
+            if total > cap:  # grew while reading
+                raise OSError(errno.EFBIG, MSG_TOO_BIG.format(size=total, cap=cap), where)
+        return b"".join(chunks)
+    finally:
+        os.close(fd)
+
+
+#: Longest name :func:`safe_name` returns [characters].
+SAFE_NAME_MAX = 100
+
+
+def safe_name(name: str, default: str = "scenario") -> str:
+    """``name`` made safe as one file-name component: every character but letters, digits,
+    ``.``, ``_`` and ``-`` becomes ``_``, leading dots are dropped, at most
+    :data:`SAFE_NAME_MAX` characters, ``default`` if nothing is left.
+
+    Why: a scenario ``name = "../../x"`` must not steer ``demo --out DIR`` outside DIR."""
+    cleaned = "".join(c if (c.isascii() and c.isalnum()) or c in "._-" else "_" for c in str(name))
+    cleaned = cleaned.lstrip(".")[:SAFE_NAME_MAX]
+    return cleaned or default
 
 
 #: ``staged_outputs`` was given the same destination twice.
@@ -134,4 +208,6 @@ def _umask() -> int:
     return mask
 
 
-__all__ = ["atomic_write", "staged_outputs", "MSG_STAGE_TWICE"]
+__all__ = ["atomic_write", "check_written", "safe_name", "SAFE_NAME_MAX", "read_capped", "READ_CAP_BYTES",
+           "staged_outputs", "MSG_STAGE_TWICE",
+           "MSG_NOT_REGULAR", "MSG_SHORT_WRITE", "MSG_TOO_BIG"]

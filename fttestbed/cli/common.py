@@ -16,11 +16,15 @@ Why one module: every command reports errors and exits the same way (README "Exi
 from __future__ import annotations
 
 import argparse
+import os
 import sys
+from collections.abc import Mapping, Sequence
+from pathlib import Path
 from typing import NoReturn
 
 import numpy as np
 
+from ..errors import InputError
 from ..io import atomic_write
 
 PROG = "fttestbed"
@@ -114,6 +118,28 @@ def seed_int(text: str) -> int:
     return _int_at_least(text, 0, "a seed (integer >= 0)")
 
 
+def check_outputs(inputs: Sequence[str | os.PathLike | None],
+                  outputs: Mapping[str, str | os.PathLike | None]) -> None:
+    """InputError if an output (``{option: path}``) is one of the ``inputs`` (the same resolved
+    path or the same file), so ``plan s.toml -o s.toml`` cannot overwrite its scenario; call it
+    before any work."""
+    ins = [Path(p) for p in inputs if p is not None]
+    for option, out in outputs.items():
+        if out is None or str(out) == "-":
+            continue
+        o = Path(out)
+        for i in ins:
+            same = o.resolve() == i.resolve()
+            if not same and o.exists() and i.exists():
+                try:
+                    same = os.path.samefile(o, i)
+                except OSError:
+                    same = False
+            if same:
+                raise InputError(f"{option}: {str(out)!r} is an input of this command ({str(i)!r}); "
+                                 "choose another output file")
+
+
 def print_warning(text: str) -> None:
     """Print ``fttestbed: warning: <text>`` on stderr (one line)."""
     print(f"{PROG}: warning: {_one_line(text)}", file=sys.stderr)
@@ -124,6 +150,7 @@ def print_error(exc: BaseException) -> None:
     print(f"{PROG}: error: {error_message(exc)}", file=sys.stderr)
 
 
-__all__ = ["error_message", "EXIT_ERROR", "EXIT_FAILED", "EXIT_INTERRUPT", "EXIT_OK", "finite_float", "joint_pair",
+__all__ = ["check_outputs", "error_message", "EXIT_ERROR", "EXIT_FAILED", "EXIT_INTERRUPT", "EXIT_OK", "finite_float",
+           "joint_pair",
            "positive_int", "nonneg_int", "Parser", "print_error", "print_warning", "PROG", "seed_int", "trial_exit",
            "UsageError", "write_or_print"]

@@ -20,9 +20,9 @@ from pathlib import Path
 import numpy as np
 
 from ..resources import DEFAULT_SCENARIO
-from .common import EXIT_FAILED, seed_int, trial_exit
+from .common import EXIT_FAILED, check_outputs, seed_int, trial_exit
 from .sim import outcome_lines, render_outcome
-from ..io import atomic_write, staged_outputs
+from ..io import atomic_write, safe_name, staged_outputs
 from ..planning.plan_record import timing_path
 from ..planning.planner import plan as make_plan
 from ..scenario.format import load_scenario
@@ -30,6 +30,8 @@ from ..sim.failure import LockedJointFailure
 from ..sim.trial import simulate
 from ..viz.plot import plot_failure_surface
 
+#: The suffixes of the demo's files after the scenario's (safe) name.
+DEMO_SUFFIXES = ("_plan.json", "_plan.timing.json", "_fig4.png", "_trajectory.npz", ".mp4")
 #: Exit code of a demo whose simulated arm did not reach the goal cleanly (common.EXIT_FAILED).
 EXIT_NOT_REACHED = EXIT_FAILED
 
@@ -54,11 +56,12 @@ def _setup_demo(sub) -> None:
 def _cmd_demo(args) -> int:
     out_dir = Path(args.out)
     scenario = load_scenario(args.scenario)  # before creating anything
-    name = scenario.name
+    name = safe_name(scenario.name)  # one file-name component: never a path outside DIR
+    check_outputs([args.scenario], {"--out": out_dir / f"{name}{s}" for s in DEMO_SUFFIXES})
     with staged_outputs() as stage:
         plan_json = stage(out_dir / f"{name}_plan.json")
         timing_json = stage(timing_path(out_dir / f"{name}_plan.json"))
-        fig_png, npz, mp4 = (stage(out_dir / f"{name}{suffix}") for suffix in ("_fig4.png", "_trajectory.npz", ".mp4"))
+        fig_png, npz, mp4 = (stage(out_dir / f"{name}{suffix}") for suffix in DEMO_SUFFIXES[2:])
         print(f"1. plan {args.scenario} ({scenario.robot.name}, {len(scenario.obstacles)} obstacles)")
         plan = make_plan(scenario).bound(scenario, scenario.planner.seed)
         atomic_write(plan_json, plan.to_json())

@@ -19,7 +19,7 @@ import argparse
 
 import numpy as np
 
-from .common import EXIT_OK, finite_float, joint_pair, nonneg_int
+from .common import EXIT_OK, check_outputs, finite_float, joint_pair, nonneg_int
 from ..io import atomic_write, staged_outputs
 from ..planning.plan_record import PlanRecord, timing_path
 from ..planning.planner import plan
@@ -54,6 +54,7 @@ def _positive_seconds(text: str) -> float:
 
 
 def _cmd_plan(args: argparse.Namespace) -> int:
+    check_outputs([args.scenario], {"--output": args.output, "--output (timings)": timing_path(args.output)})
     with staged_outputs() as stage:  # an unwritable -o fails before planning
         out_plan, out_timing = stage(args.output), stage(timing_path(args.output))
         s = load_scenario(args.scenario)
@@ -91,6 +92,7 @@ def _setup_plot(sub: argparse._SubParsersAction) -> None:
 
 
 def _cmd_plot(args: argparse.Namespace) -> int:
+    check_outputs([args.plan, args.trajectory], {"--output": args.output})
     d = PlanRecord.read_json(args.plan)  # the plan codec's reader: format checked, one-line errors
     written = plot_failure_surface(d, args.output, pairs=args.pairs, trajectory=args.trajectory)
     print(f"wrote {written}")

@@ -17,14 +17,16 @@ lock is reported as an expected miss), 2 on bad input; outputs are staged.
 from __future__ import annotations
 
 import argparse
+import contextlib
 import json
+from collections.abc import Iterator
 from dataclasses import fields
 from pathlib import Path
 
 import numpy as np
 
 from ..errors import InputError
-from .common import print_warning, seed_int, trial_exit
+from .common import check_outputs, print_warning, seed_int, trial_exit
 from ..io import atomic_write, staged_outputs
 from ..planning.binding import verify_plan
 from ..planning.live_plan import Plan
@@ -34,7 +36,7 @@ from ..scenario.format import load_scenario
 from ..sim.failure import DEFAULT_KIND, draw_failure, failure_kind
 from ..sim.trial import simulate
 from ..sim.timing import nominal_duration
-from ..viz.render import Track, parse_size, render_compare, render_trajectory
+from ..viz.render import RenderError, Track, check_video_path, parse_size, render_compare, render_trajectory
 
 
 def failure_args(p: argparse.ArgumentParser) -> None:
@@ -174,6 +176,16 @@ def render_outcome(scenario, plan, out, path: str, gif: bool = False, snapshots:
     )
 
 
+@contextlib.contextmanager
+def _named(staged: Path, dest: str) -> Iterator[None]:
+    """Errors of the block name ``dest``, the file the user asked for, not its staged path."""
+    try:
+        yield
+    except RenderError as exc:
+        text = str(exc).replace(str(staged), dest).replace(str(staged.parent), str(Path(dest).parent))
+        raise RenderError(text) from None
+
+
 # --------------------------------------------------------------------- simulate
 def _setup_simulate(sub) -> None:
     p = sub.add_parser("simulate", help="execute a plan in MuJoCo with a locked-joint failure",
@@ -192,6 +204,10 @@ def _setup_simulate(sub) -> None:
 
 def _cmd_simulate(args) -> int:
     check_failure_args(args)
+    check_outputs([args.scenario, args.plan], {"--json": args.json, "--trajectory": args.trajectory,
+                                                "--video": args.video})
+    if args.video:
+        check_video_path(args.video, "--video")
     with staged_outputs() as stage:  # unwritable destinations fail here, before any work
         dest = {k: stage(v) for k, v in (("json", args.json), ("trajectory", args.trajectory),
                                           ("video", args.video)) if v}
@@ -203,7 +219,8 @@ def _cmd_simulate(args) -> int:
         if "trajectory" in dest:
             out.save_trajectory(dest["trajectory"])
         if "video" in dest:
-            render_outcome(scenario, plan, out, str(dest["video"]))
+            with _named(dest["video"], args.video):
+                render_outcome(scenario, plan, out, str(dest["video"]))
     if args.video:
         print(f"wrote {args.video}")
     return trial_exit(out)
@@ -232,14 +249,17 @@ def _setup_render(sub) -> None:
 def _cmd_render(args) -> int:
     size = parse_size(args.size)
     check_failure_args(args)
+    check_video_path(args.output, "--output")
+    check_outputs([args.scenario, args.plan], {"--output": args.output})
     with staged_outputs() as stage:  # an unwritable -o fails here: one line, exit 2, no ffmpeg
         video = stage(args.output)
         scenario, plan = load_or_plan(args)
         out = simulate(plan.scene, plan, failure=failure_from_args(args, plan), mode=args.mode)
         print("\n".join(outcome_lines(out)))
         healthy = simulate(plan.scene, plan, failure=None, mode=args.mode) if args.compare else None
-        r = render_outcome(scenario, plan, out, str(video), gif=args.gif, snapshots=args.snapshots,
-                           camera=args.camera, size=size, compare=healthy)
+        with _named(video, args.output):
+            r = render_outcome(scenario, plan, out, str(video), gif=args.gif, snapshots=args.snapshots,
+                               camera=args.camera, size=size, compare=healthy)
     snap = getattr(r, "snapshot_path", None)
     snap = None if snap is None else Path(args.output).parent / Path(snap).name
     print(f"wrote {args.output}" + (f" and {snap}" if snap else ""))

@@ -27,7 +27,7 @@ import numpy as np
 from ..collision.scene import Sphere
 from ..digest import sha256_of
 from ..errors import InputError, first_line
-from ..io import atomic_write
+from ..io import atomic_write, read_capped
 from ..kinematics.pose import Pose
 from ..kinematics.robot import ROBOTS, RobotSpec, check_joint_limits
 
@@ -360,9 +360,13 @@ class PlanRecord:
         """The dict of a plan.json file (format checked); InputError if missing or not a plan."""
         p = Path(path)
         try:
-            d = json.loads(p.read_text())
+            d = json.loads(read_capped(p).decode("utf-8"))
         except FileNotFoundError:
             raise InputError(MSG_PLAN_NO_FILE.format(path=str(p))) from None
+        except RecursionError:
+            raise InputError(MSG_PLAN_NOT_JSON.format(where=p, why="nested too deeply")) from None
+        except OSError as exc:  # not a regular file, too large, unreadable
+            raise InputError(f"{p}: cannot read plan: {exc.strerror or first_line(exc)}") from None
         except json.JSONDecodeError as exc:
             raise InputError(MSG_PLAN_NOT_JSON.format(where=p, why=f"{exc.msg} at line {exc.lineno}")) from None
         except UnicodeDecodeError as exc:

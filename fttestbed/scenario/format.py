@@ -30,6 +30,7 @@ import numpy as np
 from ..collision.probe import SphereProbe
 from ..collision.scene import Scene, Sphere
 from ..errors import FTError, RobotError, ScenarioError, first_line
+from ..io import read_capped
 from ..kinematics.ik import require_reachable
 from ..kinematics.pose import Pose
 from ..kinematics.robot import ROBOTS, TOOL_SITE, JointLimits, Robot, load_robot
@@ -44,6 +45,8 @@ from .validate import (MAX_ANGLE_DEG, MSG_NOT_STRING, check_bool, check_integer,
 # ----------------------------------------------------------------- message templates
 #: The file cannot be read (missing, a directory, not UTF-8).
 MSG_READ = "{where}: cannot read scenario file: {error}"
+#: Size cap of a scenario file [bytes] (a scenario is a few KiB; 16 MiB bounds a hostile one).
+SCENARIO_CAP_BYTES = 16 * 2**20
 #: tomllib's message, which ends in "(at line L, column C)".
 MSG_TOML = "{where}: TOML syntax error: {error}"
 MSG_NOT_TABLE_LIST = "{where}: {key}: expected an array of tables ([[{key}]]), got {value!r}"
@@ -350,11 +353,11 @@ def _parse_pose(d: Mapping, key: str, robot: Robot, where: str) -> tuple[Pose | 
         okey = given[0]
         if okey == "euler_zxz_deg":
             angles = check_numbers(t[okey], 3, f"{key}.{okey}", where, max_abs_deg=MAX_ANGLE_DEG)
-            return Pose.from_euler(pos, angles, "ZXZ"), None
+            return Pose.from_euler(pos.tolist(), angles.tolist(), "ZXZ"), None
         quat = check_numbers(t[okey], 4, f"{key}.{okey}", where)
         if np.linalg.norm(quat) < 1e-9:
             raise fail(MSG_ZERO_QUATERNION, where=where, key=f"{key}.{okey}", value=t[okey])
-        return Pose.from_quaternion(pos, quat), None
+        return Pose.from_quaternion(pos.tolist(), quat.tolist()), None
     for okey in ORIENTATION_KEYS:
         if okey in t:
             raise fail(MSG_ORIENTATION_FORBIDDEN, where=where, key=f"{key}.{okey}", robot=robot.name,
@@ -503,8 +506,9 @@ def load_scenario(path: str | Path) -> Scenario:
     where = str(path)
     p = Path(path)
     try:
-        with open(p, "rb") as f:
-            d = tomllib.load(f)
+        d = tomllib.loads(read_capped(p, SCENARIO_CAP_BYTES).decode("utf-8"))
+    except RecursionError:
+        raise fail(MSG_READ, where=where, error="nested too deeply") from None
     except tomllib.TOMLDecodeError as exc:
         raise fail(MSG_TOML, where=where, error=first_line(exc)) from None
     except UnicodeDecodeError as exc:

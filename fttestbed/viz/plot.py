@@ -18,6 +18,7 @@ from __future__ import annotations
 import io as _io
 import itertools
 import os
+import zipfile
 from pathlib import Path
 from typing import Any, NamedTuple
 from collections.abc import Mapping, Sequence
@@ -25,7 +26,7 @@ from collections.abc import Mapping, Sequence
 import numpy as np
 
 from ..errors import InputError, RobotError, first_line
-from ..io import atomic_write
+from ..io import atomic_write, read_capped
 from ..kinematics.robot import RobotSpec
 from ..planning.plan_record import PlanRecord
 
@@ -91,14 +92,18 @@ def load_trajectory(path: str | os.PathLike) -> ExecutedPath:
     if not p.is_file():
         raise InputError(MSG_TRAJ_FILE.format(path=str(p)))
     try:
-        with np.load(p, allow_pickle=False) as z:
+        data = read_capped(p)  # a regular file, size-capped
+    except OSError as exc:
+        raise InputError(f"trajectory: {str(p)!r}: {exc.strerror}") from None
+    try:
+        with np.load(_io.BytesIO(data), allow_pickle=False) as z:
             keys = sorted(z.files)
             if not {"time", "qpos", "fail_joint", "fail_time"} <= set(keys):
                 raise InputError(MSG_TRAJ_KEYS.format(path=str(p), keys=", ".join(keys) or "nothing"))
             t = np.asarray(z["time"], dtype=float).reshape(-1)
             q = np.asarray(z["qpos"], dtype=float)
             fj, ftime = int(z["fail_joint"]), float(z["fail_time"])
-    except (OSError, ValueError) as exc:
+    except (OSError, ValueError, TypeError, KeyError, EOFError, zipfile.BadZipFile) as exc:
         raise InputError(f"trajectory: {str(p)!r} is not a .npz file ({first_line(exc)})") from None
     if q.ndim != 2 or len(q) != len(t) or len(t) == 0:
         raise InputError(MSG_TRAJ_SHAPE.format(n=len(t), shape=q.shape))
@@ -217,7 +222,7 @@ def _limits_enforced(spec: RobotSpec) -> bool:
     if isinstance(spec.joint_limits, bool):
         return spec.joint_limits
     try:
-        return spec.load().joint_limits
+        return bool(spec.load().enforced.any())
     except (RobotError, OSError):
         return False
 

@@ -547,6 +547,9 @@ class _Mp4Writer:
                 os.fsync(fd)
             finally:
                 os.close(fd)
+            why = mp4_incomplete(self.tmp)
+            if why:  # ffmpeg may exit quietly on a full disk: the trailer (moov) is the proof
+                raise RenderError(f"render: {str(self.path)!r} is incomplete ({why}; disk full?)")
             os.replace(self.tmp, self.path)
         except BaseException:
             self._cleanup()
@@ -564,6 +567,34 @@ class _Mp4Writer:
             os.unlink(self.tmp)
         except OSError:
             pass
+
+
+def mp4_incomplete(path: str | os.PathLike) -> str | None:
+    """Why the mp4 file ``path`` is not a complete file, or None if it is.
+
+    Complete: its top-level ISO-BMFF boxes tile the file exactly and include ``moov`` (the
+    trailer ffmpeg writes last) and ``mdat``. A file cut short by a full disk (ENOSPC) or a
+    file-size limit fails this even when the encoder exits 0."""
+    size = os.path.getsize(path)
+    seen: set[bytes] = set()
+    pos = 0
+    with open(path, "rb") as f:
+        while pos < size:
+            f.seek(pos)
+            head = f.read(16)
+            if len(head) < 8:
+                return f"a truncated box at byte {pos}"
+            n = int.from_bytes(head[:4], "big")
+            if n == 1 and len(head) == 16:
+                n = int.from_bytes(head[8:16], "big")
+            elif n == 0:
+                n = size - pos
+            if n < 8 or pos + n > size:
+                return f"the box at byte {pos} runs past the end of the file"
+            seen.add(head[4:8])
+            pos += n
+    missing = [b.decode() for b in (b"moov", b"mdat") if b not in seen]
+    return f"no {' and no '.join(missing)} box" if missing else None
 
 
 def _half(frame: np.ndarray) -> np.ndarray:
@@ -615,9 +646,7 @@ def _check_common(opts: RenderOptions, out_path: Any):
     if caption is not None and not isinstance(caption, str):
         raise InputError(f"caption: expected a string, got {type(caption).__name__}")
     check_camera(camera)
-    out = Path(out_path)
-    if out.suffix.lower() not in VIDEO_SUFFIXES:
-        raise InputError(f"out_path: {str(out)!r} must end in one of {', '.join(VIDEO_SUFFIXES)}")
+    out = check_video_path(out_path)
     gif_only = out.suffix.lower() == ".gif"
     gif_path = out if gif_only else (out.with_suffix(".gif") if gif else None)
     snap = None
@@ -628,6 +657,15 @@ def _check_common(opts: RenderOptions, out_path: Any):
     elif snapshot_path is not None:
         raise InputError("snapshot_path: given without snapshots > 0")
     return fps, width, height, snapshots, hold, out, gif_only, gif_path, snap
+
+
+def check_video_path(out_path: Any, name: str = "out_path") -> Path:
+    """``out_path`` as a Path if it ends in a video suffix (.mp4, .gif), else InputError naming
+    ``name``; the CLI calls it before any simulation so a wrong suffix costs nothing."""
+    out = Path(out_path)
+    if out.suffix.lower() not in VIDEO_SUFFIXES:
+        raise InputError(f"{name}: {str(out)!r} must end in one of {', '.join(VIDEO_SUFFIXES)}")
+    return out
 
 
 def render_tracks(scene: Scene, tracks: Sequence[Track], out_path: str | os.PathLike,
@@ -884,6 +922,6 @@ def frame_time(scene: Scene, q: Sequence[float] | None = None, width: int = 640,
 
 __all__ = [
     "render_trajectory", "render_compare", "render_tracks", "RenderOptions", "Track", "Verdict", "RenderResult",
-    "RenderError", "frame_time",
+    "RenderError", "frame_time", "mp4_incomplete", "check_video_path",
     "scene_camera", "pixel_coords", "parse_size", "CAMERAS", "drawn_model",
 ]

@@ -1,0 +1,192 @@
+"""Issue #20 items 6-8 and the input/output errors: each reproduced, then refused with one line.
+
+Couplings (<equality> among the arm's joints), incomplete outputs (a full disk: RLIMIT_FSIZE
+in a subprocess), a false "unreachable" (IK outside the enforced limits), unbounded reads and
+integers, outputs that are inputs, names that leave the output folder, raw warnings.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import shutil
+import subprocess
+import sys
+import textwrap
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+import fttestbed as ft
+from fttestbed.cli.main import main
+from fttestbed.io import atomic_write, read_capped, safe_name
+from fttestbed.viz.render import mp4_incomplete
+
+ROOT = Path(__file__).resolve().parents[1]
+PLANAR = ROOT / "scenarios" / "planar3r_a.toml"
+ENV = {**os.environ, "PYTHONPATH": str(ROOT), "MUJOCO_GL": os.environ.get("MUJOCO_GL", "egl")}
+
+
+def run_limited(code: str, fsize: int, cwd: Path) -> subprocess.CompletedProcess:
+    """Run ``code`` in a fresh Python whose files may not grow past ``fsize`` bytes (a full disk)."""
+    pre = f"import resource; resource.setrlimit(resource.RLIMIT_FSIZE, ({fsize}, {fsize}))\n"
+    return subprocess.run([sys.executable, "-c", pre + textwrap.dedent(code)], cwd=cwd, env=ENV,
+                          capture_output=True, text=True, timeout=300)
+
+
+def cli(args, capsys) -> tuple[int, str, str]:
+    code = main([str(a) for a in args])
+    out = capsys.readouterr()
+    return code, out.out, out.err
+
+
+def one_error_line(err: str) -> str:
+    lines = [line for line in err.splitlines() if line.strip()]
+    assert len(lines) == 1 and lines[0].startswith("fttestbed: error: "), err
+    assert "Traceback" not in err
+    return lines[0]
+
+
+# ------------------------------------------------------------------ item 7: incomplete outputs
+def test_mp4_on_a_full_disk_is_an_error_and_leaves_no_file(tmp_path):
+    out = tmp_path / "v.mp4"
+    r = run_limited(f"""
+        import sys
+        from fttestbed.cli.main import main
+        sys.exit(main(["render", {str(PLANAR)!r}, "-o", {str(out)!r}, "--fail-joint", "none"]))
+    """, 64 * 1024, tmp_path)
+    assert r.returncode == 2, r.stderr
+    line = one_error_line(r.stderr)
+    assert "incomplete" in line and str(out) in line and ".fttestbed-stage" not in line
+    assert sorted(p.name for p in tmp_path.iterdir()) == []
+
+
+def test_simulate_video_on_a_full_disk_writes_nothing(tmp_path):
+    r = run_limited(f"""
+        import sys
+        from fttestbed.cli.main import main
+        sys.exit(main(["simulate", {str(PLANAR)!r}, "--video", "v.mp4", "--json", "o.json",
+                       "--fail-joint", "none"]))
+    """, 64 * 1024, tmp_path)
+    assert r.returncode == 2, r.stderr
+    assert "v.mp4" in one_error_line(r.stderr)
+    assert list(tmp_path.iterdir()) == []
+
+
+def test_atomic_write_on_a_full_disk_raises_and_leaves_no_file(tmp_path):
+    r = run_limited("""
+        from fttestbed.io import atomic_write
+        try:
+            atomic_write("big.bin", b"x" * 200_000)
+        except OSError as exc:
+            print("OSError", exc.filename)
+    """, 64 * 1024, tmp_path)
+    assert r.stdout.strip() == "OSError big.bin", r.stdout + r.stderr
+    assert list(tmp_path.iterdir()) == []
+
+
+def test_mp4_check_tells_complete_from_truncated(tmp_path):
+    good = tmp_path / "good.mp4"
+    ft_scene = ft.Scene(ft.load_robot("planar3r"), [])
+    q0 = ft_scene.robot.home
+    t = np.linspace(0, 0.5, 6)
+    q = q0 + np.outer(t, np.ones(3) * 0.2)
+    ft.render_trajectory(ft_scene, t, q, good, width=64, height=48)
+    assert mp4_incomplete(good) is None
+    data = good.read_bytes()
+    cut = tmp_path / "cut.mp4"
+    cut.write_bytes(data[: len(data) // 2])
+    assert mp4_incomplete(cut) is not None
+
+
+# ------------------------------------------------------------------ reads: size cap, regular files
+@pytest.mark.parametrize("argv", [
+    ["plan", "/dev/zero", "-o", "{tmp}/p.json"],
+    ["simulate", str(PLANAR), "--plan", "/dev/zero"],
+    ["plot", "/dev/zero", "-o", "{tmp}/f.png"],
+    ["scenario", "check", "/dev/zero"],
+])
+def test_device_inputs_are_refused_in_one_line(argv, tmp_path, capsys):
+    code, _, err = cli([a.format(tmp=tmp_path) for a in argv], capsys)
+    assert code == 2
+    assert "not a regular file" in one_error_line(err)
+    assert list(tmp_path.iterdir()) == []
+
+
+def test_read_capped_refuses_large_and_fifo(tmp_path):
+    big = tmp_path / "big"
+    big.write_bytes(b"0" * 2048)
+    assert read_capped(big, 4096) == b"0" * 2048
+    with pytest.raises(OSError, match="too large"):
+        read_capped(big, 1024)
+    fifo = tmp_path / "fifo"
+    os.mkfifo(fifo)
+    with pytest.raises(OSError, match="not a regular file"):
+        read_capped(fifo)
+
+
+def test_deeply_nested_plan_json_is_one_line(tmp_path, capsys):
+    deep = tmp_path / "deep.json"
+    deep.write_text("[" * 200_000 + "]" * 200_000)
+    code, _, err = cli(["plot", deep, "-o", tmp_path / "f.png"], capsys)
+    assert code == 2 and "nested too deeply" in one_error_line(err)
+
+
+@pytest.mark.parametrize("content", [b"PK\x03\x04garbage", b"garbage", b""])
+def test_garbage_trajectory_is_one_line(content, tmp_path, capsys):
+    plan_json = tmp_path / "p.json"
+    assert cli(["plan", PLANAR, "-o", plan_json], capsys)[0] == 0
+    bad = tmp_path / "g.npz"
+    bad.write_bytes(content)
+    code, _, err = cli(["plot", plan_json, "-o", tmp_path / "f.png", "--trajectory", bad], capsys)
+    assert code == 2 and "trajectory" in one_error_line(err)
+    assert not (tmp_path / "f.png").exists()
+
+
+# ------------------------------------------------------------------ security: outputs, names
+def test_outputs_that_are_inputs_are_refused(tmp_path, capsys):
+    s = tmp_path / "s.toml"
+    shutil.copy(PLANAR, s)
+    before = s.read_bytes()
+    link = tmp_path / "l.toml"
+    link.symlink_to(s)
+    for argv in (["plan", s, "-o", s], ["simulate", s, "--json", s], ["simulate", s, "--trajectory", link],
+                 ["render", s, "-o", tmp_path / "s.mp4", "--plan", tmp_path / "s.mp4"]):
+        code, _, err = cli(argv, capsys)
+        assert code == 2, argv
+        assert "is an input of this command" in one_error_line(err) or "mp4" in err
+    assert s.read_bytes() == before
+
+
+def test_render_suffix_checked_before_any_work(tmp_path, capsys, monkeypatch):
+    import fttestbed.cli.sim as sim_cli
+
+    def boom(*a, **k):
+        raise AssertionError("loaded the scenario before checking the output suffix")
+
+    monkeypatch.setattr(sim_cli, "load_scenario", boom)
+    for argv in (["render", PLANAR, "-o", tmp_path / "v.txt"], ["simulate", PLANAR, "--video", tmp_path / "v.txt"]):
+        code, _, err = cli(argv, capsys)
+        assert code == 2 and "'" + str(tmp_path / "v.txt") + "'" in one_error_line(err)
+        assert "stage" not in err
+    assert list(tmp_path.iterdir()) == []
+
+
+@pytest.mark.parametrize("name,expected", [("../../x", "_.._x"), ("a/b", "a_b"), ("..", "scenario"),
+                                           ("", "scenario"), (".hidden", "hidden"), ("ok-1.2_x", "ok-1.2_x")])
+def test_safe_name_is_one_component(name, expected):
+    got = safe_name(name)
+    assert got == expected
+    assert "/" not in got and not got.startswith(".")
+
+
+def test_demo_never_writes_outside_its_folder(tmp_path, capsys):
+    s = tmp_path / "s.toml"
+    s.write_text(PLANAR.read_text().replace('name = "planar3r_a"', 'name = "../../x"'))
+    out = tmp_path / "a" / "b"
+    code, _, err = cli(["demo", "--scenario", s, "--out", out], capsys)
+    assert code == 0, err
+    outside = [p for p in tmp_path.rglob("*") if p.is_file() and out not in p.parents and p != s]
+    assert outside == []
+    assert len(list(out.iterdir())) == 6
