@@ -7,7 +7,6 @@ integers, outputs that are inputs, names that leave the output folder, raw warni
 
 from __future__ import annotations
 
-import json
 import os
 import shutil
 import subprocess
@@ -20,7 +19,7 @@ import pytest
 
 import fttestbed as ft
 from fttestbed.cli.main import main
-from fttestbed.io import atomic_write, read_capped, safe_name
+from fttestbed.io import read_capped, safe_name
 from fttestbed.viz.render import mp4_incomplete
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -190,3 +189,76 @@ def test_demo_never_writes_outside_its_folder(tmp_path, capsys):
     outside = [p for p in tmp_path.rglob("*") if p.is_file() and out not in p.parents and p != s]
     assert outside == []
     assert len(list(out.iterdir())) == 6
+
+
+# ------------------------------------------------------------------ item 6: couplings
+COUPLED = """<mujoco model="coupled">
+  <worldbody>
+    <body name="link1">
+      <joint name="j1" type="hinge" axis="0 0 1"/>
+      <geom type="capsule" fromto="0 0 0 0.5 0 0" size="0.02"/>
+      <body name="link2" pos="0.5 0 0">
+        <joint name="j2" type="hinge" axis="0 0 1"/>
+        <geom type="capsule" fromto="0 0 0 0.4 0 0" size="0.02"/>
+        <body name="link3" pos="0.4 0 0">
+          <joint name="j3" type="hinge" axis="0 0 1"/>
+          <geom type="capsule" fromto="0 0 0 0.3 0 0" size="0.02"/>
+          <site name="tool" pos="0.3 0 0"/>
+          <body name="finger_a" pos="0.3 0 0">
+            <joint name="fa" type="slide" axis="0 1 0" range="0 0.02"/>
+            <geom type="box" size="0.01 0.01 0.01"/>
+          </body>
+          <body name="finger_b" pos="0.3 0 0">
+            <joint name="fb" type="slide" axis="0 -1 0" range="0 0.02"/>
+            <geom type="box" size="0.01 0.01 0.01"/>
+          </body>
+        </body>
+      </body>
+    </body>
+  </worldbody>
+  <custom><text name="fttestbed.task" data="xy"/></custom>
+  {extra}
+</mujoco>
+"""
+
+
+@pytest.mark.parametrize("extra,joints", [
+    ('<equality><joint name="c12" joint1="j1" joint2="j2"/></equality>', "j1, j2"),
+    ('<equality><joint joint1="j3" joint2="fa"/></equality>', "j3"),
+    ('<tendon><fixed name="t"><joint joint="j1" coef="1"/><joint joint="j2" coef="-1"/></fixed></tendon>'
+     '<equality><tendon name="ct" tendon1="t"/></equality>', "j1, j2"),
+    ('<equality><weld name="w" body1="link3"/></equality>', "j1, j2, j3"),
+    ('<equality><connect name="cn" body1="link2" body2="link3" anchor="0 0 0"/></equality>', "j3"),
+    ('<equality><weld body1="finger_a" body2="link1"/></equality>', "j2, j3"),
+])
+def test_couplings_among_arm_joints_are_refused(extra, joints, tmp_path):
+    f = tmp_path / "coupled.xml"
+    f.write_text(COUPLED.format(extra=extra))
+    with pytest.raises(ft.RobotError) as err:
+        ft.load_robot(f)
+    msg = str(err.value)
+    assert "\n" not in msg and "couples the arm's joints" in msg and f"({joints})" in msg
+
+
+@pytest.mark.parametrize("extra", [
+    "",
+    '<equality><joint name="fingers" joint1="fa" joint2="fb"/></equality>',
+    '<equality><weld body1="finger_a" body2="finger_b"/></equality>',
+    '<equality><joint joint1="j1" joint2="j2" active="false"/></equality>',
+    '<tendon><fixed name="t"><joint joint="fa" coef="1"/><joint joint="fb" coef="1"/></fixed></tendon>'
+    '<equality><tendon tendon1="t"/></equality>',
+])
+def test_couplings_off_the_arm_are_allowed(extra, tmp_path):
+    f = tmp_path / "fingers.xml"
+    f.write_text(COUPLED.format(extra=extra))
+    assert ft.load_robot(f).dof == 5
+
+
+def test_menagerie_finger_couplings_are_not_refused(tmp_path):
+    data = ROOT / "tests" / "data" / "menagerie"
+    assert ft.load_robot(data / "xarm7.xml", tool_site="link_tcp").dof == 13
+    panda = (data / "panda.xml").read_text().replace(
+        '<body name="hand" quat="0.9238795 0 0 -0.3826834">',
+        '<body name="hand" quat="0.9238795 0 0 -0.3826834"><site name="tool" pos="0 0 0.1"/>', 1)
+    (tmp_path / "panda.xml").write_text(panda)
+    assert ft.load_robot(tmp_path / "panda.xml").dof == 9
