@@ -262,3 +262,81 @@ def test_menagerie_finger_couplings_are_not_refused(tmp_path):
         '<body name="hand" quat="0.9238795 0 0 -0.3826834"><site name="tool" pos="0 0 0.1"/>', 1)
     (tmp_path / "panda.xml").write_text(panda)
     assert ft.load_robot(tmp_path / "panda.xml").dof == 9
+
+
+# ------------------------------------------------------------------ item 8: a false "unreachable"
+TIGHT = """<mujoco model="tight">
+  <worldbody>
+    <body name="l1">
+      <joint name="j1" type="hinge" axis="0 0 1" range="-0.1 0.1" limited="true"/>
+      <geom type="capsule" fromto="0 0 0 1 0 0" size="0.02"/>
+      <body name="l2" pos="1 0 0">
+        <joint name="j2" type="hinge" axis="0 0 1" range="-0.1 0.1" limited="true"/>
+        <geom type="capsule" fromto="0 0 0 0.8 0 0" size="0.02"/>
+        <body name="l3" pos="0.8 0 0">
+          <joint name="j3" type="hinge" axis="0 0 1" range="-0.1 0.1" limited="true"/>
+          <geom type="capsule" fromto="0 0 0 0.6 0 0" size="0.02"/>
+          <site name="tool" pos="0.6 0 0"/>
+        </body>
+      </body>
+    </body>
+  </worldbody>
+  <custom><text name="fttestbed.task" data="xy"/></custom>
+</mujoco>
+"""
+
+
+def test_panda_a_check_agrees_with_the_planner(capsys):
+    code, out, err = cli(["scenario", "check", ROOT / "scenarios" / "panda_a.toml"], capsys)
+    assert code == 0, err
+    assert "panda_a.toml: ok" in out
+
+
+def test_check_says_reachable_only_outside_the_limits(tmp_path, capsys):
+    (tmp_path / "tight.xml").write_text(TIGHT)
+    robot = ft.load_robot(tmp_path / "tight.xml")
+    x, y = robot.forward(np.array([1.0, 1.0, 1.0])).position[:2]  # far outside +-0.1 rad
+    s = tmp_path / "s.toml"
+    s.write_text(f'name = "tight"\nrobot = "tight.xml"\njoint_limits = true\n[start]\nconfiguration_deg = [0, 0, 0]\n'
+                 f'[goal]\nposition = [{x:.6f}, {y:.6f}]\n')
+    code, _, err = cli(["scenario", "check", s], capsys)
+    assert code == 2
+    line = one_error_line(err)
+    assert "reachable by robot 'tight' only outside its enforced joint limits" in line
+    far = tmp_path / "far.toml"
+    far.write_text(s.read_text().replace(f"position = [{x:.6f}, {y:.6f}]", "position = [5.0, 0.0]"))
+    code, _, err = cli(["scenario", "check", far], capsys)
+    assert code == 2 and "is unreachable by robot 'tight' (best task residual" in one_error_line(err)
+
+
+def readme_api_block() -> str:
+    text = (ROOT / "README.md").read_text()
+    head = text.index("From Python, the flat API")
+    start = text.index("```python\n", head) + len("```python\n")
+    return text[start:text.index("```", start)]
+
+
+def test_readme_api_block_runs(monkeypatch):
+    """The README's API block runs as written (from the checkout root), and the random scenario
+    its comment offers plans quickly (issue #20 item 8: seed 3 ended in PlanningError)."""
+    import re
+
+    block = readme_api_block()
+    monkeypatch.chdir(ROOT)
+    namespace: dict = {}
+    exec(compile(block, "README.md", "exec"), namespace)  # noqa: S102 - our own README
+    assert namespace["out"].reached
+    seed = int(re.search(r"ft\.random_scenario\(seed=(\d+)\)", block).group(1))
+    plan = ft.plan(ft.random_scenario(seed=seed), time_budget_s=20)
+    assert plan.tolerant_joints
+
+
+def test_api_entry_arguments_raise_ft_errors(pa10):
+    with pytest.raises(ft.InputError, match=r"scenario: expected a Scenario, got the path 'path.toml'"):
+        ft.plan("path.toml")
+    with pytest.raises(ft.InputError, match=r"scenario: expected a Scenario .* got NoneType"):
+        ft.plan(None)
+    with pytest.raises(ft.InputError, match=r"^pose: expected fttestbed.Pose"):
+        ft.self_motion_manifolds(pa10, "x", rng=np.random.default_rng(0))
+    with pytest.raises(ft.InputError, match=r"^robot: expected fttestbed.Robot"):
+        ft.self_motion_manifolds("pa10", "x", rng=np.random.default_rng(0))

@@ -393,6 +393,10 @@ def self_motion_manifolds(
     from it). Deterministic for a given ``rng`` state. Raises UnreachableError if no seed
     reaches the pose.
     """
+    if not isinstance(robot, Robot):
+        raise InputError(f"robot: expected fttestbed.Robot (ft.load_robot), got {type(robot).__name__}")
+    if not isinstance(pose, Pose):
+        raise InputError(f"pose: expected fttestbed.Pose (e.g. plan.goal_pose), got {type(pose).__name__}")
     if not isinstance(rng, np.random.Generator):
         raise InputError(f"rng: expected numpy.random.Generator, got {type(rng).__name__}")
     _check_trace_args(robot, gap)

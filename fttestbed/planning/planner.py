@@ -21,6 +21,7 @@ each step is in docs/planning.md.
 from __future__ import annotations
 
 import heapq
+import os
 import sys
 import time
 from dataclasses import dataclass, field, replace
@@ -210,11 +211,23 @@ class SearchProgress:
         self.deadline.check(self.stage, self.tried)
 
 
+def _check_scenario_arg(scenario: object) -> None:
+    """InputError unless ``scenario`` is a Scenario (a path is named: load it first). Duck-typed:
+    planning sits below the scenario package and must not import it."""
+    if isinstance(scenario, (str, os.PathLike)):
+        raise InputError(f"scenario: expected a Scenario, got the path {str(scenario)!r}; "
+                         "load it first: ft.plan(ft.load_scenario(path))")
+    if not all(hasattr(scenario, a) for a in ("planner", "robot", "scene", "goal_pose", "start_config")):
+        raise InputError(f"scenario: expected a Scenario (ft.load_scenario or ft.random_scenario), "
+                         f"got {type(scenario).__name__}")
+
+
 def plan(scenario: Scenario, rng: np.random.Generator | None = None, time_budget_s: float | None = None) -> Plan:
     """Plan a failure-tolerant motion for a scenario (see module docstring); PlanningError if none.
 
     ``time_budget_s`` [s] overrides ``scenario.planner.time_budget_s`` (CLI ``--time-budget``);
     it bounds the search only, so it is not part of the plan's input binding."""
+    _check_scenario_arg(scenario)
     opts = scenario.planner
     t0 = time.perf_counter()
     if time_budget_s is not None:

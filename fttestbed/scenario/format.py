@@ -31,7 +31,8 @@ from ..collision.probe import SphereProbe
 from ..collision.scene import Scene, Sphere
 from ..errors import FTError, RobotError, ScenarioError, first_line
 from ..io import read_capped
-from ..kinematics.ik import require_reachable
+from ..kinematics.batch import BatchKinematics
+from ..kinematics.ik import IK_TOL, SUCCESS_FLOOR, random_configuration, solve_ik_batch
 from ..kinematics.pose import Pose
 from ..kinematics.robot import ROBOTS, TOOL_SITE, JointLimits, Robot, load_robot
 from ..kinematics.task import TaskKind
@@ -45,6 +46,15 @@ from .validate import (MAX_ANGLE_DEG, MSG_NOT_STRING, check_bool, check_integer,
 # ----------------------------------------------------------------- message templates
 #: The file cannot be read (missing, a directory, not UTF-8).
 MSG_READ = "{where}: cannot read scenario file: {error}"
+#: IK seeds of :meth:`Scenario.check_reachable` (one batch; about 0.15 s for the Panda).
+REACH_SEEDS = 256
+#: check_reachable: no IK solution at all.
+MSG_NO_IK = ("{what}: position {pos} [m] is unreachable by robot {robot!r} (best task residual {res:.3g} "
+             "after {seeds} IK seeds)")
+#: check_reachable: solutions exist, but only outside the enforced joint limits.
+MSG_OUTSIDE_LIMITS = ("{what}: position {pos} [m] is reachable by robot {robot!r} only outside its enforced "
+                      "joint limits ({n} of {seeds} IK seeds solved it, each violating joint(s) {joints}); "
+                      "unreachable within the limits")
 #: Size cap of a scenario file [bytes] (a scenario is a few KiB; 16 MiB bounds a hostile one).
 SCENARIO_CAP_BYTES = 16 * 2**20
 #: tomllib's message, which ends in "(at line L, column C)".
@@ -150,20 +160,31 @@ class Scenario:
         m = self.planner.margin_m if margin is None else margin
         return Scene(self.robot, self.obstacles, margin=m, self_collision=self.self_collision, floor=self.floor)
 
-    def check_reachable(self, n_seeds: int = 24) -> None:
-        """Raise ScenarioError if IK finds no solution of the start or goal pose.
+    def check_reachable(self, n_seeds: int = REACH_SEEDS) -> None:
+        """Raise ScenarioError if the start or goal pose has no IK solution within the enforced
+        joint limits, saying which: unreachable, or reachable only outside the limits.
 
-        Deterministic: the IK seeds come from ``default_rng(planner.seed)``.
+        The search is the planner's (``solve_ik_batch``: the same iterations and success rule,
+        limits included) from ``n_seeds`` uniform seeds inside the limits. Deterministic: the
+        seeds come from ``default_rng(planner.seed)``.
         """
         rng = np.random.default_rng(self.planner.seed)
         where = self.path or self.name
+        kin = BatchKinematics(self.robot)
         for what, pose in (("start", self.start_pose), ("goal", self.goal_pose)):
             if pose is None:
                 continue
-            try:
-                require_reachable(self.robot, pose, rng, what=what, n_seeds=n_seeds)
-            except FTError as exc:
-                raise ScenarioError(MSG_UNREACHABLE.format(where=where, error=exc)) from None
+            Q, ok, res = solve_ik_batch(kin, pose, random_configuration(self.robot, rng, n_seeds))
+            if ok.any():
+                continue
+            pos = np.round(pose.position, 4).tolist()
+            solved = res < max(IK_TOL, SUCCESS_FLOOR)
+            if solved.any():
+                err = MSG_OUTSIDE_LIMITS.format(what=what, pos=pos, robot=self.robot.name, n=int(solved.sum()),
+                                                seeds=n_seeds, joints=_violated(self.robot, Q[solved]))
+            else:
+                err = MSG_NO_IK.format(what=what, pos=pos, robot=self.robot.name, res=float(res.min()), seeds=n_seeds)
+            raise ScenarioError(MSG_UNREACHABLE.format(where=where, error=err))
 
     # ----------------------------------------------------------- serialisation
     def robot_ref(self) -> str | dict:
@@ -499,6 +520,12 @@ def scenario_from_dict(
         floor=floor,
         obstacles_random=rand,
     )
+
+
+def _violated(robot: Robot, Q: np.ndarray) -> str:
+    """The 1-based joints outside their enforced limits in any row of ``Q`` (N, dof), as text."""
+    out = np.any(robot.outside_limits(Q), axis=0) if Q.ndim == 2 else robot.outside_limits(Q)
+    return ", ".join(str(j + 1) for j in np.flatnonzero(out)) or "none"
 
 
 def load_scenario(path: str | Path) -> Scenario:
