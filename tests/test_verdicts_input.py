@@ -340,3 +340,30 @@ def test_api_entry_arguments_raise_ft_errors(pa10):
         ft.self_motion_manifolds(pa10, "x", rng=np.random.default_rng(0))
     with pytest.raises(ft.InputError, match=r"^robot: expected fttestbed.Robot"):
         ft.self_motion_manifolds("pa10", "x", rng=np.random.default_rng(0))
+
+
+# ------------------------------------------------------------------ integers with an upper bound
+@pytest.mark.parametrize("key,value,bound", [("ik_seeds", 1_000_000_000, "<= 100000"),
+                                             ("path_samples", 100_000_000, "<= 10000"),
+                                             ("max_pairs", 10**30, "<= 10000"),
+                                             ("seed", 2**64, "<= 9223372036854775807")])
+def test_huge_planner_integers_are_refused(key, value, bound, tmp_path, capsys):
+    s = tmp_path / "s.toml"
+    s.write_text(PLANAR.read_text() + f"[planner]\n{key} = {value}\n")
+    code, _, err = cli(["plan", s, "-o", tmp_path / "p.json"], capsys)
+    assert code == 2
+    assert f"planner.{key}: must be {bound}, got {value}" in one_error_line(err)
+    assert not (tmp_path / "p.json").exists()
+
+
+@pytest.mark.parametrize("argv", [
+    ["measure", "--robot", "pa10", "--samples", "1000000000"],
+    ["audit", str(PLANAR), "--path", "x.npz", "--instants", "10000000", "-o", "a.json"],
+    ["render", str(PLANAR), "-o", "v.mp4", "--snapshots", "100000"],
+    ["plan", str(PLANAR), "-o", "p.json", "--seed", str(2**70)],
+])
+def test_huge_cli_integers_are_refused_before_any_work(argv, tmp_path, capsys, monkeypatch):
+    monkeypatch.chdir(tmp_path)
+    code, _, err = cli(argv, capsys)
+    assert code == 2 and "expected " in one_error_line(err) and ".." in err
+    assert list(tmp_path.iterdir()) == []

@@ -19,7 +19,7 @@ import json
 
 import numpy as np
 
-from .common import EXIT_OK, finite_float, nonneg_int, positive_int
+from .common import EXIT_OK, bounded_int, finite_float, nonneg_int, positive_int
 from ..experiments.audit import DEFAULT_PLANNER, DEFAULT_TIME_LIMIT, audit
 from ..experiments.audit_ompl import PLANNERS
 from ..experiments.audit_paths import PATH_POSE_TOL
@@ -27,6 +27,9 @@ from ..io import atomic_write, staged_outputs
 from ..planning.plan_record import PlanRecord
 from ..scenario.format import load_scenario
 from ..viz.audit_plot import plot_audit
+
+#: Largest --instants (each instant runs one OMPL query per audited joint).
+MAX_INSTANTS = 2000
 
 
 def _joint_list(text: str) -> list[int]:
@@ -52,8 +55,8 @@ def _setup_audit(sub: argparse._SubParsersAction) -> None:
     src.add_argument("--path", metavar="FILE",
                      help="audit a path file: .npz with array 'qpos' or .csv rows, (T, dof) joint positions "
                           f"[rad]; first row on the start pose, last on the goal pose (within {PATH_POSE_TOL:g})")
-    p.add_argument("--instants", type=positive_int, default=None, metavar="N",
-                   help="instants along the path, >= 2 (default: one per path row)")
+    p.add_argument("--instants", type=bounded_int(1, MAX_INSTANTS), default=None, metavar="N",
+                   help=f"instants along the path, 2..{MAX_INSTANTS} (default: one per path row)")
     p.add_argument("--joints", type=_joint_list, default=None, metavar="J,J,...",
                    help="1-based joints to audit (default: all)")
     p.add_argument("--time-limit", type=finite_float, default=DEFAULT_TIME_LIMIT, metavar="S",

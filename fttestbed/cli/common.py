@@ -18,7 +18,7 @@ from __future__ import annotations
 import argparse
 import os
 import sys
-from collections.abc import Mapping, Sequence
+from collections.abc import Callable, Mapping, Sequence
 from pathlib import Path
 from typing import NoReturn
 
@@ -59,15 +59,27 @@ def error_message(exc: BaseException) -> str:
     return _one_line(str(exc) or type(exc).__name__)
 
 
-def _int_at_least(text: str, low: int, what: str) -> int:
-    """``int(text)`` if it is >= ``low``, else an argparse error ``expected <what>, got '<text>'``."""
+def _int_at_least(text: str, low: int, what: str, high: int | None = None) -> int:
+    """``int(text)`` if it is in ``low..high``, else an argparse error ``expected <what>, got '<text>'``."""
     try:
         value = int(text)
     except ValueError:
         raise argparse.ArgumentTypeError(f"expected {what}, got {text!r}") from None
-    if value < low:
+    if value < low or (high is not None and value > high):
         raise argparse.ArgumentTypeError(f"expected {what}, got {text!r}")
     return value
+
+
+#: Largest seed an option accepts (a signed 64-bit integer, as JSON and numpy keep it).
+MAX_SEED = 2**63 - 1
+
+
+def bounded_int(low: int, high: int) -> Callable[[str], int]:
+    """An argparse type: an integer in ``low..high`` (every count option has a documented bound)."""
+    def parse(text: str) -> int:
+        return _int_at_least(text, low, f"an integer in {low}..{high}", high)
+    parse.__name__ = f"int {low}..{high}"
+    return parse
 
 
 def nonneg_int(text: str) -> int:
@@ -114,8 +126,8 @@ def trial_exit(out) -> int:
 
 
 def seed_int(text: str) -> int:
-    """A random seed: an integer >= 0 (numpy.random.default_rng refuses negative seeds)."""
-    return _int_at_least(text, 0, "a seed (integer >= 0)")
+    """A random seed: an integer in 0..MAX_SEED (numpy.random.default_rng refuses negative seeds)."""
+    return _int_at_least(text, 0, f"a seed (integer in 0..{MAX_SEED})", MAX_SEED)
 
 
 def check_outputs(inputs: Sequence[str | os.PathLike | None],
@@ -150,7 +162,6 @@ def print_error(exc: BaseException) -> None:
     print(f"{PROG}: error: {error_message(exc)}", file=sys.stderr)
 
 
-__all__ = ["check_outputs", "error_message", "EXIT_ERROR", "EXIT_FAILED", "EXIT_INTERRUPT", "EXIT_OK", "finite_float",
-           "joint_pair",
-           "positive_int", "nonneg_int", "Parser", "print_error", "print_warning", "PROG", "seed_int", "trial_exit",
-           "UsageError", "write_or_print"]
+__all__ = ["bounded_int", "check_outputs", "error_message", "EXIT_ERROR", "EXIT_FAILED", "EXIT_INTERRUPT", "EXIT_OK",
+           "finite_float", "joint_pair", "MAX_SEED", "positive_int", "nonneg_int", "Parser", "print_error",
+           "print_warning", "PROG", "seed_int", "trial_exit", "UsageError", "write_or_print"]

@@ -27,10 +27,13 @@ from ..io import atomic_write
 from ..kinematics.pose import Pose
 from ..kinematics.robot import TOOL_SITE, load_robot
 from ..kinematics.task import TaskKind
-from .common import EXIT_OK, finite_float, nonneg_int
+from .common import EXIT_OK, bounded_int, finite_float, seed_int
 from ..planning.manifolds import self_motion_manifolds
 from ..planning.measures import estimate_robot_measures, tolerance_measures
 from ..viz.plot import FORMATS, plot_manifolds
+
+#: Largest measure --samples (each sample traces the self-motion manifolds of one pose).
+MAX_SAMPLES = 10_000
 
 
 def _pose_from_args(robot, position: Sequence[float], euler: Sequence[float] | None):
@@ -77,7 +80,7 @@ def _setup_manifolds(sub: argparse._SubParsersAction) -> None:
                    help="tool position [m]: X Y Z (X Y for planar3r)")
     p.add_argument("--euler-zxz", type=finite_float, nargs=3, metavar=("A", "B", "C"),
                    help="tool orientation, System I Euler angles [deg] (6-D pose task only)")
-    p.add_argument("--seed", type=nonneg_int, default=0, help="random seed of the IK seeds (default: 0)")
+    p.add_argument("--seed", type=seed_int, default=0, help="random seed of the IK seeds (default: 0)")
     p.add_argument("-o", "--output", metavar="FILE", help="write the manifolds and measures as JSON")
     p.add_argument("--plot", metavar="FILE", help="joint-pair projections of the manifolds (.png/.pdf/.svg)")
     p.set_defaults(func=_cmd_manifolds)
@@ -123,8 +126,9 @@ def _setup_measure(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--robot", default="pa10", help="bundled robot or MJCF path (default: pa10)")
     p.add_argument("--tool-site", default=TOOL_SITE, metavar="SITE",
                    help="the MJCF site that is the tool point (default: tool; Menagerie arms: attachment_site)")
-    p.add_argument("--samples", type=nonneg_int, default=20, metavar="N", help="random poses (default: 20)")
-    p.add_argument("--seed", type=nonneg_int, default=0, help="random seed (default: 0)")
+    p.add_argument("--samples", type=bounded_int(0, MAX_SAMPLES), default=20, metavar="N",
+                   help=f"random poses, 0..{MAX_SAMPLES} (default: 20)")
+    p.add_argument("--seed", type=seed_int, default=0, help="random seed (default: 0)")
     p.add_argument("-o", "--output", metavar="FILE", help="write the estimate as JSON")
     p.set_defaults(func=_cmd_measure)
 

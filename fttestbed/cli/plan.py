@@ -19,7 +19,7 @@ import argparse
 
 import numpy as np
 
-from .common import EXIT_OK, check_outputs, finite_float, joint_pair, nonneg_int
+from .common import EXIT_OK, check_outputs, finite_float, joint_pair, seed_int
 from ..io import atomic_write, staged_outputs
 from ..planning.plan_record import PlanRecord, timing_path
 from ..planning.planner import plan
@@ -38,7 +38,7 @@ def _setup_plan(sub: argparse._SubParsersAction) -> None:
     p.add_argument("scenario", metavar="SCENARIO", help="scenario TOML file")
     p.add_argument("-o", "--output", metavar="FILE", required=True,
                    help="output plan JSON (plus FILE's .timing.json: wall time per planner step [s])")
-    p.add_argument("--seed", type=nonneg_int,
+    p.add_argument("--seed", type=seed_int,
                    help="planner random seed, integer >= 0 (default: the scenario's planner.seed, 0 if unset)")
     p.add_argument("--time-budget", type=_positive_seconds, metavar="S",
                    help="wall-time budget of the search [s] (default: the scenario's planner.time_budget_s, "

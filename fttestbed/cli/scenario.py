@@ -16,7 +16,7 @@ from __future__ import annotations
 import argparse
 
 from ..errors import FTError
-from .common import EXIT_ERROR, EXIT_OK, Parser, finite_float, nonneg_int, print_error, write_or_print
+from .common import EXIT_ERROR, EXIT_OK, Parser, finite_float, print_error, seed_int, write_or_print
 from ..scenario.format import load_scenario
 from ..scenario.random import random_scenario
 
@@ -32,7 +32,7 @@ def _setup_scenario(sub: argparse._SubParsersAction) -> None:
                                     "start and goal, and 10 spheres of diameter 0.254 m that spare the arm "
                                     "at both. --far: the v0.1.0 task (start and goal from independent random "
                                     "configurations, [obstacles_random] with the seed), which rarely plans.")
-    r.add_argument("--seed", type=nonneg_int, required=True, help="random seed (integer >= 0)")
+    r.add_argument("--seed", type=seed_int, required=True, help="random seed (integer >= 0)")
     r.add_argument("--spread", type=finite_float, default=0.6, metavar="RAD",
                    help="largest start-to-goal step per joint [rad] (default: 0.6)")
     r.add_argument("--far", action="store_true", help="independent start and goal (the v0.1.0 behaviour)")

@@ -26,7 +26,7 @@ from pathlib import Path
 import numpy as np
 
 from ..errors import InputError
-from .common import check_outputs, print_warning, seed_int, trial_exit
+from .common import bounded_int, check_outputs, print_warning, seed_int, trial_exit
 from ..io import atomic_write, staged_outputs
 from ..planning.binding import verify_plan
 from ..planning.live_plan import Plan
@@ -37,6 +37,9 @@ from ..sim.failure import DEFAULT_KIND, draw_failure, failure_kind
 from ..sim.trial import simulate
 from ..sim.timing import nominal_duration
 from ..viz.render import RenderError, Track, check_video_path, parse_size, render_compare, render_trajectory
+
+#: Largest --snapshots of render (frames in the strip).
+MAX_SNAPSHOTS = 64
 
 
 def failure_args(p: argparse.ArgumentParser) -> None:
@@ -236,7 +239,8 @@ def _setup_render(sub) -> None:
     failure_args(p)
     p.add_argument("-o", "--output", required=True, metavar="MP4", help="output video (.mp4 or .gif)")
     p.add_argument("--gif", action="store_true", help="also write a GIF next to the mp4")
-    p.add_argument("--snapshots", type=int, default=0, metavar="N", help="also write an N-frame snapshot strip PNG")
+    p.add_argument("--snapshots", type=bounded_int(0, MAX_SNAPSHOTS), default=0, metavar="N",
+                   help=f"also write an N-frame snapshot strip PNG, 0..{MAX_SNAPSHOTS}")
     p.add_argument("--camera", default="auto", choices=("auto", "front", "side", "top"),
                    help="camera direction (default auto: frames the arm, its path, the goal, near obstacles)")
     p.add_argument("--size", default="640x480", metavar="WxH",

@@ -51,9 +51,18 @@ EXACT_TOL = 1e-12
 COINCIDENT_TOL = 1e-9
 
 
-def _opt(default: Any, unit: str, low: float, strict: bool = False) -> Any:
-    """Field with validation metadata: value >= low (> low if strict), ``unit`` for messages."""
-    return field(default=default, metadata={"unit": unit, "low": low, "strict": strict})
+def _opt(default: Any, unit: str, low: float, strict: bool = False, high: float | None = None) -> Any:
+    """Field with validation metadata: value >= low (> low if strict), <= high (every integer
+    has one: a huge count would run for days or exhaust memory), ``unit`` for messages."""
+    return field(default=default, metadata={"unit": unit, "low": low, "strict": strict, "high": high})
+
+
+#: Upper bound of the count options (path_samples, start_candidates, max_pairs, ..._tries).
+MAX_COUNT = 10_000
+#: Upper bound of ik_seeds.
+MAX_IK_SEEDS = 100_000
+#: Upper bound of seed (a signed 64-bit integer, as JSON and numpy keep it).
+MAX_SEED = 2**63 - 1
 
 
 def _special(default: Any, kind: str) -> Any:
@@ -82,26 +91,26 @@ class PlannerOptions:
     """Largest infinity-norm distance [rad] between the end points on gamma_g of two
     neighbouring surface paths (the density of the failure-surface web)."""
 
-    path_samples: int = _opt(48, "", 2)
+    path_samples: int = _opt(48, "", 2, high=MAX_COUNT)
     """Samples [count] stored per surface path from theta_s to gamma_g (>= 2)."""
 
-    start_candidates: int = _opt(24, "", 1)
+    start_candidates: int = _opt(24, "", 1, high=MAX_COUNT)
     """Cap [count] on the start configurations theta_s taken per goal arc from the exact
     feasible set of eq. 6 on M_s (best hyperplane slack first, then spread over the set)."""
 
-    max_pairs: int = _opt(40, "", 1)
+    max_pairs: int = _opt(40, "", 1, high=MAX_COUNT)
     """(theta_s, gamma_g) pairs [count] tried before the planner gives up."""
 
-    quadratic_tries: int = _opt(24, "", 0)
+    quadratic_tries: int = _opt(24, "", 0, high=MAX_COUNT)
     """Random monotonic quadratic paths [count] tried per path after the linear one."""
 
-    cubic_tries: int = _opt(24, "", 0)
+    cubic_tries: int = _opt(24, "", 0, high=MAX_COUNT)
     """Random monotonic cubic paths [count] tried per path after the quadratic ones."""
 
-    ik_seeds: int = _opt(32, "", 1)
+    ik_seeds: int = _opt(32, "", 1, high=MAX_IK_SEEDS)
     """Random IK seeds [count] used to discover the self-motion manifolds."""
 
-    seed: int = _opt(0, "", 0)
+    seed: int = _opt(0, "", 0, high=MAX_SEED)
     """Seed of the planner's ``numpy.random.Generator`` (>= 0)."""
 
     time_budget_s: float = _opt(60.0, "s", 0.0, strict=True)
@@ -213,10 +222,13 @@ def _check(f, v: Any) -> tuple[str, dict] | None:
     else:
         if isinstance(v, (bool, np.bool_)) or not isinstance(v, numbers.Integral):
             return MSG_OPT_NOT_INT, {}
+    high = f.metadata.get("high")
     if v < low or (strict and v == low):
         lo = f"{low:g}"
         bound = f"{'>' if strict else '>='} {lo}" + (f" [{unit}]" if unit else "")
         return MSG_OPT_RANGE, {"bound": bound}
+    if high is not None and v > high:
+        return MSG_OPT_RANGE, {"bound": f"<= {high}" + (f" [{unit}]" if unit else "")}
     return None
 
 

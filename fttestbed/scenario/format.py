@@ -29,7 +29,7 @@ import numpy as np
 
 from ..collision.probe import SphereProbe
 from ..collision.scene import Scene, Sphere
-from ..errors import FTError, RobotError, ScenarioError, first_line
+from ..errors import RobotError, ScenarioError, first_line
 from ..io import read_capped
 from ..kinematics.batch import BatchKinematics
 from ..kinematics.ik import IK_TOL, SUCCESS_FLOOR, random_configuration, solve_ik_batch
