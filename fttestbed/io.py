@@ -158,6 +158,7 @@ def staged_outputs() -> Iterator[Callable[[str | os.PathLike], Path]]:
     stages: dict[Path, Path] = {}  # destination directory -> its temporary directory
     wanted: dict[Path, Path] = {}  # destination -> staged path
     made: list[Path] = []  # parent directories this block created (removed again on failure)
+    named: dict[str, str] = {}  # staged path -> destination as given (for error messages)
 
     def stage(dest: str | os.PathLike) -> Path:
         dest = Path(dest)
@@ -177,11 +178,18 @@ def staged_outputs() -> Iterator[Callable[[str | os.PathLike], Path]]:
                 raise OSError(exc.errno, exc.strerror, str(dest)) from None
             stages[directory.resolve()] = tmp_dir
         wanted[key] = tmp_dir / dest.name
+        named[str(tmp_dir / dest.name)] = str(dest)
         return tmp_dir / dest.name
 
     ok = False
     try:
-        yield stage
+        try:
+            yield stage
+        except OSError as exc:  # a write into the stage failed: name the destination, not the stage
+            dest = named.get(str(exc.filename))
+            if dest is None or exc.errno is None:
+                raise
+            raise OSError(exc.errno, exc.strerror, dest) from None
         mode = 0o666 & ~_umask()  # mkstemp-style writers create 0o600 files: give the usual mode
         for tmp_dir in stages.values():
             for f in tmp_dir.iterdir():

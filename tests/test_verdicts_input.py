@@ -367,3 +367,33 @@ def test_huge_cli_integers_are_refused_before_any_work(argv, tmp_path, capsys, m
     code, _, err = cli(argv, capsys)
     assert code == 2 and "expected " in one_error_line(err) and ".." in err
     assert list(tmp_path.iterdir()) == []
+
+
+# ------------------------------------------------------------------ minor: warnings, messages
+def test_no_raw_warnings_reach_the_user(tmp_path, capsys):
+    code, _, err = cli(["manifolds", "--robot", "pa10", "--position", "0.5", "0", "0.8",
+                        "--euler-zxz", "0", "0", "0"], capsys)
+    assert code == 0 and "Warning" not in err and err.strip() == ""
+    code, _, err = cli(["manifolds", "--robot", "pa10", "--position", "1e308", "0", "0.8",
+                        "--euler-zxz", "0", "0", "0"], capsys)
+    assert code == 2 and "<= 1000 m" in one_error_line(err)
+
+
+@pytest.mark.parametrize("line,key", [("position = [1e308, 0.0]", "goal.position[0]"),
+                                      ("radius = 1e308", "obstacles[0].radius")])
+def test_huge_coordinates_are_one_line(line, key, tmp_path, capsys):
+    text = PLANAR.read_text()
+    old = "position = [-2.065, -1.000]" if line.startswith("position") else "radius = 0.15"
+    s = tmp_path / "s.toml"
+    s.write_text(text.replace(old, line, 1))
+    code, _, err = cli(["plan", s, "-o", tmp_path / "p.json"], capsys)
+    assert code == 2 and f"{s}: {key}: |value| must be <= 1000 m" in one_error_line(err)
+
+
+def test_tolerate_a_critical_joint_names_it_and_the_file(tmp_path, capsys):
+    s = tmp_path / "t4.toml"
+    s.write_text((ROOT / "scenarios" / "paper_a.toml").read_text() + "\n[planner]\ntolerate = [4]\n")
+    code, _, err = cli(["plan", s, "-o", tmp_path / "p.json"], capsys)
+    line = one_error_line(err)
+    assert code == 2 and line.startswith(f"fttestbed: error: {s}: planner.tolerate:")
+    assert "requested: 4; critical: 4" in line and "H_1" not in line

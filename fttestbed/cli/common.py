@@ -16,11 +16,13 @@ Why one module: every command reports errors and exits the same way (README "Exi
 from __future__ import annotations
 
 import argparse
+import functools
 import os
 import sys
+import warnings
 from collections.abc import Callable, Mapping, Sequence
 from pathlib import Path
-from typing import NoReturn
+from typing import Any, NoReturn
 
 import numpy as np
 
@@ -45,6 +47,23 @@ class Parser(argparse.ArgumentParser):
 
     def error(self, message: str) -> NoReturn:  # argparse would print the usage block and exit
         raise UsageError(f"{message} (see '{self.prog} -h')")
+
+    def set_defaults(self, **kwargs: Any) -> None:
+        """As argparse's; a command ``func`` runs with :func:`quiet_warnings` (no raw warnings)."""
+        if "func" in kwargs:
+            kwargs["func"] = quiet_warnings(kwargs["func"])
+        super().set_defaults(**kwargs)
+
+
+def quiet_warnings(func: Callable[..., int]) -> Callable[..., int]:
+    """``func`` with Python warnings (a gimbal-lock UserWarning, numpy RuntimeWarnings) not
+    printed: a command's stderr holds only its own one-line errors and warnings."""
+    @functools.wraps(func)
+    def run(*args: Any, **kwargs: Any) -> int:
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore")
+            return func(*args, **kwargs)
+    return run
 
 
 def _one_line(text: str) -> str:
@@ -164,4 +183,4 @@ def print_error(exc: BaseException) -> None:
 
 __all__ = ["bounded_int", "check_outputs", "error_message", "EXIT_ERROR", "EXIT_FAILED", "EXIT_INTERRUPT", "EXIT_OK",
            "finite_float", "joint_pair", "MAX_SEED", "positive_int", "nonneg_int", "Parser", "print_error",
-           "print_warning", "PROG", "seed_int", "trial_exit", "UsageError", "write_or_print"]
+           "print_warning", "PROG", "quiet_warnings", "seed_int", "trial_exit", "UsageError", "write_or_print"]

@@ -29,6 +29,7 @@ from ..kinematics.robot import TOOL_SITE, load_robot
 from ..kinematics.task import TaskKind
 from .common import EXIT_OK, bounded_int, finite_float, seed_int
 from ..planning.manifolds import self_motion_manifolds
+from ..scenario.validate import MAX_ANGLE_DEG, MAX_COORD_M
 from ..planning.measures import estimate_robot_measures, tolerance_measures
 from ..viz.plot import FORMATS, plot_manifolds
 
@@ -39,6 +40,10 @@ MAX_SAMPLES = 10_000
 def _pose_from_args(robot, position: Sequence[float], euler: Sequence[float] | None):
     """The task pose of ``--position`` / ``--euler-zxz`` for ``robot`` (InputError if they do not fit)."""
     pos = np.asarray(position, dtype=float)
+    if np.abs(pos).max(initial=0.0) > MAX_COORD_M:
+        raise InputError(f"--position: |value| must be <= {MAX_COORD_M:g} m, got {list(position)}")
+    if euler is not None and np.abs(np.asarray(euler, dtype=float)).max(initial=0.0) > MAX_ANGLE_DEG:
+        raise InputError(f"--euler-zxz: |angle| must be <= {MAX_ANGLE_DEG:g} deg, got {list(euler)}")
     if robot.task == TaskKind.POSE:
         if len(pos) != 3:
             raise InputError(f"--position: robot {robot.name!r} needs X Y Z [m], got {len(pos)} numbers")

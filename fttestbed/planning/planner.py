@@ -31,7 +31,7 @@ import numpy as np
 from tqdm import tqdm
 
 from ..collision.scene import Scene
-from ..errors import InputError, PlanningError
+from ..errors import InputError, PlanningError, UnreachableError
 from ..kinematics.angles import TWO_PI
 from ..kinematics.ik import newton_project
 from ..kinematics.robot import Robot
@@ -70,6 +70,9 @@ MSG_SUFFICIENT = ("sufficient condition fails: no collision-free failure surface
 #: planner.tolerate names a critical joint and planner.fallback is false.
 MSG_TOLERATE_CRITICAL = ("planner.tolerate: joint {joint} is critical (its self-motion excursion is too small "
                          "to cross any H_{joint}); remove it or set planner.fallback = true")
+#: Every requested joint is critical (or was dropped): nothing is left to tolerate.
+MSG_NONE_TOLERABLE = ("planner.tolerate: no requested joint can be tolerated (requested: {requested}; critical: "
+                      "{critical}); request other joints or use tolerate = \"all\"")
 #: Reason recorded for a requested critical joint that was dropped.
 WHY_CRITICAL = "critical: its self-motion excursion on M_g/M_s is below the critical threshold"
 #: Reason recorded for a joint dropped by the fallback (eq. 6 has no room for its hyperplane).
@@ -226,8 +229,19 @@ def plan(scenario: Scenario, rng: np.random.Generator | None = None, time_budget
     """Plan a failure-tolerant motion for a scenario (see module docstring); PlanningError if none.
 
     ``time_budget_s`` [s] overrides ``scenario.planner.time_budget_s`` (CLI ``--time-budget``);
-    it bounds the search only, so it is not part of the plan's input binding."""
+    it bounds the search only, so it is not part of the plan's input binding. Planning and
+    reachability errors of a scenario read from a file start with its path, as its other errors do."""
     _check_scenario_arg(scenario)
+    try:
+        return _plan(scenario, rng, time_budget_s)
+    except (PlanningError, UnreachableError) as exc:
+        where = getattr(scenario, "path", None)
+        if not where or str(exc).startswith(f"{where}: "):
+            raise
+        raise type(exc)(f"{where}: {exc}") from None
+
+
+def _plan(scenario: Scenario, rng: np.random.Generator | None, time_budget_s: float | None) -> Plan:
     opts = scenario.planner
     t0 = time.perf_counter()
     if time_budget_s is not None:
@@ -363,9 +377,13 @@ def _search(ctx: SearchContext, progress: SearchProgress) -> Plan:
         while n_try < opts.max_pairs:
             item = queue.pop()
             if item is None:
+                if queue.popped == 0 and not tolerant:  # every requested joint critical or dropped
+                    raise PlanningError(MSG_NONE_TOLERABLE.format(
+                        requested=", ".join(str(j + 1) for j in sorted(ctx.requested)) or "none",
+                        critical=", ".join(str(j + 1) for j in sorted(ctx.critical_all)) or "none"))
                 if queue.popped == 0:
                     raise PlanningError(MSG_NECESSARY.format(
-                        joint=tolerant[0] + 1 if tolerant else 1,
+                        joint=tolerant[0] + 1,
                         detail=f"{sum(map(len, per_arc))} feasible θ_s gave no usable window"))
                 break
             th, shifted, hits, win, coinc = item

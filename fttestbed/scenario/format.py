@@ -40,7 +40,8 @@ from ..planning.options import PlannerOptions
 from .obstacles import (MSG_RANDOM_COUNT, MSG_UNREACHABLE, RANDOM_DEFAULTS, RANDOM_MAX_COUNT, RandomObstacles,
                         generate_obstacles, reference_config)
 from .toml import euler_zxz_deg, pose_dict, robot_value, scenario_toml
-from .validate import (MAX_ANGLE_DEG, MSG_NOT_STRING, check_bool, check_integer, check_numbers, check_positive,
+from .validate import (MAX_ANGLE_DEG, MAX_COORD_M, MAX_QUAT, MSG_MAGNITUDE,
+                       MSG_NOT_STRING, check_bool, check_integer, check_numbers, check_positive,
                        check_table, fail)
 
 # ----------------------------------------------------------------- message templates
@@ -364,7 +365,7 @@ def _parse_pose(d: Mapping, key: str, robot: Robot, where: str) -> tuple[Pose | 
     if "position" not in t:
         raise fail(MSG_MISSING, where=where, key=f"{key}.position", hint=_pose_hint(robot.task))
     if robot.task == TaskKind.POSE:
-        pos = check_numbers(t["position"], 3, f"{key}.position", where)
+        pos = check_numbers(t["position"], 3, f"{key}.position", where, max_abs=MAX_COORD_M)
         given = [k for k in ORIENTATION_KEYS if k in t]
         if len(given) == 2:
             raise fail(MSG_ORIENTATION_BOTH, where=where, key=key)
@@ -375,7 +376,7 @@ def _parse_pose(d: Mapping, key: str, robot: Robot, where: str) -> tuple[Pose | 
         if okey == "euler_zxz_deg":
             angles = check_numbers(t[okey], 3, f"{key}.{okey}", where, max_abs_deg=MAX_ANGLE_DEG)
             return Pose.from_euler(pos.tolist(), angles.tolist(), "ZXZ"), None
-        quat = check_numbers(t[okey], 4, f"{key}.{okey}", where)
+        quat = check_numbers(t[okey], 4, f"{key}.{okey}", where, max_abs=MAX_QUAT, unit="")
         if np.linalg.norm(quat) < 1e-9:
             raise fail(MSG_ZERO_QUATERNION, where=where, key=f"{key}.{okey}", value=t[okey])
         return Pose.from_quaternion(pos.tolist(), quat.tolist()), None
@@ -384,12 +385,12 @@ def _parse_pose(d: Mapping, key: str, robot: Robot, where: str) -> tuple[Pose | 
             raise fail(MSG_ORIENTATION_FORBIDDEN, where=where, key=f"{key}.{okey}", robot=robot.name,
                         task=robot.task, value=t[okey])
     if robot.task == TaskKind.XY:
-        pos = check_numbers(t["position"], (2, 3), f"{key}.position", where)
+        pos = check_numbers(t["position"], (2, 3), f"{key}.position", where, max_abs=MAX_COORD_M)
         if len(pos) == 2:
             z = float(robot.site_frame(robot.home)[0][2])
             pos = np.array([pos[0], pos[1], z])
     else:
-        pos = check_numbers(t["position"], 3, f"{key}.position", where)
+        pos = check_numbers(t["position"], 3, f"{key}.position", where, max_abs=MAX_COORD_M)
     return Pose(pos), None
 
 
@@ -404,8 +405,10 @@ def _parse_obstacles(d: Mapping, where: str) -> list[Sphere]:
         for req, hint in (("center", "give center = [x, y, z] [m]"), ("radius", "give radius [m] > 0")):
             if req not in t:
                 raise fail(MSG_MISSING, where=where, key=f"{key}.{req}", hint=hint)
-        c = check_numbers(t["center"], 3, f"{key}.center", where)
+        c = check_numbers(t["center"], 3, f"{key}.center", where, max_abs=MAX_COORD_M)
         r = check_positive(t["radius"], f"{key}.radius", where)
+        if r > MAX_COORD_M:
+            raise fail(MSG_MAGNITUDE, where=where, key=f"{key}.radius", max=MAX_COORD_M, unit=" m", value=r)
         out.append(Sphere(tuple(c), r))
     return out
 

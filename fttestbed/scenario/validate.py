@@ -38,6 +38,13 @@ MSG_ANGLE_RANGE = "{where}: {key}: |angle| must be <= {max:g} deg, got {value!r}
 #: Largest |angle| [deg] accepted in euler_zxz_deg and configuration_deg (about 28 turns: any
 #: sane angle, while 1e300 -- which makes sin/cos meaningless -- is refused).
 MAX_ANGLE_DEG = 1e4
+#: Largest |coordinate| of a position or obstacle centre, and largest radius [m]: far beyond
+#: any arm, small enough that squares and products stay finite (1e308 overflowed in IK).
+MAX_COORD_M = 1e3
+#: Largest |component| of a quaternion (it is normalized; 1e308 overflows the norm).
+MAX_QUAT = 1e6
+#: A coordinate (or component) beyond its bound.
+MSG_MAGNITUDE = "{where}: {key}: |value| must be <= {max:g}{unit}, got {value!r}"
 
 
 def fail(template: str, **kw: Any) -> ScenarioError:
@@ -59,9 +66,10 @@ def is_number(v: Any) -> bool:
 
 
 def check_numbers(value: Any, n: int | tuple[int, ...], key: str, where: str,
-                  max_abs_deg: float | None = None) -> np.ndarray:
+                  max_abs_deg: float | None = None, max_abs: float | None = None, unit: str = " m") -> np.ndarray:
     """A finite float vector of one of the allowed lengths ``n``; with ``max_abs_deg`` an angle
-    vector [deg] whose every |value| <= max_abs_deg (:data:`MSG_ANGLE_RANGE`)."""
+    vector [deg] whose every |value| <= max_abs_deg (:data:`MSG_ANGLE_RANGE`); with ``max_abs``
+    every |value| <= max_abs (:data:`MSG_MAGNITUDE`, ``unit`` in the message)."""
     allowed = (n,) if isinstance(n, int) else tuple(n)
     desc = " or ".join(str(a) for a in allowed)
     if isinstance(value, np.ndarray):
@@ -77,6 +85,8 @@ def check_numbers(value: Any, n: int | tuple[int, ...], key: str, where: str,
             raise fail(MSG_NOT_FINITE, where=where, key=f"{key}[{i}]", value=v)
         if max_abs_deg is not None and abs(v) > max_abs_deg:
             raise fail(MSG_ANGLE_RANGE, where=where, key=f"{key}[{i}]", max=max_abs_deg, value=v)
+        if max_abs is not None and abs(v) > max_abs:
+            raise fail(MSG_MAGNITUDE, where=where, key=f"{key}[{i}]", max=max_abs, unit=unit, value=v)
     return np.array(value, dtype=float)
 
 
@@ -104,6 +114,7 @@ def check_bool(d: Mapping, key: str, where: str) -> bool:
 
 
 __all__ = [
+    "MAX_COORD_M", "MAX_QUAT", "MSG_MAGNITUDE",
     "check_bool", "check_integer", "check_numbers", "check_positive", "check_table", "fail", "is_number",
     "MSG_NOT_TABLE",
     "MSG_UNKNOWN_KEY",

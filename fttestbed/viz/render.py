@@ -526,7 +526,7 @@ class _Mp4Writer:
                 pixelformat="yuv420p",
                 quality=7,
                 macro_block_size=2,
-                ffmpeg_log_level="error",
+                ffmpeg_log_level="quiet",  # its failures are checked (trailer), never printed
             )
         except Exception as exc:
             self._cleanup()
