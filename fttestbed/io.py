@@ -37,6 +37,7 @@ def atomic_write(path: str | os.PathLike, data: bytes | str) -> Path:
     Raises OSError if the directory does not exist or is not writable.
     """
     path = Path(path)
+    check_destination(path)
     if isinstance(data, str):
         data = data.encode("utf-8")
     elif not isinstance(data, (bytes, bytearray, memoryview)):
@@ -78,6 +79,24 @@ def check_written(fd: int, want: int, path: str | os.PathLike) -> None:
     size = os.fstat(fd).st_size
     if size != want:
         raise OSError(errno.ENOSPC, MSG_SHORT_WRITE.format(size=size, want=want), str(path))
+
+
+#: An output path that exists and is not a regular file.
+MSG_NOT_REGULAR_OUT = "exists and is not a regular file (a device, pipe or directory is never replaced)"
+
+
+def check_destination(path: str | os.PathLike) -> None:
+    """OSError naming ``path`` if it exists and is not a regular file (after symlinks).
+
+    Why: an output is written beside its destination and renamed over it, so ``-o /dev/full``
+    or ``-o /dev/null`` would replace the device node itself (as root) and report success."""
+    if os.path.lexists(path):
+        try:
+            st = os.stat(path)
+        except OSError:  # a dangling symlink: replaced by the new file like a missing one
+            return
+        if not stat.S_ISREG(st.st_mode):
+            raise OSError(errno.EINVAL, MSG_NOT_REGULAR_OUT, str(path))
 
 
 #: Default size cap of an input file read with :func:`read_capped` [bytes] (256 MiB).
@@ -162,6 +181,7 @@ def staged_outputs() -> Iterator[Callable[[str | os.PathLike], Path]]:
 
     def stage(dest: str | os.PathLike) -> Path:
         dest = Path(dest)
+        check_destination(dest)
         key = dest.resolve()
         if key in wanted:
             raise ValueError(MSG_STAGE_TWICE.format(path=str(dest)))
@@ -216,6 +236,6 @@ def _umask() -> int:
     return mask
 
 
-__all__ = ["atomic_write", "check_written", "safe_name", "SAFE_NAME_MAX", "read_capped", "READ_CAP_BYTES",
-           "staged_outputs", "MSG_STAGE_TWICE",
-           "MSG_NOT_REGULAR", "MSG_SHORT_WRITE", "MSG_TOO_BIG"]
+__all__ = ["atomic_write", "check_destination", "check_written", "read_capped", "safe_name", "staged_outputs",
+           "MSG_NOT_REGULAR", "MSG_NOT_REGULAR_OUT", "MSG_SHORT_WRITE", "MSG_STAGE_TWICE", "MSG_TOO_BIG",
+           "READ_CAP_BYTES", "SAFE_NAME_MAX"]

@@ -397,3 +397,25 @@ def test_tolerate_a_critical_joint_names_it_and_the_file(tmp_path, capsys):
     line = one_error_line(err)
     assert code == 2 and line.startswith(f"fttestbed: error: {s}: planner.tolerate:")
     assert "requested: 4; critical: 4" in line and "H_1" not in line
+
+
+# ------------------------------------------------------------------ found by the hostile pass
+def test_outputs_never_replace_a_device_or_directory(tmp_path, capsys):
+    """``plan -o /dev/full`` (as root) renamed the plan over the device node and said "wrote"."""
+    fifo = tmp_path / "fifo"
+    os.mkfifo(fifo)
+    folder = tmp_path / "d"
+    folder.mkdir()
+    for dest in (fifo, folder):
+        code, _, err = cli(["plan", PLANAR, "-o", dest], capsys)
+        assert code == 2 and "is not a regular file" in one_error_line(err)
+        code, _, err = cli(["scenario", "random", "--seed", "1", "-o", dest], capsys)
+        assert code == 2 and "is not a regular file" in one_error_line(err)
+    assert fifo.is_fifo() and folder.is_dir() and list(folder.iterdir()) == []
+    with pytest.raises(OSError, match="not a regular file"):
+        atomic_write(fifo, b"x")
+
+
+def test_random_scenario_spread_is_bounded(capsys):
+    code, _, err = cli(["scenario", "random", "--seed", "1", "--spread", "1e308"], capsys)
+    assert code == 2 and "spread: must be <= 6.28319 [rad]" in one_error_line(err)

@@ -54,6 +54,10 @@ def _pose_table(robot: Robot, pose: Pose) -> dict:
     return d
 
 
+#: Largest ``spread`` [rad]: a full turn.
+MAX_SPREAD_RAD = 2 * np.pi
+
+
 def random_scenario(seed: int, robot: str | Robot = "pa10", spread: float = RANDOM_SPREAD_RAD,
                     far: bool = False) -> Scenario:
     """A random task like the paper's Section VI examples (all randomness from ``seed``).
@@ -71,6 +75,8 @@ def random_scenario(seed: int, robot: str | Robot = "pa10", spread: float = RAND
     seed = check_integer(seed, "seed", "random_scenario", low=0)
     if isinstance(spread, bool) or not isinstance(spread, (int, float)) or not np.isfinite(spread) or spread <= 0:
         raise InputError(f"random_scenario: spread: must be a number > 0 [rad], got {spread!r}")
+    if spread > MAX_SPREAD_RAD:  # a wider step is no wider on the joint torus; 1e308 overflowed
+        raise InputError(f"random_scenario: spread: must be <= {MAX_SPREAD_RAD:g} [rad] (2 pi), got {spread!r}")
     rob = robot if isinstance(robot, Robot) else load_robot(robot)
     rng = np.random.default_rng(seed)
     dims = 2 if rob.task == TaskKind.XY else 3

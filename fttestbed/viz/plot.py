@@ -89,7 +89,7 @@ class ExecutedPath(NamedTuple):
 def load_trajectory(path: str | os.PathLike) -> ExecutedPath:
     """Read a trajectory .npz (time, qpos, fail_joint, fail_time) written by ``simulate --trajectory``."""
     p = Path(path)
-    if not p.is_file():
+    if not p.exists():
         raise InputError(MSG_TRAJ_FILE.format(path=str(p)))
     try:
         data = read_capped(p)  # a regular file, size-capped
