@@ -19,7 +19,7 @@ import pytest
 
 import fttestbed as ft
 from fttestbed.cli.main import main
-from fttestbed.io import read_capped, safe_name
+from fttestbed.io import atomic_write, read_capped, safe_name
 from fttestbed.viz.render import mp4_incomplete
 
 ROOT = Path(__file__).resolve().parents[1]
