@@ -60,7 +60,8 @@ def test_unknown_robot_is_one_line(capsys):
         (["frobnicate"], "invalid choice: 'frobnicate'"),
         (["scenario"], "the following arguments are required: ACTION"),
         (["scenario", "random"], "the following arguments are required: --seed"),
-        (["scenario", "random", "--seed", "-3"], "argument --seed: expected an integer >= 0, got '-3'"),
+        (["scenario", "random", "--seed", "-3"],
+         "argument --seed: expected a seed (integer in 0..9223372036854775807), got '-3'"),
         (["scenario", "check"], "the following arguments are required: FILE"),
     ],
 )

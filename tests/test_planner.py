@@ -358,7 +358,7 @@ margin_m = 0.02
 """)
     with pytest.raises(ft.PlanningError) as ei:
         plan(load_scenario(f))
-    assert str(ei.value) == MSG_NO_FREE_GOAL
+    assert str(ei.value) == f"{f}: {MSG_NO_FREE_GOAL}"  # a file scenario's errors start with its path
 
 
 def test_pinned_start_touching_obstacle(tmp_path):

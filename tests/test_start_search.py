@@ -137,7 +137,7 @@ def test_tolerate_subset_and_critical():
     assert "tolerated joints: 1, 2, 3" in p.table()
     with pytest.raises(ft.PlanningError) as ei:
         plan(_with(sc, tolerate=(1, 4), fallback=False))
-    assert str(ei.value) == MSG_TOLERATE_CRITICAL.format(joint=4)
+    assert str(ei.value) == f"{sc.path}: {MSG_TOLERATE_CRITICAL.format(joint=4)}"  # prefixed with the file
     p = plan(_with(sc, tolerate=(1, 4)))
     assert p.tolerant_joints == (1,) and p.dropped_joints == ((4, WHY_CRITICAL),)
     for k in (0, 10, 30):  # one tolerated joint: γ_g is a strip around its hit; escapes reach the goal
