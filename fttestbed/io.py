@@ -37,6 +37,7 @@ def atomic_write(path: str | os.PathLike, data: bytes | str) -> Path:
     Raises OSError if the directory does not exist or is not writable.
     """
     path = Path(path)
+    check_file_name(path)
     check_destination(path)
     if isinstance(data, str):
         data = data.encode("utf-8")
@@ -83,6 +84,12 @@ def check_written(fd: int, want: int, path: str | os.PathLike) -> None:
 
 #: An output path that exists and is not a regular file.
 MSG_NOT_REGULAR_OUT = "exists and is not a regular file (a device, pipe or directory is never replaced)"
+
+
+def check_file_name(path: str | os.PathLike) -> None:
+    """ValueError if ``path`` names no file (``""``, ``.``, ``..``, a trailing slash's parent)."""
+    if not str(path) or Path(path).name in ("", ".", ".."):
+        raise ValueError(MSG_NOT_A_NAME.format(path=str(path)))
 
 
 def check_destination(path: str | os.PathLike) -> None:
@@ -155,6 +162,8 @@ def safe_name(name: str, default: str = "scenario") -> str:
     return cleaned or default
 
 
+#: An output path with no file name (``-o ""``, ``-o .``).
+MSG_NOT_A_NAME = "output {path!r} is not a file name"
 #: ``staged_outputs`` was given the same destination twice.
 MSG_STAGE_TWICE = "output {path!r} is given twice"
 
@@ -181,12 +190,13 @@ def staged_outputs() -> Iterator[Callable[[str | os.PathLike], Path]]:
 
     def stage(dest: str | os.PathLike) -> Path:
         dest = Path(dest)
+        check_file_name(dest)
         check_destination(dest)
-        key = dest.resolve()
+        key = Path(os.path.realpath(dest))  # realpath: a symlink loop is an error later, not a RuntimeError
         if key in wanted:
             raise ValueError(MSG_STAGE_TWICE.format(path=str(dest)))
         directory = dest.parent
-        tmp_dir = stages.get(directory.resolve())
+        tmp_dir = stages.get(Path(os.path.realpath(directory)))
         if tmp_dir is None:
             missing = [p for p in (directory, *directory.parents) if not p.exists()]
             try:
@@ -196,7 +206,7 @@ def staged_outputs() -> Iterator[Callable[[str | os.PathLike], Path]]:
                 tmp_dir = Path(tempfile.mkdtemp(prefix=".fttestbed-stage.", dir=directory))
             except OSError as exc:
                 raise OSError(exc.errno, exc.strerror, str(dest)) from None
-            stages[directory.resolve()] = tmp_dir
+            stages[Path(os.path.realpath(directory))] = tmp_dir
         wanted[key] = tmp_dir / dest.name
         named[str(tmp_dir / dest.name)] = str(dest)
         return tmp_dir / dest.name
@@ -236,6 +246,6 @@ def _umask() -> int:
     return mask
 
 
-__all__ = ["atomic_write", "check_destination", "check_written", "read_capped", "safe_name", "staged_outputs",
-           "MSG_NOT_REGULAR", "MSG_NOT_REGULAR_OUT", "MSG_SHORT_WRITE", "MSG_STAGE_TWICE", "MSG_TOO_BIG",
-           "READ_CAP_BYTES", "SAFE_NAME_MAX"]
+__all__ = ["atomic_write", "check_destination", "check_file_name", "check_written", "read_capped", "safe_name",
+           "staged_outputs", "MSG_NOT_A_NAME", "MSG_NOT_REGULAR", "MSG_NOT_REGULAR_OUT", "MSG_SHORT_WRITE",
+           "MSG_STAGE_TWICE", "MSG_TOO_BIG", "READ_CAP_BYTES", "SAFE_NAME_MAX"]

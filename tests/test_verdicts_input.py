@@ -419,3 +419,16 @@ def test_outputs_never_replace_a_device_or_directory(tmp_path, capsys):
 def test_random_scenario_spread_is_bounded(capsys):
     code, _, err = cli(["scenario", "random", "--seed", "1", "--spread", "1e308"], capsys)
     assert code == 2 and "spread: must be <= 6.28319 [rad]" in one_error_line(err)
+
+
+def test_empty_output_name_and_symlink_loops_are_one_line(tmp_path, capsys, monkeypatch):
+    monkeypatch.chdir(tmp_path)
+    for argv, text in ((["plan", PLANAR, "-o", ""], "output '' is not a file name"),
+                       (["simulate", PLANAR, "--json", "."], "output '.' is not a file name")):
+        code, _, err = cli(argv, capsys)
+        assert code == 2 and text in one_error_line(err)
+    (tmp_path / "a").symlink_to(tmp_path / "b")
+    (tmp_path / "b").symlink_to(tmp_path / "a")
+    code, _, err = cli(["plan", "a", "-o", "p.json"], capsys)  # was RuntimeError, exit 1
+    assert code == 2 and "symbolic links" in one_error_line(err)
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["a", "b"]

@@ -160,7 +160,7 @@ def check_outputs(inputs: Sequence[str | os.PathLike | None],
             continue
         o = Path(out)
         for i in ins:
-            same = o.resolve() == i.resolve()
+            same = os.path.realpath(o) == os.path.realpath(i)  # never raises on a symlink loop
             if not same and o.exists() and i.exists():
                 try:
                     same = os.path.samefile(o, i)

@@ -20,7 +20,7 @@ import argparse
 import numpy as np
 
 from .common import EXIT_OK, check_outputs, finite_float, joint_pair, seed_int
-from ..io import atomic_write, staged_outputs
+from ..io import atomic_write, check_file_name, staged_outputs
 from ..planning.plan_record import PlanRecord, timing_path
 from ..planning.planner import plan
 from ..scenario.format import load_scenario
@@ -54,6 +54,7 @@ def _positive_seconds(text: str) -> float:
 
 
 def _cmd_plan(args: argparse.Namespace) -> int:
+    check_file_name(args.output)  # before timing_path derives a name from it
     check_outputs([args.scenario], {"--output": args.output, "--output (timings)": timing_path(args.output)})
     with staged_outputs() as stage:  # an unwritable -o fails before planning
         out_plan, out_timing = stage(args.output), stage(timing_path(args.output))
