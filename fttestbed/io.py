@@ -225,6 +225,9 @@ def staged_outputs() -> Iterator[Callable[[str | os.PathLike], Path]]:
             for f in tmp_dir.iterdir():
                 if f.is_file():
                     f.chmod(mode)
+        for directory, tmp_dir in stages.items():  # derived files too: nothing moves unless all can
+            for f in tmp_dir.iterdir():
+                check_destination(directory / f.name)
         for directory, tmp_dir in stages.items():
             for f in sorted(tmp_dir.iterdir()):
                 os.replace(f, directory / f.name)

@@ -432,3 +432,11 @@ def test_empty_output_name_and_symlink_loops_are_one_line(tmp_path, capsys, monk
     code, _, err = cli(["plan", "a", "-o", "p.json"], capsys)  # was RuntimeError, exit 1
     assert code == 2 and "symbolic links" in one_error_line(err)
     assert sorted(p.name for p in tmp_path.iterdir()) == ["a", "b"]
+
+
+def test_a_derived_output_that_is_a_directory_moves_nothing(tmp_path, capsys):
+    (tmp_path / "v.gif").mkdir()
+    code, _, err = cli(["render", PLANAR, "-o", tmp_path / "v.mp4", "--gif", "--fail-joint", "none",
+                        "--size", "64x48"], capsys)
+    assert code == 2 and "v.gif: exists and is not a regular file" in one_error_line(err)
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["v.gif"]
