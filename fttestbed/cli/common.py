@@ -16,11 +16,17 @@ Why one module: every command reports errors and exits the same way (README "Exi
 from __future__ import annotations
 
 import argparse
+import functools
+import os
 import sys
-from typing import NoReturn
+import warnings
+from collections.abc import Callable, Mapping, Sequence
+from pathlib import Path
+from typing import Any, NoReturn
 
 import numpy as np
 
+from ..errors import InputError
 from ..io import atomic_write
 
 PROG = "fttestbed"
@@ -42,6 +48,23 @@ class Parser(argparse.ArgumentParser):
     def error(self, message: str) -> NoReturn:  # argparse would print the usage block and exit
         raise UsageError(f"{message} (see '{self.prog} -h')")
 
+    def set_defaults(self, **kwargs: Any) -> None:
+        """As argparse's; a command ``func`` runs with :func:`quiet_warnings` (no raw warnings)."""
+        if "func" in kwargs:
+            kwargs["func"] = quiet_warnings(kwargs["func"])
+        super().set_defaults(**kwargs)
+
+
+def quiet_warnings(func: Callable[..., int]) -> Callable[..., int]:
+    """``func`` with Python warnings (a gimbal-lock UserWarning, numpy RuntimeWarnings) not
+    printed: a command's stderr holds only its own one-line errors and warnings."""
+    @functools.wraps(func)
+    def run(*args: Any, **kwargs: Any) -> int:
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore")
+            return func(*args, **kwargs)
+    return run
+
 
 def _one_line(text: str) -> str:
     return "; ".join(part.strip() for part in str(text).splitlines() if part.strip()) or "unknown error"
@@ -55,15 +78,27 @@ def error_message(exc: BaseException) -> str:
     return _one_line(str(exc) or type(exc).__name__)
 
 
-def _int_at_least(text: str, low: int, what: str) -> int:
-    """``int(text)`` if it is >= ``low``, else an argparse error ``expected <what>, got '<text>'``."""
+def _int_at_least(text: str, low: int, what: str, high: int | None = None) -> int:
+    """``int(text)`` if it is in ``low..high``, else an argparse error ``expected <what>, got '<text>'``."""
     try:
         value = int(text)
     except ValueError:
         raise argparse.ArgumentTypeError(f"expected {what}, got {text!r}") from None
-    if value < low:
+    if value < low or (high is not None and value > high):
         raise argparse.ArgumentTypeError(f"expected {what}, got {text!r}")
     return value
+
+
+#: Largest seed an option accepts (a signed 64-bit integer, as JSON and numpy keep it).
+MAX_SEED = 2**63 - 1
+
+
+def bounded_int(low: int, high: int) -> Callable[[str], int]:
+    """An argparse type: an integer in ``low..high`` (every count option has a documented bound)."""
+    def parse(text: str) -> int:
+        return _int_at_least(text, low, f"an integer in {low}..{high}", high)
+    parse.__name__ = f"int {low}..{high}"
+    return parse
 
 
 def nonneg_int(text: str) -> int:
@@ -110,8 +145,30 @@ def trial_exit(out) -> int:
 
 
 def seed_int(text: str) -> int:
-    """A random seed: an integer >= 0 (numpy.random.default_rng refuses negative seeds)."""
-    return _int_at_least(text, 0, "a seed (integer >= 0)")
+    """A random seed: an integer in 0..MAX_SEED (numpy.random.default_rng refuses negative seeds)."""
+    return _int_at_least(text, 0, f"a seed (integer in 0..{MAX_SEED})", MAX_SEED)
+
+
+def check_outputs(inputs: Sequence[str | os.PathLike | None],
+                  outputs: Mapping[str, str | os.PathLike | None]) -> None:
+    """InputError if an output (``{option: path}``) is one of the ``inputs`` (the same resolved
+    path or the same file), so ``plan s.toml -o s.toml`` cannot overwrite its scenario; call it
+    before any work."""
+    ins = [Path(p) for p in inputs if p is not None]
+    for option, out in outputs.items():
+        if out is None or str(out) == "-":
+            continue
+        o = Path(out)
+        for i in ins:
+            same = os.path.realpath(o) == os.path.realpath(i)  # never raises on a symlink loop
+            if not same and o.exists() and i.exists():
+                try:
+                    same = os.path.samefile(o, i)
+                except OSError:
+                    same = False
+            if same:
+                raise InputError(f"{option}: {str(out)!r} is an input of this command ({str(i)!r}); "
+                                 "choose another output file")
 
 
 def print_warning(text: str) -> None:
@@ -124,6 +181,6 @@ def print_error(exc: BaseException) -> None:
     print(f"{PROG}: error: {error_message(exc)}", file=sys.stderr)
 
 
-__all__ = ["error_message", "EXIT_ERROR", "EXIT_FAILED", "EXIT_INTERRUPT", "EXIT_OK", "finite_float", "joint_pair",
-           "positive_int", "nonneg_int", "Parser", "print_error", "print_warning", "PROG", "seed_int", "trial_exit",
-           "UsageError", "write_or_print"]
+__all__ = ["bounded_int", "check_outputs", "error_message", "EXIT_ERROR", "EXIT_FAILED", "EXIT_INTERRUPT", "EXIT_OK",
+           "finite_float", "joint_pair", "MAX_SEED", "positive_int", "nonneg_int", "Parser", "print_error",
+           "print_warning", "PROG", "quiet_warnings", "seed_int", "trial_exit", "UsageError", "write_or_print"]

@@ -19,8 +19,8 @@ import argparse
 
 import numpy as np
 
-from .common import EXIT_OK, finite_float, joint_pair, nonneg_int
-from ..io import atomic_write, staged_outputs
+from .common import EXIT_OK, check_outputs, finite_float, joint_pair, seed_int
+from ..io import atomic_write, check_file_name, staged_outputs
 from ..planning.plan_record import PlanRecord, timing_path
 from ..planning.planner import plan
 from ..scenario.format import load_scenario
@@ -38,7 +38,7 @@ def _setup_plan(sub: argparse._SubParsersAction) -> None:
     p.add_argument("scenario", metavar="SCENARIO", help="scenario TOML file")
     p.add_argument("-o", "--output", metavar="FILE", required=True,
                    help="output plan JSON (plus FILE's .timing.json: wall time per planner step [s])")
-    p.add_argument("--seed", type=nonneg_int,
+    p.add_argument("--seed", type=seed_int,
                    help="planner random seed, integer >= 0 (default: the scenario's planner.seed, 0 if unset)")
     p.add_argument("--time-budget", type=_positive_seconds, metavar="S",
                    help="wall-time budget of the search [s] (default: the scenario's planner.time_budget_s, "
@@ -54,6 +54,8 @@ def _positive_seconds(text: str) -> float:
 
 
 def _cmd_plan(args: argparse.Namespace) -> int:
+    check_file_name(args.output)  # before timing_path derives a name from it
+    check_outputs([args.scenario], {"--output": args.output, "--output (timings)": timing_path(args.output)})
     with staged_outputs() as stage:  # an unwritable -o fails before planning
         out_plan, out_timing = stage(args.output), stage(timing_path(args.output))
         s = load_scenario(args.scenario)
@@ -91,6 +93,7 @@ def _setup_plot(sub: argparse._SubParsersAction) -> None:
 
 
 def _cmd_plot(args: argparse.Namespace) -> int:
+    check_outputs([args.plan, args.trajectory], {"--output": args.output})
     d = PlanRecord.read_json(args.plan)  # the plan codec's reader: format checked, one-line errors
     written = plot_failure_surface(d, args.output, pairs=args.pairs, trajectory=args.trajectory)
     print(f"wrote {written}")

@@ -17,13 +17,15 @@ lock is reported as an expected miss), 2 on bad input; outputs are staged.
 from __future__ import annotations
 
 import argparse
+import contextlib
 import json
+from collections.abc import Iterator
 from pathlib import Path
 
 import numpy as np
 
 from ..errors import InputError
-from .common import print_warning, seed_int, trial_exit
+from .common import bounded_int, check_outputs, print_warning, seed_int, trial_exit
 from ..io import atomic_write, staged_outputs
 from ..planning.live_plan import bind_plan
 from ..planning.plan_record import PlanRecord
@@ -32,7 +34,10 @@ from ..scenario.format import load_scenario
 from ..sim.failure import DEFAULT_KIND, draw_failure, failure_kind
 from ..sim.trial import simulate
 from ..sim.timing import nominal_duration
-from ..viz.render import Track, parse_size, render_compare, render_trajectory
+from ..viz.render import RenderError, Track, check_video_path, parse_size, render_compare, render_trajectory
+
+#: Largest --snapshots of render (frames in the strip).
+MAX_SNAPSHOTS = 64
 
 
 def failure_args(p: argparse.ArgumentParser) -> None:
@@ -168,6 +173,16 @@ def render_outcome(scenario, plan, out, path: str, gif: bool = False, snapshots:
     )
 
 
+@contextlib.contextmanager
+def _named(staged: Path, dest: str) -> Iterator[None]:
+    """Errors of the block name ``dest``, the file the user asked for, not its staged path."""
+    try:
+        yield
+    except RenderError as exc:
+        text = str(exc).replace(str(staged), dest).replace(str(staged.parent), str(Path(dest).parent))
+        raise RenderError(text) from None
+
+
 # --------------------------------------------------------------------- simulate
 def _setup_simulate(sub) -> None:
     p = sub.add_parser("simulate", help="execute a plan in MuJoCo with a locked-joint failure",
@@ -186,6 +201,10 @@ def _setup_simulate(sub) -> None:
 
 def _cmd_simulate(args) -> int:
     check_failure_args(args)
+    check_outputs([args.scenario, args.plan], {"--json": args.json, "--trajectory": args.trajectory,
+                                                "--video": args.video})
+    if args.video:
+        check_video_path(args.video, "--video")
     with staged_outputs() as stage:  # unwritable destinations fail here, before any work
         dest = {k: stage(v) for k, v in (("json", args.json), ("trajectory", args.trajectory),
                                           ("video", args.video)) if v}
@@ -198,7 +217,8 @@ def _cmd_simulate(args) -> int:
         if "trajectory" in dest:
             out.save_trajectory(dest["trajectory"])
         if "video" in dest:
-            render_outcome(scenario, plan, out, str(dest["video"]))
+            with _named(dest["video"], args.video):
+                render_outcome(scenario, plan, out, str(dest["video"]))
     if args.video:
         print(f"wrote {args.video}")
     return trial_exit(out)
@@ -214,7 +234,8 @@ def _setup_render(sub) -> None:
     failure_args(p)
     p.add_argument("-o", "--output", required=True, metavar="MP4", help="output video (.mp4 or .gif)")
     p.add_argument("--gif", action="store_true", help="also write a GIF next to the mp4")
-    p.add_argument("--snapshots", type=int, default=0, metavar="N", help="also write an N-frame snapshot strip PNG")
+    p.add_argument("--snapshots", type=bounded_int(0, MAX_SNAPSHOTS), default=0, metavar="N",
+                   help=f"also write an N-frame snapshot strip PNG, 0..{MAX_SNAPSHOTS}")
     p.add_argument("--camera", default="auto", choices=("auto", "front", "side", "top"),
                    help="camera direction (default auto: frames the arm, its path, the goal, near obstacles)")
     p.add_argument("--size", default="640x480", metavar="WxH",
@@ -227,6 +248,8 @@ def _setup_render(sub) -> None:
 def _cmd_render(args) -> int:
     size = parse_size(args.size)
     check_failure_args(args)
+    check_video_path(args.output, "--output")
+    check_outputs([args.scenario, args.plan], {"--output": args.output})
     with staged_outputs() as stage:  # an unwritable -o fails here: one line, exit 2, no ffmpeg
         video = stage(args.output)
         scenario, plan = load_or_plan(args)
@@ -235,8 +258,9 @@ def _cmd_render(args) -> int:
         print("\n".join(outcome_lines(out)))
         healthy = (simulate(scenario, plan, failure=None, mode=args.mode, force=getattr(args, "force", False))
                    if args.compare else None)
-        r = render_outcome(scenario, plan, out, str(video), gif=args.gif, snapshots=args.snapshots,
-                           camera=args.camera, size=size, compare=healthy)
+        with _named(video, args.output):
+            r = render_outcome(scenario, plan, out, str(video), gif=args.gif, snapshots=args.snapshots,
+                               camera=args.camera, size=size, compare=healthy)
     snap = getattr(r, "snapshot_path", None)
     snap = None if snap is None else Path(args.output).parent / Path(snap).name
     print(f"wrote {args.output}" + (f" and {snap}" if snap else ""))

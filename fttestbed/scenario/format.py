@@ -29,8 +29,10 @@ import numpy as np
 
 from ..collision.probe import SphereProbe
 from ..collision.scene import Scene, Sphere
-from ..errors import FTError, RobotError, ScenarioError, first_line
-from ..kinematics.ik import require_reachable
+from ..errors import RobotError, ScenarioError, first_line
+from ..io import read_capped
+from ..kinematics.batch import BatchKinematics
+from ..kinematics.ik import IK_TOL, SUCCESS_FLOOR, random_configuration, solve_ik_batch
 from ..kinematics.pose import Pose
 from ..kinematics.robot import ROBOTS, TOOL_SITE, JointLimits, Robot, load_robot
 from ..kinematics.task import TaskKind
@@ -38,12 +40,24 @@ from ..planning.options import PlannerOptions
 from .obstacles import (MSG_RANDOM_COUNT, MSG_UNREACHABLE, RANDOM_DEFAULTS, RANDOM_MAX_COUNT, RandomObstacles,
                         generate_obstacles, reference_config)
 from .toml import euler_zxz_deg, pose_dict, robot_value, scenario_toml
-from .validate import (MAX_ANGLE_DEG, MSG_NOT_STRING, check_bool, check_integer, check_numbers, check_positive,
+from .validate import (MAX_ANGLE_DEG, MAX_COORD_M, MAX_QUAT, MSG_MAGNITUDE,
+                       MSG_NOT_STRING, check_bool, check_integer, check_numbers, check_positive,
                        check_table, fail)
 
 # ----------------------------------------------------------------- message templates
 #: The file cannot be read (missing, a directory, not UTF-8).
 MSG_READ = "{where}: cannot read scenario file: {error}"
+#: IK seeds of :meth:`Scenario.check_reachable` (one batch; about 0.15 s for the Panda).
+REACH_SEEDS = 256
+#: check_reachable: no IK solution at all.
+MSG_NO_IK = ("{what}: position {pos} [m] is unreachable by robot {robot!r} (best task residual {res:.3g} "
+             "after {seeds} IK seeds)")
+#: check_reachable: solutions exist, but only outside the enforced joint limits.
+MSG_OUTSIDE_LIMITS = ("{what}: position {pos} [m] is reachable by robot {robot!r} only outside its enforced "
+                      "joint limits ({n} of {seeds} IK seeds solved it, each violating joint(s) {joints}); "
+                      "unreachable within the limits")
+#: Size cap of a scenario file [bytes] (a scenario is a few KiB; 16 MiB bounds a hostile one).
+SCENARIO_CAP_BYTES = 16 * 2**20
 #: tomllib's message, which ends in "(at line L, column C)".
 MSG_TOML = "{where}: TOML syntax error: {error}"
 MSG_NOT_TABLE_LIST = "{where}: {key}: expected an array of tables ([[{key}]]), got {value!r}"
@@ -149,20 +163,31 @@ class Scenario:
         m = self.planner.margin_m if margin is None else margin
         return Scene(self.robot, self.obstacles, margin=m, self_collision=self.self_collision, floor=self.floor)
 
-    def check_reachable(self, n_seeds: int = 24) -> None:
-        """Raise ScenarioError if IK finds no solution of the start or goal pose.
+    def check_reachable(self, n_seeds: int = REACH_SEEDS) -> None:
+        """Raise ScenarioError if the start or goal pose has no IK solution within the enforced
+        joint limits, saying which: unreachable, or reachable only outside the limits.
 
-        Deterministic: the IK seeds come from ``default_rng(planner.seed)``.
+        The search is the planner's (``solve_ik_batch``: the same iterations and success rule,
+        limits included) from ``n_seeds`` uniform seeds inside the limits. Deterministic: the
+        seeds come from ``default_rng(planner.seed)``.
         """
         rng = np.random.default_rng(self.planner.seed)
         where = self.path or self.name
+        kin = BatchKinematics(self.robot)
         for what, pose in (("start", self.start_pose), ("goal", self.goal_pose)):
             if pose is None:
                 continue
-            try:
-                require_reachable(self.robot, pose, rng, what=what, n_seeds=n_seeds)
-            except FTError as exc:
-                raise ScenarioError(MSG_UNREACHABLE.format(where=where, error=exc)) from None
+            Q, ok, res = solve_ik_batch(kin, pose, random_configuration(self.robot, rng, n_seeds))
+            if ok.any():
+                continue
+            pos = np.round(pose.position, 4).tolist()
+            solved = res < max(IK_TOL, SUCCESS_FLOOR)
+            if solved.any():
+                err = MSG_OUTSIDE_LIMITS.format(what=what, pos=pos, robot=self.robot.name, n=int(solved.sum()),
+                                                seeds=n_seeds, joints=_violated(self.robot, Q[solved]))
+            else:
+                err = MSG_NO_IK.format(what=what, pos=pos, robot=self.robot.name, res=float(res.min()), seeds=n_seeds)
+            raise ScenarioError(MSG_UNREACHABLE.format(where=where, error=err))
 
     # ----------------------------------------------------------- serialisation
     def robot_ref(self) -> str | dict:
@@ -350,7 +375,7 @@ def _parse_pose(d: Mapping, key: str, robot: Robot, where: str) -> tuple[Pose | 
     if "position" not in t:
         raise fail(MSG_MISSING, where=where, key=f"{key}.position", hint=_pose_hint(robot.task))
     if robot.task == TaskKind.POSE:
-        pos = check_numbers(t["position"], 3, f"{key}.position", where)
+        pos = check_numbers(t["position"], 3, f"{key}.position", where, max_abs=MAX_COORD_M)
         given = [k for k in ORIENTATION_KEYS if k in t]
         if len(given) == 2:
             raise fail(MSG_ORIENTATION_BOTH, where=where, key=key)
@@ -360,22 +385,22 @@ def _parse_pose(d: Mapping, key: str, robot: Robot, where: str) -> tuple[Pose | 
         okey = given[0]
         if okey == "euler_zxz_deg":
             angles = check_numbers(t[okey], 3, f"{key}.{okey}", where, max_abs_deg=MAX_ANGLE_DEG)
-            return Pose.from_euler(pos, angles, "ZXZ"), None
-        quat = check_numbers(t[okey], 4, f"{key}.{okey}", where)
+            return Pose.from_euler(pos.tolist(), angles.tolist(), "ZXZ"), None
+        quat = check_numbers(t[okey], 4, f"{key}.{okey}", where, max_abs=MAX_QUAT, unit="")
         if np.linalg.norm(quat) < 1e-9:
             raise fail(MSG_ZERO_QUATERNION, where=where, key=f"{key}.{okey}", value=t[okey])
-        return Pose.from_quaternion(pos, quat), None
+        return Pose.from_quaternion(pos.tolist(), quat.tolist()), None
     for okey in ORIENTATION_KEYS:
         if okey in t:
             raise fail(MSG_ORIENTATION_FORBIDDEN, where=where, key=f"{key}.{okey}", robot=robot.name,
                         task=robot.task, value=t[okey])
     if robot.task == TaskKind.XY:
-        pos = check_numbers(t["position"], (2, 3), f"{key}.position", where)
+        pos = check_numbers(t["position"], (2, 3), f"{key}.position", where, max_abs=MAX_COORD_M)
         if len(pos) == 2:
             z = float(robot.site_frame(robot.home)[0][2])
             pos = np.array([pos[0], pos[1], z])
     else:
-        pos = check_numbers(t["position"], 3, f"{key}.position", where)
+        pos = check_numbers(t["position"], 3, f"{key}.position", where, max_abs=MAX_COORD_M)
     return Pose(pos), None
 
 
@@ -390,8 +415,10 @@ def _parse_obstacles(d: Mapping, where: str) -> list[Sphere]:
         for req, hint in (("center", "give center = [x, y, z] [m]"), ("radius", "give radius [m] > 0")):
             if req not in t:
                 raise fail(MSG_MISSING, where=where, key=f"{key}.{req}", hint=hint)
-        c = check_numbers(t["center"], 3, f"{key}.center", where)
+        c = check_numbers(t["center"], 3, f"{key}.center", where, max_abs=MAX_COORD_M)
         r = check_positive(t["radius"], f"{key}.radius", where)
+        if r > MAX_COORD_M:
+            raise fail(MSG_MAGNITUDE, where=where, key=f"{key}.radius", max=MAX_COORD_M, unit=" m", value=r)
         out.append(Sphere(tuple(c), r))
     return out
 
@@ -508,13 +535,20 @@ def scenario_from_dict(
     )
 
 
+def _violated(robot: Robot, Q: np.ndarray) -> str:
+    """The 1-based joints outside their enforced limits in any row of ``Q`` (N, dof), as text."""
+    out = np.any(robot.outside_limits(Q), axis=0) if Q.ndim == 2 else robot.outside_limits(Q)
+    return ", ".join(str(j + 1) for j in np.flatnonzero(out)) or "none"
+
+
 def load_scenario(path: str | Path) -> Scenario:
     """Read and validate a scenario TOML file (format: this module's docstring)."""
     where = str(path)
     p = Path(path)
     try:
-        with open(p, "rb") as f:
-            d = tomllib.load(f)
+        d = tomllib.loads(read_capped(p, SCENARIO_CAP_BYTES).decode("utf-8"))
+    except RecursionError:
+        raise fail(MSG_READ, where=where, error="nested too deeply") from None
     except tomllib.TOMLDecodeError as exc:
         raise fail(MSG_TOML, where=where, error=first_line(exc)) from None
     except UnicodeDecodeError as exc:
