@@ -251,17 +251,20 @@ def test_couplings_among_arm_joints_are_refused(extra, joints, tmp_path):
 def test_couplings_off_the_arm_are_allowed(extra, tmp_path):
     f = tmp_path / "fingers.xml"
     f.write_text(COUPLED.format(extra=extra))
-    assert ft.load_robot(f).dof == 5
+    robot = ft.load_robot(f)  # the fingers are off the chain to the tool: held, not planned (issue 22)
+    assert robot.dof == 3 and robot.held.names == ("fa", "fb")
 
 
 def test_menagerie_finger_couplings_are_not_refused(tmp_path):
     data = ROOT / "tests" / "data" / "menagerie"
-    assert ft.load_robot(data / "xarm7.xml", tool_site="link_tcp").dof == 13
+    robot = ft.load_robot(data / "xarm7.xml", tool_site="link_tcp")
+    assert robot.dof == 7 and len(robot.held.names) == 6  # the gripper's six hinges are held
     panda = (data / "panda.xml").read_text().replace(
         '<body name="hand" quat="0.9238795 0 0 -0.3826834">',
         '<body name="hand" quat="0.9238795 0 0 -0.3826834"><site name="tool" pos="0 0 0.1"/>', 1)
     (tmp_path / "panda.xml").write_text(panda)
-    assert ft.load_robot(tmp_path / "panda.xml").dof == 9
+    hand = ft.load_robot(tmp_path / "panda.xml")
+    assert hand.dof == 7 and hand.held.names == ("finger_joint1", "finger_joint2")
 
 
 # ------------------------------------------------------------------ item 8: a false "unreachable"

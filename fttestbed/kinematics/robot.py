@@ -33,7 +33,7 @@ from numpy.typing import ArrayLike
 from ..errors import InputError, RobotError, first_line
 from ..resources import MODELS_DIR
 from .angles import wrap_delta
-from .arm import HeldJoints, hold_non_arm_joints
+from .arm import HeldJoints, check_couplings, hold_non_arm_joints
 from .pose import Pose
 from .task import TASKS, TaskKind, task_error
 
@@ -101,70 +101,6 @@ def chain_reach(model: mujoco.MjModel, geom: int) -> tuple[np.ndarray, np.ndarra
 
 
 #: An active <equality> constraint couples the arm's joints (planned as if independent).
-MSG_COUPLING = ("robot {name!r}: equality constraint {eq} ({kind}) couples the arm's joints ({joints}); "
-                "coupled arms are not supported (remove it, or make it act only off the arm)")
-
-
-def check_couplings(m: mujoco.MjModel, name: str, site: int) -> None:
-    """RobotError naming the first active ``<equality>`` that constrains the arm's joints.
-
-    The arm is the chain of joints from the world to the tool ``site``'s body; a body "moves
-    with" the arm joints on its own path to the world. A constraint between two things
-    constrains the arm exactly when they move with different sets of arm joints (a joint
-    equality: when it names an arm joint; a tendon: when a joint in it is an arm joint or its
-    sites/geoms move with different arm joints). So a gripper's finger coupling (joints off
-    the chain, both fingers on the hand) is allowed, and welding the hand to the world is not.
-    Inactive constraints (``active="false"``) do nothing in the simulation and are skipped.
-    """
-    def chain(body: int) -> frozenset[int]:
-        joints: set[int] = set()
-        while body > 0:
-            joints.update(range(m.body_jntadr[body], m.body_jntadr[body] + m.body_jntnum[body]))
-            body = int(m.body_parentid[body])
-        return frozenset(joints)
-
-    arm = chain(int(m.site_bodyid[site]))
-
-    def moves(body: int) -> frozenset[int]:
-        return chain(body) & arm
-
-    def tendon_joints(t: int) -> set[int]:
-        """The arm joints that change tendon ``t``'s length."""
-        joints: set[int] = set()
-        bodies: list[frozenset[int]] = []
-        for w in range(m.tendon_adr[t], m.tendon_adr[t] + m.tendon_num[t]):
-            obj, kind = int(m.wrap_objid[w]), mujoco.mjtWrap(int(m.wrap_type[w]))
-            if kind == mujoco.mjtWrap.mjWRAP_JOINT and obj in arm:
-                joints.add(obj)
-            elif kind == mujoco.mjtWrap.mjWRAP_SITE:
-                bodies.append(moves(int(m.site_bodyid[obj])))
-            elif kind in (mujoco.mjtWrap.mjWRAP_SPHERE, mujoco.mjtWrap.mjWRAP_CYLINDER):
-                bodies.append(moves(int(m.geom_bodyid[obj])))
-        if len(set(bodies)) > 1:
-            joints |= frozenset.union(*bodies) - frozenset.intersection(*bodies)
-        return joints
-
-    eq = mujoco.mjtEq
-    for i in range(m.neq):
-        if not m.eq_active0[i]:
-            continue
-        kind, a, b = eq(int(m.eq_type[i])), int(m.eq_obj1id[i]), int(m.eq_obj2id[i])
-        if kind == eq.mjEQ_JOINT:
-            coupled = {j for j in (a, b) if j >= 0 and j in arm}
-        elif kind == eq.mjEQ_TENDON:
-            coupled = set().union(*(tendon_joints(t) for t in (a, b) if t >= 0))
-        elif kind in (eq.mjEQ_CONNECT, eq.mjEQ_WELD):
-            site = int(m.eq_objtype[i]) == int(mujoco.mjtObj.mjOBJ_SITE)
-            body_a = int(m.site_bodyid[a]) if site else a
-            body_b = (int(m.site_bodyid[b]) if site else b) if b >= 0 else 0
-            coupled = set(moves(body_a) ^ moves(body_b))
-        else:
-            continue
-        if coupled:
-            label = repr(m.eq(i).name) if m.eq(i).name else f"#{i + 1}"
-            text = ", ".join(m.joint(j).name or f"joint {j + 1}" for j in sorted(coupled))
-            raise RobotError(MSG_COUPLING.format(name=name, eq=label, kind=kind.name[5:].lower(), joints=text))
-
 
 
 def check_joint_limits(value: object, name: str = "robot") -> JointLimits:
