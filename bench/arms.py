@@ -52,6 +52,7 @@ ROOT = Path(__file__).resolve().parent.parent
 sys.path.insert(0, str(ROOT))  # run from a checkout
 
 import fttestbed as ft  # noqa: E402
+from revisions import tree_of  # noqa: E402  (bench/, the script's folder)
 
 DATA = ROOT / "tests" / "data"
 #: (label, bundled name or MJCF path, tool site). The Menagerie Panda has no site at all (its
@@ -224,17 +225,6 @@ def make_cases(arms, n: int, first: int, budget: float, tmp: Path) -> tuple[list
 
 
 # ------------------------------------------------------------------ versions
-def tree_of(rev: str) -> Path:
-    """A checkout of ``rev`` (a git worktree under the temp dir, made once)."""
-    sha = subprocess.run(["git", "-C", str(ROOT), "rev-parse", "--short", rev], check=True,
-                         capture_output=True, text=True).stdout.strip()
-    path = Path(tempfile.gettempdir()) / f"fttestbed_rev_{sha}"
-    if not (path / "fttestbed" / "__init__.py").exists():
-        subprocess.run(["git", "-C", str(ROOT), "worktree", "add", "--detach", str(path), sha], check=True,
-                       capture_output=True)
-    return path
-
-
 def run_version(tree: Path, cases_file: Path, label: str, profile: str) -> list[dict]:
     env = {**os.environ, "PYTHONPATH": str(tree), "MUJOCO_GL": "egl"}
     proc = subprocess.Popen([sys.executable, "-c", WORKER, str(cases_file), profile, label], env=env,

@@ -38,6 +38,8 @@ import numpy as np
 ROOT = Path(__file__).resolve().parent.parent
 sys.path.insert(0, str(ROOT))  # run from a checkout
 
+from revisions import tree_of  # noqa: E402  (bench/, the script's folder)
+
 #: Floor: median plan time of the revision / of this checkout, measured in one run.
 FLOOR_RATIO = 4.0
 DEFAULT_REV = "c2f98eb"
@@ -90,17 +92,6 @@ def make_cases(n: int, first: int) -> list[dict]:
             "obstacles": [o.to_dict() for o in s.obstacles],
         })
     return out
-
-
-def tree_of(rev: str) -> Path:
-    """A checkout of ``rev`` (a git worktree under the temp dir, made once)."""
-    sha = subprocess.run(["git", "-C", str(ROOT), "rev-parse", "--short", rev], check=True,
-                         capture_output=True, text=True).stdout.strip()
-    path = Path(tempfile.gettempdir()) / f"fttestbed_rev_{sha}"
-    if not (path / "fttestbed" / "__init__.py").exists():
-        subprocess.run(["git", "-C", str(ROOT), "worktree", "add", "--detach", str(path), sha], check=True,
-                       capture_output=True)
-    return path
 
 
 def run_version(tree: Path, cases_file: Path, overrides: dict, label: str) -> list[dict]:
