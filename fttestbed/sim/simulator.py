@@ -26,7 +26,7 @@ import numpy as np
 
 from ..collision.scene import Scene
 from ..errors import RobotError, SimulationError, first_line
-from .controller import Controller
+from .controller import ArmModel, Controller
 from .timing import DEFAULT_AMAX, DEFAULT_VMAX, Trajectory, check_path, nominal_trajectory, plan_attr
 
 #: solref of the lock equality: time constant = this many timesteps, damping ratio 1.
@@ -201,6 +201,7 @@ class Simulator:
             raise SimulationError(f"Simulator: expected a fttestbed.Scene, got {type(scene).__name__}")
         self.scene = scene
         """The scene simulated."""
+        self._arm: ArmModel | None = None
         robot = scene.robot
         spec = scene.simulation_spec()  # compiles to a copy of scene.model
         if not sensors:  # simulate() computes clearances from the recorded qpos instead
@@ -268,6 +269,14 @@ class Simulator:
         """(nu,) upper control limits [N m] (+inf if unlimited)."""
         self._nominal: tuple | None = None
         self._memo: dict[tuple, Any] = {}
+
+    @property
+    def arm(self) -> ArmModel:
+        """The controllers' model of the arm: one copy of the plant's model per Simulator (built
+        on first use; nothing mutates it, so every trial's controller can share it)."""
+        if self._arm is None:
+            self._arm = ArmModel.copy_of(self.model)
+        return self._arm
 
     # ------------------------------------------------------------------ state
     def reset(self) -> mujoco.MjData:
@@ -386,6 +395,7 @@ class Simulator:
         """Release the model and data (the scene is not closed: it is the caller's)."""
         self.model = None
         self.data = None
+        self._arm = None
         self._nominal = None
         self._memo = {}
 

@@ -400,7 +400,7 @@ class _Trial:
             d.qvel[:] = 0.0
             Qd, Vd, Ad = self._nominal_rows(n)
             rec = StepRecord.empty(n, self.robot.dof, sim.state_size())
-            controller = make_controller(sim.model, wn)
+            controller = make_controller(sim.model, wn, arm=sim.arm)
             run = sim.track(controller, Qd, Vd, Ad, record=rec)
             if sim.unstable() or not np.all(np.isfinite(d.qpos)):
                 return None
@@ -455,14 +455,14 @@ class _Trial:
         prefix_clear = None
         if cached is not None:  # resume the run simulated once at the lock step
             d = sim.restore(cached.record.state[L - 1])
-            controller = make_controller(sim.model, wn)
+            controller = make_controller(sim.model, wn, arm=sim.arm)
             Qd1 = cached.desired[:L]
             runs = [summarize_track(cached.qpos[:L], int(np.count_nonzero(cached.record.contact[:L])),
                                     cached.record.tau[:L], sim.ctrl_lo, sim.ctrl_hi)]
             prefix_clear = float(cached.low[L - 1])
         else:
             d = sim.reset()
-            controller = make_controller(sim.model, wn)
+            controller = make_controller(sim.model, wn, arm=sim.arm)
             d.qpos[:] = self.nom.path[0]
             d.qvel[:] = 0.0
             Qd1, Vd1, Ad1 = self._segments()
