@@ -303,11 +303,8 @@ class ComputedTorqueController:
         implicitfast integrators advance the velocity with ``(M + dt D)^-1`` (joint damping
         ``D``), so the commanded acceleration is then realized exactly (docs/controller_bound.md)."""
         self._peak_live = None  # the phase-1 peak is kept; the recovery compensates the damping
-        model = self.arm.model
-        if model.opt.integrator in (mujoco.mjtIntegrator.mjINT_EULER, mujoco.mjtIntegrator.mjINT_IMPLICIT,
-                                    mujoco.mjtIntegrator.mjINT_IMPLICITFAST):
-            hd = float(model.opt.timestep) * np.asarray(model.dof_damping, dtype=float)
-            self.implicit_damping = hd if np.any(hd) else None
+        hd = self.arm.implicit_damping
+        self.implicit_damping = hd if np.any(hd) else None
 
     def feedforward(self, Qd: np.ndarray, Vd: np.ndarray, Ad: np.ndarray) -> np.ndarray:
         """(n, dof) ``qdd_d + Kp q_d + Kd qd_d`` [rad/s^2] of desired positions ``Qd`` [rad],
