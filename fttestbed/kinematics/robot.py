@@ -33,7 +33,7 @@ from numpy.typing import ArrayLike
 from ..errors import InputError, RobotError, first_line
 from ..resources import MODELS_DIR
 from .angles import wrap_delta
-from .arm import HeldJoints, check_couplings, hold_non_arm_joints
+from .arm import HeldJoints, hold_non_arm_joints
 from .pose import Pose
 from .task import TASKS, TaskKind, task_error
 
@@ -98,9 +98,6 @@ def chain_reach(model: mujoco.MjModel, geom: int) -> tuple[np.ndarray, np.ndarra
         length += float(np.linalg.norm(model.body_pos[b]))
         b = int(model.body_parentid[b])
     return carry, reach
-
-
-#: An active <equality> constraint couples the arm's joints (planned as if independent).
 
 
 def check_joint_limits(value: object, name: str = "robot") -> JointLimits:
@@ -185,7 +182,6 @@ class Robot:
             raise RobotError(MSG_NO_SITE.format(name=name, site=self.tool_site, sites=sites))
         if m.njnt == 0 or m.nq != m.njnt or m.nv != m.njnt:
             raise RobotError(f"robot {name!r}: expected only 1-DOF joints, got nq={m.nq}, njnt={m.njnt}")
-        check_couplings(m, name, self.site_id)
         self.dof = int(m.nq)
         self.joint_names = tuple(m.joint(i).name or f"joint{i + 1}" for i in range(m.njnt))
         if task is not None:
