@@ -17,7 +17,6 @@ collision free), 2 on bad input (a stale or foreign plan too).
 from __future__ import annotations
 
 import argparse
-import json
 
 import numpy as np
 
@@ -25,7 +24,7 @@ from .common import EXIT_OK, bounded_int, finite_float, nonneg_int, positive_int
 from ..experiments.audit import DEFAULT_PLANNER, DEFAULT_TIME_LIMIT, audit
 from ..experiments.audit_ompl import PLANNERS
 from ..experiments.audit_paths import PATH_POSE_TOL
-from ..io import atomic_write, staged_outputs
+from ..io import staged_outputs
 from ..scenario.format import load_scenario
 from .sim import load_or_plan
 from ..viz.audit_plot import plot_audit
@@ -60,7 +59,7 @@ def _setup_audit(sub: argparse._SubParsersAction) -> None:
     src.add_argument("--path", metavar="FILE",
                      help="audit a path file: .npz with array 'qpos' or .csv rows, (T, dof) joint positions "
                           f"[rad]; first row on the start pose, last on the goal pose (within {PATH_POSE_TOL:g})")
-    p.add_argument("--instants", type=bounded_int(1, MAX_INSTANTS), default=None, metavar="N",
+    p.add_argument("--instants", type=bounded_int(2, MAX_INSTANTS), default=None, metavar="N",
                    help=f"instants along the path, 2..{MAX_INSTANTS} (default: one per path row)")
     p.add_argument("--joints", type=_joint_list, default=None, metavar="J,J,...",
                    help="1-based joints to audit (default: all)")
@@ -87,7 +86,7 @@ def _cmd_audit(args: argparse.Namespace) -> int:
         seed = scenario.planner.seed if args.seed is None else args.seed
         result = audit(scenario, path, instants=args.instants, joints=args.joints, time_limit=args.time_limit,
                        planner=args.planner, rng=np.random.default_rng(seed), workers=args.workers)
-        atomic_write(out_json, json.dumps(result.to_dict()))
+        result.save(out_json)
         if out_plot is not None:
             plot_audit(result, out_plot)
     print(result.table())
